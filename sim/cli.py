@@ -1,0 +1,46 @@
+"""The ``cislunar`` command: one subcommand per module in :mod:`sim.commands`.
+
+Each command module exposes ``register(subparsers)``, which adds its parser and sets
+``handler`` (a function of the parsed arguments returning an exit status). Heavy imports
+happen inside the handlers, so ``cislunar --help`` stays fast. A :class:`UserError`
+becomes one line on stderr and exit status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from sim.errors import UserError
+
+COMMAND_MODULES: tuple[str, ...] = ("sim.commands.orbits",)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every registered subcommand."""
+    parser = argparse.ArgumentParser(
+        prog="cislunar", description="Predictive sensor tasking for cislunar space domain awareness."
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the console script; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.handler(args) or 0)
+    except UserError as exc:
+        print(f"cislunar: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("cislunar: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
