@@ -1,0 +1,44 @@
+"""``cislunar campaign CONFIG``: run a Monte Carlo campaign (resumable) locally or on Dask."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``campaign`` subcommand."""
+    parser = subparsers.add_parser(
+        "campaign",
+        help="run a Monte Carlo campaign (policies x grid x seeds), resumable",
+        description="Run every run of a campaign file that is not finished yet. Each run is written "
+        "atomically under <output>/<run-id>/; a rerun skips finished runs and retries failed ones.",
+    )
+    parser.add_argument("config", help="campaign YAML (base config + sweep)")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="parallel runs (default: the CPUs available to this process)")
+    parser.add_argument("--executor", choices=("local", "dask"), default="local",
+                        help="local process pool (default) or dask.distributed")
+    parser.add_argument("--address", default=None, metavar="HOST:PORT",
+                        help="an existing dask scheduler (with --executor dask); default: a LocalCluster")
+    parser.add_argument("--out", default=None, metavar="DIR",
+                        help="campaign folder (default: the file's output, or runs/<name>)")
+    parser.set_defaults(handler=_handle)
+
+
+def _handle(args: argparse.Namespace) -> int:
+    from sim.campaign import load_campaign, run_campaign
+
+    campaign = load_campaign(args.config, output=args.out)
+    workers = args.workers if args.workers is not None else len(os.sched_getaffinity(0))
+    result = run_campaign(campaign, executor=args.executor, workers=workers, address=args.address)
+    print(f"{result.root}: {result.skipped + result.done}/{result.total} runs finished "
+          f"({result.skipped} earlier, {result.done} now), {len(result.failed)} failed")
+    for run_id, error in result.failed.items():
+        print(f"  failed {run_id}: {error}", file=sys.stderr)
+    if result.failed:
+        print(f"details in {result.root}/<run-id>/failed.json; run the campaign again to retry them",
+              file=sys.stderr)
+        return 1
+    return 0

@@ -1,0 +1,85 @@
+"""Where campaign runs execute: a local process pool or dask.distributed.
+
+Both yield one :class:`~sim.campaign.RunOutcome` per run, in completion order. The worker function
+is :func:`sim.campaign.execute_task`, which never raises; an exception from the executor itself (a
+worker process that died) becomes a failed outcome for that run. Code here starts processes: call
+it from the program's main (the ``cislunar`` entry point), never at import time.
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing
+import uuid
+from collections.abc import Iterator, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+
+from sim.campaign import RunOutcome, RunSpec, execute_task, failed_outcome
+from sim.errors import UserError
+
+EXECUTORS = ("local", "dask")
+
+
+def run_all(runs: Sequence[RunSpec], runner: str, executor: str = "local", workers: int = 1,
+            address: str | None = None) -> Iterator[RunOutcome]:
+    """Execute ``runs`` with ``runner`` ('module:function') and yield outcomes as they finish."""
+    if not runs:
+        return iter(())
+    if workers < 1:
+        raise UserError(f"--workers: must be at least 1 (got {workers})")
+    if executor == "local":
+        if address is not None:
+            raise UserError("--address: only with --executor dask")
+        return _local(runs, runner, workers)
+    if executor == "dask":
+        return _dask(runs, runner, workers, address)
+    raise UserError(f"--executor: unknown {executor!r}; valid: {', '.join(EXECUTORS)}")
+
+
+def _local(runs: Sequence[RunSpec], runner: str, workers: int) -> Iterator[RunOutcome]:
+    """A ``spawn`` process pool of ``min(workers, len(runs))`` processes."""
+    context = multiprocessing.get_context("spawn")
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(runs)), mp_context=context)
+    try:
+        futures: dict[Future, RunSpec] = {pool.submit(execute_task, runner, run): run for run in runs}
+        for future in as_completed(futures):
+            yield _outcome(future, futures[future])
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _dask(runs: Sequence[RunSpec], runner: str, workers: int,
+          address: str | None) -> Iterator[RunOutcome]:
+    """A dask.distributed client: a LocalCluster of single-threaded workers, or ``address``."""
+    try:
+        from distributed import Client, LocalCluster, as_completed as dask_completed
+    except ImportError:
+        raise UserError("--executor dask needs dask.distributed: pip install 'dask[distributed]'") from None
+    cluster = None
+    if address is None:
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.WARNING)
+        client = Client(cluster)
+    else:
+        try:
+            client = Client(address, timeout=10)
+        except OSError as exc:
+            raise UserError(f"--address: cannot reach a dask scheduler at {address} ({exc})") from None
+    token = uuid.uuid4().hex[:8]
+    try:
+        futures = [client.submit(execute_task, runner, run, key=f"run-{run.run_id}-{token}")
+                   for run in runs]
+        by_key = {future.key: run for future, run in zip(futures, runs, strict=True)}
+        for future in dask_completed(futures):
+            yield _outcome(future, by_key[future.key])
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _outcome(future: Future, run: RunSpec) -> RunOutcome:
+    try:
+        return future.result()
+    except Exception as exc:  # noqa: BLE001 - the worker died; record it and go on
+        return failed_outcome(run, exc)
