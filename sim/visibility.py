@@ -263,8 +263,8 @@ def sun_position(times: np.ndarray, sun_angle0: float = 0.0) -> np.ndarray:
 
 def lambert_phase(alpha: np.ndarray) -> np.ndarray:
     """Normalised Lambert-sphere phase function Phi(alpha) = ((pi-a) cos a + sin a) / pi, Phi(0) = 1."""
-    alpha = np.asarray(alpha, dtype=float)
-    return ((math.pi - alpha) * np.cos(alpha) + np.sin(alpha)) / math.pi
+    supplement = math.pi - np.asarray(alpha, dtype=float)
+    return (np.sin(supplement) - supplement * np.cos(supplement)) / math.pi
 
 
 def visual_magnitude(
