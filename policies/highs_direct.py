@@ -1,0 +1,253 @@
+"""The predictive programs as sparse matrices handed to HiGHS (highspy) directly, without Pyomo.
+
+Columns: ``u`` for every allowed (i, j, k) (binary), then the slacks ``s_j`` of the minimum-look
+rows (integer, ``0 <= s_j <= n_min``), then, for max-min, the epigraph variable ``t``. Rows, in
+order: one look per slot (``sum_j u_ijk <= 1``), minimum counted looks (``sum u + s_j >= n_min``),
+aggregated slew rows (``u_ijk + sum_{j2 in conflict(i,k,j)} u_ij2(k+1) <= 1``), and, for max-min,
+``t - sum_{i,k} c_ijk u_ijk <= prior_j``. Coefficients are the scaled ones of :mod:`policies.slots`.
+HiGHS minimises ``-objective + penalty * sum_j s_j``; ``penalty`` exceeds any attainable change of the
+objective, so the fewest missing looks come first.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import highspy
+import numpy as np
+import scipy.sparse as sp
+
+from policies.base import PlanningContext
+from policies.slots import SlotData
+
+
+@contextlib.contextmanager
+def quiet_stdout() -> Iterator[None]:
+    """Send the C-level stdout (fd 1) to /dev/null: HiGHS prints some lines even with output off."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+
+
+@dataclass(frozen=True)
+class SparseProgram:
+    """A program in HiGHS form (minimise ``cost @ x``); see the module docstring for the layout.
+
+    Attributes:
+        cost, lower, upper, integrality: per column ``(n_col,)``.
+        a: constraint matrix ``(n_row, n_col)`` CSC.
+        row_lower, row_upper: ``(n_row,)``.
+        u_index: (i, j, k) of each ``u`` column, ``(3, n_u)`` int.
+        n_u: number of ``u`` columns; slacks are columns ``n_u .. n_u + N - 1``; ``t`` (max-min) last.
+        penalty: slack cost (scaled units).
+        maxmin: True for the max-min program.
+    """
+
+    cost: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    integrality: np.ndarray
+    a: sp.csc_matrix
+    row_lower: np.ndarray
+    row_upper: np.ndarray
+    u_index: np.ndarray
+    n_u: int
+    penalty: float
+    maxmin: bool
+
+
+def slack_penalty(data: SlotData, maxmin: bool) -> float:
+    """Cost of one missing look (scaled): more than any change of the objective a look can buy."""
+    m, n, l_steps = data.shape
+    spread = float(data.prior.max(initial=0.0) - data.prior.min(initial=0.0)) if maxmin else 0.0
+    return float(m * l_steps) + spread + 1.0
+
+
+def build_program(ctx: PlanningContext, data: SlotData, maxmin: bool) -> SparseProgram:
+    """Assemble the sparse program of ``ctx`` (max-trace when ``maxmin`` is False)."""
+    m, n, l_steps = ctx.shape
+    ii, jj, kk = np.nonzero(ctx.allowed)
+    n_u = ii.size
+    slot = ii * l_steps + kk
+    coef = data.c[slot, jj]
+    penalty = slack_penalty(data, maxmin)
+    n_col = n_u + n + (1 if maxmin else 0)
+    rows, cols, vals, lo, hi = [], [], [], [], []
+    r0 = 0
+    # one look per slot
+    used_slots, slot_row = np.unique(slot, return_inverse=True)
+    rows.append(slot_row)
+    cols.append(np.arange(n_u))
+    vals.append(np.ones(n_u))
+    lo.append(np.full(used_slots.size, -np.inf))
+    hi.append(np.ones(used_slots.size))
+    r0 += used_slots.size
+    # minimum counted looks
+    if ctx.n_min > 0:
+        cnt = kk < ctx.counted_steps()
+        rows += [r0 + jj[cnt], r0 + np.arange(n)]
+        cols += [np.nonzero(cnt)[0], n_u + np.arange(n)]
+        vals += [np.ones(int(cnt.sum())), np.ones(n)]
+        lo.append(np.full(n, float(ctx.n_min)))
+        hi.append(np.full(n, np.inf))
+        r0 += n
+    # aggregated slew rows
+    conf = ctx.conflicts()
+    if conf is not None:
+        col_of = -np.ones((m, n, l_steps), np.int64)
+        col_of[ii, jj, kk] = np.arange(n_u)
+        ci, ck, cj, cj2 = np.nonzero(conf)
+        first = col_of[ci, cj, ck]
+        second = col_of[ci, cj2, ck + 1]
+        ok = (first >= 0) & (second >= 0)
+        first, second, ci, ck, cj = first[ok], second[ok], ci[ok], ck[ok], cj[ok]
+        heads = np.unique(first)
+        head_row = np.searchsorted(heads, first)
+        rows += [r0 + np.arange(heads.size), r0 + head_row]
+        cols += [heads, second]
+        vals += [np.ones(heads.size), np.ones(second.size)]
+        lo.append(np.full(heads.size, -np.inf))
+        hi.append(np.ones(heads.size))
+        r0 += heads.size
+    # max-min epigraph
+    if maxmin:
+        rows += [r0 + jj, r0 + np.arange(n)]
+        cols += [np.arange(n_u), np.full(n, n_col - 1)]
+        vals += [-coef, np.ones(n)]
+        lo.append(np.full(n, -np.inf))
+        hi.append(data.prior.copy())
+        r0 += n
+    a = sp.csc_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(r0, n_col)
+    )
+    cost = np.concatenate([np.zeros(n_u) if maxmin else -coef, np.full(n, penalty)])
+    lower = np.zeros(n_col)
+    upper = np.concatenate([np.ones(n_u), np.full(n, float(ctx.n_min))])
+    integrality = np.ones(n_col, np.int32)
+    if maxmin:
+        cost = np.append(cost, -1.0)
+        lower[-1] = -highspy.kHighsInf
+        upper = np.append(upper, highspy.kHighsInf)
+        integrality[-1] = 0
+    return SparseProgram(
+        cost, lower, upper, integrality, a, np.concatenate(lo), np.concatenate(hi),
+        np.stack([ii, jj, kk]), n_u, penalty, maxmin,
+    )
+
+
+def start_vector(program: SparseProgram, allocation: np.ndarray, data: SlotData) -> np.ndarray:
+    """The column values of a schedule ``(M, N, L)`` bool (slacks and ``t`` filled in)."""
+    ii, jj, kk = program.u_index
+    u = allocation[ii, jj, kk].astype(np.float64)
+    m, n, l_steps = data.shape
+    counted = kk < l_steps if data.counted.all() else data.counted[ii * l_steps + kk]
+    looks = np.bincount(jj[counted], weights=u[counted], minlength=n)
+    slack = np.maximum(data.n_min - looks, 0.0)
+    x = np.concatenate([u, slack])
+    if program.maxmin:
+        info = data.prior + np.bincount(jj, weights=u * data.c[ii * l_steps + kk, jj], minlength=n)
+        x = np.append(x, info.min())
+    return x
+
+
+@dataclass(frozen=True)
+class HighsResult:
+    """Outcome of one HiGHS run, in HiGHS's (minimise, scaled) units.
+
+    Attributes:
+        x: column values or None when HiGHS has no solution.
+        objective: incumbent cost or None.
+        bound: certified lower bound of the cost (the MIP dual bound; the optimum for an LP).
+        status: HiGHS model status string.
+        time_limit_hit: True when HiGHS stopped on its time limit.
+        solve_s: wall time of the run, s.
+    """
+
+    x: np.ndarray | None
+    objective: float | None
+    bound: float
+    status: str
+    time_limit_hit: bool
+    solve_s: float
+
+
+def solve_program(
+    program: SparseProgram,
+    *,
+    time_limit_s: float,
+    mip_rel_gap: float,
+    threads: int,
+    relax: bool = False,
+    start: np.ndarray | None = None,
+) -> HighsResult:
+    """Run HiGHS on ``program`` (as an LP with simplex when ``relax``), quietly.
+
+    ``start`` is handed over with ``setSolution`` as the MIP's first incumbent.
+    """
+    t0 = time.perf_counter()
+    h = highspy.Highs()
+    h.setOptionValue("output_flag", False)
+    h.setOptionValue("log_to_console", False)
+    h.setOptionValue("time_limit", max(float(time_limit_s), 1e-3))
+    h.setOptionValue("mip_rel_gap", float(mip_rel_gap))
+    h.setOptionValue("threads", int(threads))
+    if relax:
+        h.setOptionValue("solver", "simplex")
+    lp = highspy.HighsLp()
+    n_row, n_col = program.a.shape
+    lp.num_col_ = n_col
+    lp.num_row_ = n_row
+    lp.col_cost_ = program.cost
+    lp.col_lower_ = program.lower
+    lp.col_upper_ = program.upper
+    lp.row_lower_ = np.where(np.isinf(program.row_lower), -highspy.kHighsInf, program.row_lower)
+    lp.row_upper_ = np.where(np.isinf(program.row_upper), highspy.kHighsInf, program.row_upper)
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_ = program.a.indptr.astype(np.int32)
+    lp.a_matrix_.index_ = program.a.indices.astype(np.int32)
+    lp.a_matrix_.value_ = program.a.data
+    lp.a_matrix_.num_col_ = n_col
+    lp.a_matrix_.num_row_ = n_row
+    if not relax:
+        lp.integrality_ = [highspy.HighsVarType(int(v)) for v in program.integrality]
+    with quiet_stdout():
+        h.passModel(lp)
+        if start is not None and not relax:
+            sol = highspy.HighsSolution()
+            sol.col_value = list(start)
+            sol.value_valid = True
+            h.setSolution(sol)
+        h.run()
+    status = h.modelStatusToString(h.getModelStatus())
+    info = h.getInfo()
+    has_x = info.primal_solution_status == 2
+    x = np.array(h.getSolution().col_value) if has_x else None
+    objective = float(info.objective_function_value) if has_x else None
+    if relax:
+        bound = objective if status == "Optimal" else -np.inf
+    else:
+        bound = float(info.mip_dual_bound)
+        if not np.isfinite(bound):
+            bound = -np.inf
+    return HighsResult(x, objective, bound, status, status == "Time limit reached", time.perf_counter() - t0)
+
+
+def allocation_from(program: SparseProgram, x: np.ndarray, shape: tuple[int, int, int]) -> np.ndarray:
+    """Schedule ``(M, N, L)`` bool from column values (``u > 0.5``)."""
+    alloc = np.zeros(shape, bool)
+    ii, jj, kk = program.u_index
+    on = x[: program.n_u] > 0.5
+    alloc[ii[on], jj[on], kk[on]] = True
+    return alloc

@@ -1,0 +1,136 @@
+"""Myopic tasking, and the repair of any schedule to meet the minimum looks with the least loss.
+
+Myopic (the paper's baseline): in each step each observer independently takes the allowed target
+with the largest information-gain trace at the measurement time (``c_measurement``, not projected);
+two observers may pick the same target. With slew conflicts, a target that conflicts with the
+observer's previous look is filtered out; an observer with no admissible target idles.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from policies.base import PlanningContext, Schedule, counted_looks, deficits
+from policies.slots import assign_with_minimum_looks, slot_data, to_allocation, to_assignment
+
+_CHANGE_COST = 1e-12
+"""Scaled cost of changing a slot in an exact repair: prefers fewer changes among equal losses."""
+
+
+def greedy_allocation(ctx: PlanningContext, scores: np.ndarray, admissible: np.ndarray | None = None) -> np.ndarray:
+    """Per step and observer, the admissible target with the largest score; ``(M, N, L)`` bool.
+
+    Args:
+        scores: ``(M, N, L)``, larger is preferred.
+        admissible: ``(M, N, L)`` bool, default ``ctx.allowed``. Slew conflicts with the observer's
+            previous look are filtered out step by step.
+    """
+    m, n, l_steps = ctx.shape
+    ok = ctx.allowed if admissible is None else admissible & ctx.allowed
+    conf = ctx.conflicts()
+    alloc = np.zeros((m, n, l_steps), bool)
+    obs = np.arange(m)
+    prev = -np.ones(m, np.int64)
+    for k in range(l_steps):
+        cand = ok[:, :, k].copy()
+        if conf is not None and k > 0:
+            busy = prev >= 0
+            cand[busy] &= ~conf[obs[busy], k - 1, prev[busy]]
+        masked = np.where(cand, scores[:, :, k], -np.inf)
+        choice = masked.argmax(axis=1)
+        has = cand.any(axis=1)
+        alloc[obs[has], choice[has], k] = True
+        prev = np.where(has, choice, -1)
+    return alloc
+
+
+def _slew_ok(assign2d: np.ndarray, i: int, k: int, j: int, conf: np.ndarray) -> bool:
+    l_steps = assign2d.shape[1]
+    if k > 0 and assign2d[i, k - 1] >= 0 and conf[i, k - 1, assign2d[i, k - 1], j]:
+        return False
+    if k + 1 < l_steps and assign2d[i, k + 1] >= 0 and conf[i, k, j, assign2d[i, k + 1]]:
+        return False
+    return True
+
+
+def _greedy_repair(allocation: np.ndarray, ctx: PlanningContext, weights: np.ndarray) -> np.ndarray:
+    """Repair honouring slew conflicts: one look at a time, the admissible change of least loss."""
+    m, n, l_steps = ctx.shape
+    conf = ctx.conflicts()
+    assign = to_assignment(allocation).reshape(m, l_steps)
+    e = ctx.counted_steps()
+    looks = counted_looks(allocation, ctx).astype(np.int64)
+    while True:
+        short = np.nonzero(looks < ctx.n_min)[0]
+        if short.size == 0:
+            break
+        best = None
+        for j in short:
+            for i in range(m):
+                for k in range(e):
+                    cur = assign[i, k]
+                    if cur == j or not ctx.allowed[i, j, k] or (cur >= 0 and looks[cur] <= ctx.n_min):
+                        continue
+                    if conf is not None and not _slew_ok(assign, i, k, j, conf):
+                        continue
+                    loss = (weights[i, cur, k] if cur >= 0 else 0.0) - weights[i, j, k]
+                    if best is None or loss < best[0]:
+                        best = (loss, i, k, j)
+        if best is None:
+            break
+        _, i, k, j = best
+        if assign[i, k] >= 0:
+            looks[assign[i, k]] -= 1
+        assign[i, k] = j
+        looks[j] += 1
+    return to_allocation(assign.reshape(-1), ctx.shape)
+
+
+def repair_min_looks(allocation: np.ndarray, ctx: PlanningContext, coefficients: np.ndarray | None = None) -> np.ndarray:
+    """Change as little value as possible of ``allocation`` so every target gets ``n_min`` counted looks.
+
+    Exact without slew conflicts: maximises the total ``coefficients`` (default ``c_projected``) of
+    the repaired schedule among those that keep every slot not re-assigned to meet a target's minimum
+    (:func:`policies.slots.assign_with_minimum_looks` in repair mode); an already feasible schedule
+    is returned unchanged. With slew conflicts, a greedy repair that never creates a conflict. Where
+    the minimum cannot be met (too few feasible looks) as many looks as possible are added.
+
+    Returns the repaired allocation ``(M, N, L)`` bool.
+    """
+    coef = ctx.c_projected if coefficients is None else np.asarray(coefficients, dtype=np.float64)
+    if not deficits(allocation, ctx):
+        return np.array(allocation, dtype=bool)
+    if ctx.conflicts() is not None:
+        return _greedy_repair(np.asarray(allocation, bool), ctx, coef)
+    data = slot_data(ctx, coef)
+    assign = assign_with_minimum_looks(
+        data.c, data.allowed, data.counted, ctx.n_min, base=to_assignment(np.asarray(allocation, bool)), change_cost=_CHANGE_COST
+    )
+    return to_allocation(assign, ctx.shape)
+
+
+def myopic_allocation(ctx: PlanningContext) -> np.ndarray:
+    """The myopic schedule ``(M, N, L)`` bool."""
+    return greedy_allocation(ctx, ctx.c_measurement)
+
+
+@dataclass(frozen=True)
+class MyopicPolicy:
+    """Myopic tasking (paper baseline); ``repair`` meets ``n_min`` afterwards with the least loss."""
+
+    repair: bool = False
+
+    def plan(self, ctx: PlanningContext) -> Schedule:
+        """Greedy per step on ``c_measurement``."""
+        t0 = time.perf_counter()
+        alloc = myopic_allocation(ctx)
+        if self.repair:
+            alloc = repair_min_looks(alloc, ctx)
+        objective = float(np.sum(ctx.c_projected[alloc]))
+        return Schedule(
+            alloc, "heuristic", objective, relaxed=deficits(alloc, ctx), wall_time_s=time.perf_counter() - t0,
+            backend="greedy",
+        )

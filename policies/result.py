@@ -1,0 +1,65 @@
+"""Turning an optimiser's incumbent and bound into a :class:`~policies.base.Schedule`."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from policies.base import PlanningContext, Schedule, deficits, target_information
+from policies.myopic import myopic_allocation
+
+
+def objective_value(allocation: np.ndarray, ctx: PlanningContext, maxmin: bool) -> float:
+    """Max-trace: total projected trace of the looks; max-min: min over targets of prior + trace."""
+    if maxmin:
+        return float(target_information(allocation, ctx).min())
+    return float(np.sum(ctx.c_projected[allocation]))
+
+
+def relative_gap(objective: float, bound: float) -> float:
+    """Certified relative gap ``(bound - objective) / |bound|`` (0 when both vanish)."""
+    if not np.isfinite(bound):
+        return float("inf")
+    if bound == 0.0:
+        return 0.0 if objective >= 0.0 else float("inf")
+    return max(bound - objective, 0.0) / abs(bound)
+
+
+def finish(
+    ctx: PlanningContext,
+    allocation: np.ndarray | None,
+    *,
+    maxmin: bool,
+    bound: float,
+    mip_rel_gap: float,
+    timed_out: bool,
+    backend: str,
+    t_start: float,
+    timings: dict[str, float],
+) -> Schedule:
+    """Schedule from an incumbent (or the myopic fallback when there is none).
+
+    ``bound`` is a certified upper bound of the objective (original units) among schedules with the
+    fewest missing looks. Status: ``optimal`` when the gap is within ``mip_rel_gap``, else
+    ``time_limit`` if ``timed_out``, else ``feasible``.
+    """
+    if allocation is None:
+        alloc = myopic_allocation(ctx)
+        objective = objective_value(alloc, ctx, maxmin)
+        return Schedule(
+            alloc, "fallback-myopic", objective, bound=bound if np.isfinite(bound) else None,
+            gap=relative_gap(objective, bound) if np.isfinite(bound) else None, relaxed=deficits(alloc, ctx),
+            wall_time_s=time.perf_counter() - t_start, backend=backend, timings=timings,
+        )
+    objective = objective_value(allocation, ctx, maxmin)
+    gap = relative_gap(objective, bound)
+    bound = max(bound, objective)
+    if gap <= mip_rel_gap:
+        status = "optimal"
+    else:
+        status = "time_limit" if timed_out else "feasible"
+    return Schedule(
+        allocation, status, objective, bound=bound, gap=gap, relaxed=deficits(allocation, ctx),
+        wall_time_s=time.perf_counter() - t_start, backend=backend, timings=timings,
+    )
