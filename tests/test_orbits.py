@@ -10,6 +10,7 @@ import pytest
 
 from sim.cli import main
 from sim.constants import MU, SYNODIC_MONTH_TU
+from sim.dynamics import jacobi_constant
 from sim.orbits import families
 from sim.orbits.catalog import CATALOG_SPEC, CatalogSpec, build_catalog, compare_catalogs, load_catalog
 from sim.orbits.continuation import continue_family
@@ -137,14 +138,8 @@ def test_full_state_corrector_recovers_an_orbit_without_using_symmetry() -> None
     assert np.max(np.abs(final - x[:6])) < 1e-10
     # the same orbit: the corrected state lies on the catalog orbit
     states = propagate(rec.state0, np.linspace(0.0, rec.period_tu, 4001), stm=False).states
-    assert np.min(np.linalg.norm(states - x[:6], axis=1)) < 2e-3
-    assert abs(float(np.asarray(rec.jacobi)) - float(np.asarray(_jacobi(x[:6])))) < 1e-9
-
-
-def _jacobi(state: np.ndarray) -> float:
-    from sim.dynamics import jacobi_constant
-
-    return float(jacobi_constant(state))
+    assert np.min(np.linalg.norm(states - x[:6], axis=1)) < 1e-4
+    assert abs(rec.jacobi - float(jacobi_constant(x[:6]))) < 1e-9
 
 
 def test_pseudo_arclength_steps_stay_on_the_family() -> None:

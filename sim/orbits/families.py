@@ -217,19 +217,19 @@ def dro(period_tu: float) -> PeriodicOrbit:
 
 
 def _nearest_on_orbit(state0: np.ndarray, period_tu: float, target: np.ndarray) -> np.ndarray:
-    """State ``(6,)`` of the orbit through ``state0`` nearest ``target`` (6-D distance)."""
+    """State ``(6,)`` of the orbit through ``state0`` nearest ``target`` (6-D distance).
+
+    A 720-step scan of one period, then a bounded 1-D minimisation around the best sample.
+    """
     grid = np.linspace(0.0, period_tu, 721)
     states = propagate(state0, grid, stm=False).states
     k = int(np.argmin(np.linalg.norm(states - target, axis=1)))
 
-    def dist(t: float) -> float:
-        return float(np.linalg.norm(propagate_state(state0, t, stm=False)[0] - target)) if t > 0 else float(
-            np.linalg.norm(state0 - target)
-        )
+    def distance(t: float) -> float:
+        return float(np.linalg.norm(propagate(state0, np.array([t]), stm=False).states[0] - target))
 
-    step = grid[1]
-    t_best = minimize_scalar(dist, bounds=(grid[k] - step, grid[k] + step), method="bounded",
-                             options={"xatol": 1e-10}).x
+    bounds = (grid[k] - grid[1], grid[k] + grid[1])
+    t_best = minimize_scalar(distance, bounds=bounds, method="bounded", options={"xatol": 1e-10}).x
     return propagate(state0, np.array([t_best]), stm=False).states[0]
 
 
