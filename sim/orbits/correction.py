@@ -155,6 +155,9 @@ def correct(
 ) -> Correction:
     """Newton iteration with minimum-norm least-squares updates.
 
+    Each update is damped to an infinity norm of at most 0.05 (LU, LU/TU or TU), which
+    keeps a poor guess from jumping to another family; near the solution it is a full step.
+
     Args:
         problem: the shooting problem.
         x_guess: ``(n,)`` initial free variables.
