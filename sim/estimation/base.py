@@ -1,0 +1,140 @@
+"""Estimator protocol, update records, and the process-noise model shared by the EKF and the EIF.
+
+One estimator tracks one target: mean ``(6,)`` (LU, LU/TU) at ``time`` (TU) with covariance
+``(6, 6)``. ``predict(t)`` moves it to a later time with the CR3BP flow (the mean propagated with its
+STM Phi(t, time)); ``update(z, observer_state, sigma_rad, exposure_tu)`` folds in one optical
+measurement ``z = [y, ydot]`` ``(6,)`` taken by an observer whose state is known. Every update
+returns and keeps an :class:`UpdateRecord` (prior, posterior, innovation), the material for NEES
+and NIS diagnostics.
+
+Process noise: white acceleration noise of power spectral density ``q`` (LU^2/TU^3) on each axis,
+discretised over an interval ``dt`` without the dynamics (the usual small-interval model):
+``Q(dt) = q [[dt^3/3 I, dt^2/2 I], [dt^2/2 I, dt I]]``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from sim.propagate import propagate_state
+
+Propagated = tuple[np.ndarray, np.ndarray]
+"""A mean propagated to the prediction time and its STM Phi(t, estimator time): ``(6,)``, ``(6, 6)``."""
+
+
+@dataclass(frozen=True)
+class UpdateRecord:
+    """One measurement update of one estimator.
+
+    Attributes:
+        time: measurement time, TU.
+        prior_mean, posterior_mean: ``(6,)``.
+        prior_covariance, posterior_covariance: ``(6, 6)``.
+        innovation: z - h(prior mean) ``(6,)``.
+        innovation_covariance: S = H P^- H^T + R ``(6, 6)``.
+        nis: normalised innovation squared nu^T S^-1 nu (chi2 with 6 dof when consistent).
+    """
+
+    time: float
+    prior_mean: np.ndarray
+    prior_covariance: np.ndarray
+    posterior_mean: np.ndarray
+    posterior_covariance: np.ndarray
+    innovation: np.ndarray
+    innovation_covariance: np.ndarray
+    nis: float
+
+
+@runtime_checkable
+class Estimator(Protocol):
+    """A per-target estimator (EKF or EIF); nondimensional units."""
+
+    @property
+    def time(self) -> float:
+        """Epoch of the current estimate, TU."""
+        ...
+
+    @property
+    def mean(self) -> np.ndarray:
+        """Current mean ``(6,)``."""
+        ...
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """Current covariance ``(6, 6)``."""
+        ...
+
+    @property
+    def information(self) -> np.ndarray:
+        """Current information matrix (inverse covariance) ``(6, 6)``."""
+        ...
+
+    @property
+    def history(self) -> list[UpdateRecord]:
+        """Every update so far, in order."""
+        ...
+
+    def predict(self, t: float, propagated: Propagated | None = None) -> None:
+        """Move the estimate to time ``t`` >= ``time``; ``propagated`` reuses an integration already done."""
+        ...
+
+    def update(self, z: np.ndarray, observer_state: np.ndarray, sigma_rad: float, exposure_tu: float) -> UpdateRecord:
+        """Fold in one measurement ``z`` ``(6,)`` of an observer at ``observer_state`` ``(6,)``."""
+        ...
+
+
+@dataclass(frozen=True)
+class ProcessNoise:
+    """White acceleration noise, power spectral density ``accel_psd`` (LU^2/TU^3) per axis."""
+
+    accel_psd: float
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.accel_psd) and self.accel_psd >= 0.0):
+            raise ValueError(f"accel_psd must be finite and >= 0 (LU^2/TU^3), got {self.accel_psd}")
+
+    def covariance(self, dt: float) -> np.ndarray:
+        """Discrete process-noise covariance Q(dt) ``(6, 6)`` over an interval ``dt`` >= 0 (TU)."""
+        q = self.accel_psd
+        eye = np.eye(3)
+        return q * np.block([[dt**3 / 3.0 * eye, dt**2 / 2.0 * eye], [dt**2 / 2.0 * eye, dt * eye]])
+
+
+def process_covariance(noise: ProcessNoise | None, dt: float) -> np.ndarray | None:
+    """Q(dt) ``(6, 6)``, or None when there is no process noise (or ``dt`` is 0)."""
+    if noise is None or noise.accel_psd == 0.0 or dt == 0.0:
+        return None
+    return noise.covariance(dt)
+
+
+def propagate_mean(mean: np.ndarray, t: float, t0: float, propagated: Propagated | None) -> Propagated:
+    """The mean at ``t`` and Phi(t, t0): ``propagated`` when given, else one CR3BP integration."""
+    if propagated is not None:
+        state, stm = propagated
+        return np.asarray(state, dtype=float).reshape(6), np.asarray(stm, dtype=float).reshape(6, 6)
+    state, stm = propagate_state(mean, t, t0, stm=True)
+    assert stm is not None
+    return state, stm
+
+
+def check_time(current: float, t: float) -> float:
+    """The prediction interval t - current (TU); predictions go forward only."""
+    dt = float(t) - float(current)
+    if dt < 0.0:
+        raise ValueError(f"cannot predict backward: estimate at t = {current:.12g} TU, requested t = {t:.12g} TU")
+    return dt
+
+
+def symmetrize(matrix: np.ndarray) -> np.ndarray:
+    """(A + A^T) / 2."""
+    return 0.5 * (matrix + matrix.T)
+
+
+def nees(error: np.ndarray, covariance: np.ndarray) -> np.ndarray:
+    """Normalised estimation error squared e^T P^-1 e ``(...)`` for errors ``(..., 6)`` and covariances ``(..., 6, 6)``."""
+    error = np.asarray(error, dtype=float)
+    sol = np.linalg.solve(covariance, error[..., None])[..., 0]
+    return np.sum(error * sol, axis=-1)

@@ -1,0 +1,116 @@
+"""Extended Kalman filter: the adapter around filterpy's ``ExtendedKalmanFilter`` (the only filterpy import).
+
+filterpy's prediction is linear (x = F x); here the mean is propagated with the CR3BP flow and F is
+set to its STM Phi(t, t_prev) before predicting, so P^- = Phi P Phi^T + Q. The update is filterpy's
+(Joseph form, P = (I - K H) P (I - K H)^T + K R K^T) with the analytic measurement Jacobian. As
+filterpy's own notes advise, predict() and update() are called separately (predict_update()
+evaluates the Jacobian at the old state).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from filterpy.kalman import ExtendedKalmanFilter
+
+from sim.estimation.base import (
+    ProcessNoise,
+    Propagated,
+    UpdateRecord,
+    check_time,
+    process_covariance,
+    propagate_mean,
+    symmetrize,
+)
+from sim.measurement import jacobian, measure, noise_covariance
+
+
+class _CR3BPExtendedKalmanFilter(ExtendedKalmanFilter):
+    """filterpy's EKF whose state prediction is a precomputed CR3BP propagation."""
+
+    def __init__(self) -> None:
+        super().__init__(dim_x=6, dim_z=6)
+        self.next_x = np.zeros((6, 1))
+
+    def predict_x(self, u: float = 0) -> None:
+        self.x = self.next_x.copy()
+
+
+class EkfEstimator:
+    """EKF on one target (nondimensional units).
+
+    Args:
+        mean: ``(6,)`` initial mean at ``time`` (TU).
+        covariance: ``(6, 6)`` initial covariance.
+        process_noise: optional white acceleration noise added in each prediction.
+    """
+
+    def __init__(
+        self, mean: np.ndarray, covariance: np.ndarray, time: float, process_noise: ProcessNoise | None = None
+    ) -> None:
+        self._kf = _CR3BPExtendedKalmanFilter()
+        self._kf.x = np.asarray(mean, dtype=float).reshape(6, 1).copy()
+        self._kf.P = np.asarray(covariance, dtype=float).reshape(6, 6).copy()
+        self._time = float(time)
+        self._noise = process_noise
+        self._history: list[UpdateRecord] = []
+
+    @property
+    def time(self) -> float:
+        return self._time
+
+    @property
+    def mean(self) -> np.ndarray:
+        return self._kf.x[:, 0].copy()
+
+    @property
+    def covariance(self) -> np.ndarray:
+        return self._kf.P.copy()
+
+    @property
+    def information(self) -> np.ndarray:
+        return symmetrize(np.linalg.inv(self._kf.P))
+
+    @property
+    def history(self) -> list[UpdateRecord]:
+        return self._history
+
+    def predict(self, t: float, propagated: Propagated | None = None) -> None:
+        """Propagate the mean to ``t`` and P^- = Phi P Phi^T + Q(t - time)."""
+        dt = check_time(self._time, t)
+        if dt == 0.0:
+            return
+        state, stm = propagate_mean(self.mean, t, self._time, propagated)
+        q = process_covariance(self._noise, dt)
+        self._kf.next_x = state.reshape(6, 1)
+        self._kf.F = stm
+        self._kf.Q = np.zeros((6, 6)) if q is None else q
+        self._kf.predict()
+        self._kf.P = symmetrize(self._kf.P)
+        self._time = float(t)
+
+    def update(self, z: np.ndarray, observer_state: np.ndarray, sigma_rad: float, exposure_tu: float) -> UpdateRecord:
+        """Joseph-form EKF update with one measurement ``z`` ``(6,)``."""
+        obs = np.asarray(observer_state, dtype=float).reshape(6)
+        r = noise_covariance(sigma_rad, exposure_tu)
+        prior_mean, prior_cov = self.mean, self.covariance
+        self._kf.update(
+            np.asarray(z, dtype=float).reshape(6, 1),
+            HJacobian=lambda x: jacobian(obs, x[:, 0]),
+            Hx=lambda x: measure(obs, x[:, 0]).reshape(6, 1),
+            R=r,
+        )
+        self._kf.P = symmetrize(self._kf.P)
+        nu = self._kf.y[:, 0].copy()
+        s = self._kf.S.copy()
+        record = UpdateRecord(
+            time=self._time,
+            prior_mean=prior_mean,
+            prior_covariance=prior_cov,
+            posterior_mean=self.mean,
+            posterior_covariance=self.covariance,
+            innovation=nu,
+            innovation_covariance=s,
+            nis=float(nu @ np.linalg.solve(s, nu)),
+        )
+        self._history.append(record)
+        return record

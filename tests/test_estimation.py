@@ -1,0 +1,128 @@
+"""Estimators: EKF (filterpy adapter) against EIF, against a hand-written Kalman update, process noise."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sim.constants import ARCSEC_RAD, km_to_lu, mps_to_vu, s_to_tu
+from sim.estimation import EifEstimator, EkfEstimator, ProcessNoise, make_estimator, nees
+from sim.measurement import jacobian, measure, noise_covariance
+from sim.orbits.catalog import load_catalog
+from sim.propagate import propagate, propagate_state
+
+SIGMA = 2.0 * ARCSEC_RAD
+EXPOSURE = s_to_tu(300.0)
+P0 = np.diag([km_to_lu(10.0) ** 2] * 3 + [mps_to_vu(10.0) ** 2] * 3)
+
+
+def _scenario(steps: int = 40, dt: float = 0.02, seed: int = 0):
+    """Observer 1 and 2 alternately measuring target 3 (catalog), truth offset by a draw from P0."""
+    cat = load_catalog()
+    obs0 = [cat.get("observer", 1).start_state(), cat.get("observer", 2).start_state()]
+    nominal = cat.get("target", 3).start_state()
+    rng = np.random.default_rng(seed)
+    truth0 = nominal + np.linalg.cholesky(P0) @ rng.standard_normal(6)
+    times = dt * np.arange(1, steps + 1)
+    truth = propagate(truth0, times, 0.0, stm=False).states
+    observers = [propagate(o, times, 0.0, stm=False).states for o in obs0]
+    std = SIGMA * np.array([1.0] * 3 + [np.sqrt(2.0) / EXPOSURE] * 3)
+    meas = []
+    for k, t in enumerate(times):
+        obs = observers[k % 2][k]
+        meas.append((t, obs, measure(obs, truth[k]) + std * rng.standard_normal(6)))
+    return nominal, truth, meas
+
+
+def _run(kind: str, nominal, meas, noise: ProcessNoise | None = None):
+    est = make_estimator(kind, nominal, P0, 0.0, noise)
+    for t, obs, z in meas:
+        est.predict(t)
+        est.update(z, obs, SIGMA, EXPOSURE)
+    return est
+
+
+@pytest.mark.parametrize("noise", [None, ProcessNoise(1e-6)])
+def test_ekf_and_eif_posteriors_agree(noise):
+    nominal, truth, meas = _scenario()
+    ekf, eif = _run("ekf", nominal, meas, noise), _run("eif", nominal, meas, noise)
+    assert isinstance(ekf, EkfEstimator) and isinstance(eif, EifEstimator)
+    for a, b in zip(ekf.history, eif.history):
+        cov_rel = np.abs(a.posterior_covariance - b.posterior_covariance).max() / np.abs(a.posterior_covariance).max()
+        assert cov_rel < 1e-8
+        mean_rel = np.abs(a.posterior_mean - b.posterior_mean).max() / np.abs(a.posterior_mean).max()
+        assert mean_rel < 1e-8
+        # stronger: the means agree to a tiny fraction of their own uncertainty
+        sig = np.sqrt(np.diag(a.posterior_covariance))
+        assert np.abs(a.posterior_mean - b.posterior_mean).max() < 1e-6 * sig.min()
+        assert abs(a.nis - b.nis) < 1e-8 * max(1.0, a.nis)
+    info_rel = np.abs(ekf.information - eif.information).max() / np.abs(eif.information).max()
+    assert info_rel < 1e-8
+    # the filters actually learned something: the error is within a few sigma and far below the prior
+    err = ekf.mean - truth[-1]
+    assert nees(err, ekf.covariance) < 40.0
+    assert np.sqrt(np.trace(ekf.covariance[:3, :3])) < 0.2 * np.sqrt(np.trace(P0[:3, :3]))
+
+
+def test_ekf_update_matches_textbook_kalman_update():
+    nominal, _, meas = _scenario(steps=3)
+    t, obs, z = meas[0]
+    est = EkfEstimator(nominal, P0, 0.0)
+    est.predict(t)
+    prior_x, prior_p = est.mean, est.covariance
+    rec = est.update(z, obs, SIGMA, EXPOSURE)
+    h = jacobian(obs, prior_x)
+    r = noise_covariance(SIGMA, EXPOSURE)
+    s = h @ prior_p @ h.T + r
+    k = prior_p @ h.T @ np.linalg.inv(s)
+    nu = z - measure(obs, prior_x)
+    x_ref = prior_x + k @ nu
+    p_ref = (np.eye(6) - k @ h) @ prior_p
+    assert np.allclose(rec.posterior_mean, x_ref, rtol=0, atol=1e-12 * np.abs(x_ref).max())
+    assert np.abs(rec.posterior_covariance - p_ref).max() < 1e-8 * np.abs(p_ref).max()
+    assert rec.nis == pytest.approx(float(nu @ np.linalg.solve(s, nu)), rel=1e-10)
+
+
+def test_prediction_is_stm_congruence_and_reuses_an_integration():
+    nominal, _, _ = _scenario(steps=1)
+    state, phi = propagate_state(nominal, 0.3, 0.0)
+    for cls in (EkfEstimator, EifEstimator):
+        a, b = cls(nominal, P0, 0.0), cls(nominal, P0, 0.0)
+        a.predict(0.3)
+        b.predict(0.3, propagated=(state, phi))
+        ref = phi @ P0 @ phi.T
+        # the EIF recovers P by inverting Lambda (cond(P) ~ 3e8 here): ~1e-9 relative is its rounding floor
+        assert np.abs(a.covariance - ref).max() < 1e-8 * np.abs(ref).max()
+        assert np.array_equal(b.mean, state)
+        assert np.abs(a.mean - state).max() < 1e-12
+        with pytest.raises(ValueError, match="backward"):
+            a.predict(0.1)
+
+
+def test_process_noise_covariance_composes_like_a_double_integrator():
+    """Q(a + b) = F(b) Q(a) F(b)^T + Q(b) for x'' = w with F(b) = [[I, b I], [0, I]] (the model's premise)."""
+    noise = ProcessNoise(3.7)
+    a, b = 0.013, 0.029
+    f = np.block([[np.eye(3), b * np.eye(3)], [np.zeros((3, 3)), np.eye(3)]])
+    lhs = noise.covariance(a + b)
+    rhs = f @ noise.covariance(a) @ f.T + noise.covariance(b)
+    assert np.allclose(lhs, rhs, rtol=1e-13, atol=0)
+    assert np.all(np.linalg.eigvalsh(noise.covariance(a)) > 0)
+    with pytest.raises(ValueError):
+        ProcessNoise(-1.0)
+
+
+def test_exact_measurements_from_the_truth_leave_the_estimate_on_it():
+    cat = load_catalog()
+    obs = cat.get("observer", 3).start_state()
+    tgt = cat.get("target", 6).start_state()
+    for kind in ("ekf", "eif"):
+        est = make_estimator(kind, tgt, P0, 0.0)
+        t = 0.0
+        for _ in range(10):
+            t += 0.05
+            x_true, _ = propagate_state(tgt, t, 0.0, stm=False)
+            o, _ = propagate_state(obs, t, 0.0, stm=False)
+            est.predict(t)
+            est.update(measure(o, x_true), o, SIGMA, EXPOSURE)
+            assert np.abs(est.mean - x_true).max() < 1e-11
