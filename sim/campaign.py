@@ -216,25 +216,20 @@ def load_campaign(path: str | Path, output: str | Path | None = None) -> Campaig
         base_path, base = None, spec.base
     name = spec.name or path.stem
     root = Path(output) if output is not None else Path(spec.output or Path("runs") / name)
-    runs = expand(spec, base, where=str(path), base_path=base_path)
+    runs = expand(spec, base, where=str(path))
     source = {"file": str(path), "spec": spec.model_dump(), "base": base,
               "base_path": str(base_path) if base_path else None}
     return Campaign(name=name, root=root, runner=spec.runner, seed=spec.seed, runs=runs, source=source)
 
 
-def expand(spec: CampaignSpec, base: dict[str, Any], where: str = "campaign",
-           base_path: Path | None = None) -> tuple[RunSpec, ...]:
+def expand(spec: CampaignSpec, base: dict[str, Any], where: str = "campaign") -> tuple[RunSpec, ...]:
     """The campaign's runs: policies x grid points x seed indices, in that nesting order.
 
     Every dotted path (overrides and grid) must exist in the base config or, with the default
     runner, in the run-config schema; otherwise UserError names the path.
     """
-    known = _known_paths(base, spec.runner, base_path)
     for kind, paths in (("overrides", spec.overrides), ("sweep.grid", spec.sweep.grid)):
-        for dotted in paths:
-            if dotted not in known:
-                raise UserError(f"{where}: {kind}: unknown config path {dotted!r}; "
-                                f"valid paths include {_path_hint(dotted, known)}")
+        _check_paths(base, list(paths), spec.runner, f"{where}: {kind}")
     common = copy.deepcopy(base)
     for dotted, value in spec.overrides.items():
         _set_path(common, dotted, value)
@@ -254,6 +249,21 @@ def expand(spec: CampaignSpec, base: dict[str, Any], where: str = "campaign",
     if spec.runner == DEFAULT_RUNNER:
         _validate_with_schema(runs, where)
     return tuple(runs)
+
+
+def _check_paths(base: dict[str, Any], paths: list[str], runner: str, where: str) -> None:
+    """Each dotted path must exist in the base config or, with the default runner, in the schema."""
+    known = set(_dotted_paths(base))
+    for dotted in paths:
+        if dotted in known:
+            continue
+        if runner == DEFAULT_RUNNER:
+            from sim import config as run_config
+
+            run_config.apply_overrides(base, {dotted: None}, source=where)
+            continue
+        raise UserError(f"{where}: unknown config path {dotted!r}; valid paths include "
+                        f"{_path_hint(dotted, known)}")
 
 
 def _run_seeds(campaign_seed: int, count: int) -> list[int]:
@@ -283,14 +293,6 @@ def _value_label(value: Any) -> str:
 
 def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9.+-]+", "-", text).strip("-") or "x"
-
-
-def _known_paths(base: dict[str, Any], runner: str, base_path: Path | None) -> set[str]:
-    """Dotted paths of the base config, plus those of its resolved schema for the default runner."""
-    known = set(_dotted_paths(base))
-    if runner == DEFAULT_RUNNER:
-        known |= set(_dotted_paths(_resolved_base(base, base_path)))
-    return known
 
 
 def _dotted_paths(tree: Any, prefix: str = "") -> Iterator[str]:
@@ -367,20 +369,18 @@ def execute_run(config: dict[str, Any], seed: int, policy: str, out_dir: Path) -
     return loop.execute_run(config, seed, policy, out_dir)
 
 
-def _resolved_base(base: dict[str, Any], base_path: Path | None) -> dict[str, Any]:
-    from sim import config as run_config
-
-    return run_config.resolved_dict(base, source=str(base_path or "base"))
-
-
 def _validate_with_schema(runs: Iterable[RunSpec], where: str) -> None:
+    """Validate each (policy, grid point) config with the run-config schema before any run starts."""
     from sim import config as run_config
 
+    seen: set[tuple[str, str]] = set()
     for run in runs:
-        try:
-            run_config.check(run.config, policy=run.policy, source=f"{where} [{run.run_id}]")
-        except UserError as exc:
-            raise UserError(str(exc)) from None
+        if (run.policy, run.grid_label) in seen:
+            continue
+        seen.add((run.policy, run.grid_label))
+        config = run_config.apply_overrides(run.config, {"planner.policy": run.policy, "run.seed": run.seed},
+                                            source=where)
+        run_config.config_from_dict(config, source=f"{where} [{run.run_id}]")
 
 
 # ----------------------------------------------------------------------------- one run (worker side)
