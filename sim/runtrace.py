@@ -1,0 +1,113 @@
+"""What a run leaves to look at: the arrays that the recording and the figures draw.
+
+:class:`RunTrace` is the narrow interface between the closed loop and its viewers
+(:mod:`sim.recording`, :mod:`sim.figures`): sampled states, estimates and covariances on the
+run's sample grid, the executed looks, the planner's per-window records, and the orbits as
+polylines. Everything is nondimensional (LU, TU) as in the kernels; the viewers convert to km
+and seconds. :func:`orbit_paths` samples one period of catalog orbits for the static orbit drawings.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.orbits.catalog import OrbitRecord
+from sim.propagate import propagate
+
+
+@dataclass(frozen=True)
+class OrbitPath:
+    """One orbit drawn as a polyline.
+
+    Attributes:
+        role: ``"observer"`` or ``"target"``; id: table id; label: e.g. ``"L2 Halo Southern"``.
+        family: ``"halo"``, ``"dro"``, ``"dragonfly"`` or another family name.
+        libration_point: ``"L1"``/``"L2"`` for libration point orbits, else None.
+        positions: ``(P, 3)`` positions, LU, rotating frame.
+    """
+
+    role: str
+    id: int
+    label: str
+    family: str
+    libration_point: str | None
+    positions: np.ndarray
+
+
+@dataclass(frozen=True)
+class RunTrace:
+    """A finished run, sampled on its grid ``times`` (length L).
+
+    Attributes:
+        policy: policy id; t0: mission start, TU.
+        times: ``(L,)`` sample times, TU (the measurement times t_k').
+        observer_ids: ``(M,)``; target_ids: ``(N,)``.
+        observer_states: ``(M, L, 6)``; truth, estimate: ``(N, L, 6)``; covariance: ``(N, L, 6, 6)``.
+        info_trace: ``(N, L)`` trace of each target's information at the sample times (nondimensional).
+        look_step: ``(K,)`` sample index of each executed look; look_observer, look_target: ``(K,)`` ids;
+        look_info: ``(K,)`` information of the look (the planner's objective coefficient).
+        window_times: ``(W,)`` planning times, TU; window_status: W strings;
+        window_gap: ``(W,)`` relative MIP gap (NaN when not a MIP); window_wall_s: ``(W,)`` planning wall time, s.
+        orbits: observers' and targets' orbit polylines.
+    """
+
+    policy: str
+    t0: float
+    times: np.ndarray
+    observer_ids: tuple[int, ...]
+    target_ids: tuple[int, ...]
+    observer_states: np.ndarray
+    truth: np.ndarray
+    estimate: np.ndarray
+    covariance: np.ndarray
+    info_trace: np.ndarray
+    look_step: np.ndarray
+    look_observer: np.ndarray
+    look_target: np.ndarray
+    look_info: np.ndarray
+    window_times: np.ndarray
+    window_status: tuple[str, ...]
+    window_gap: np.ndarray
+    window_wall_s: np.ndarray
+    orbits: tuple[OrbitPath, ...]
+
+    def __post_init__(self) -> None:
+        m, n, length = len(self.observer_ids), len(self.target_ids), self.times.size
+        shapes = {
+            "observer_states": (self.observer_states.shape, (m, length, 6)),
+            "truth": (self.truth.shape, (n, length, 6)),
+            "estimate": (self.estimate.shape, (n, length, 6)),
+            "covariance": (self.covariance.shape, (n, length, 6, 6)),
+            "info_trace": (self.info_trace.shape, (n, length)),
+        }
+        for name, (got, want) in shapes.items():
+            if got != want:
+                raise ValueError(f"RunTrace.{name}: shape {got}, expected {want} (M={m}, N={n}, L={length})")
+        k = self.look_step.size
+        for name in ("look_observer", "look_target", "look_info"):
+            if getattr(self, name).shape != (k,):
+                raise ValueError(f"RunTrace.{name}: shape {getattr(self, name).shape}, expected ({k},) like look_step")
+        if k and (self.look_step.min() < 0 or self.look_step.max() >= length):
+            raise ValueError(f"RunTrace.look_step: indices must lie in [0, {length})")
+        w = self.window_times.size
+        if len(self.window_status) != w or self.window_gap.shape != (w,) or self.window_wall_s.shape != (w,):
+            raise ValueError(f"RunTrace.window_*: status, gap and wall time need one entry per window ({w})")
+
+    @property
+    def pos_sigma(self) -> np.ndarray:
+        """``(N, L)`` position 1-sigma sqrt(trace P_rr), LU."""
+        return np.sqrt(np.trace(self.covariance[..., :3, :3], axis1=-2, axis2=-1))
+
+
+def orbit_paths(records: tuple[OrbitRecord, ...], samples: int = 400) -> tuple[OrbitPath, ...]:
+    """One period of each record, ``samples`` points from its phase-0 state (LU)."""
+    paths = []
+    for rec in records:
+        times = np.linspace(0.0, rec.period_tu, samples)
+        traj = propagate(rec.state0, times, 0.0, stm=False)
+        paths.append(
+            OrbitPath(rec.role, rec.id, rec.label, rec.family, rec.libration_point, traj.states[:, :3].copy())
+        )
+    return tuple(paths)
