@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import multiprocessing
+import signal
 import uuid
 from collections.abc import Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
@@ -37,15 +38,31 @@ def run_all(runs: Sequence[RunSpec], runner: str, executor: str = "local", worke
 
 
 def _local(runs: Sequence[RunSpec], runner: str, workers: int) -> Iterator[RunOutcome]:
-    """A ``spawn`` process pool of ``min(workers, len(runs))`` processes."""
+    """A ``spawn`` process pool of ``min(workers, len(runs))`` processes.
+
+    On an interrupt (Ctrl-C, or the consumer stopping early) the queued runs are cancelled and the
+    workers terminated at once, so the runs in flight are the only ones lost.
+    """
     context = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(runs)), mp_context=context)
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(runs)), mp_context=context,
+                               initializer=_ignore_sigint)
     try:
         futures: dict[Future, RunSpec] = {pool.submit(execute_task, runner, run): run for run in runs}
         for future in as_completed(futures):
             yield _outcome(future, futures[future])
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+    except BaseException:
+        # ProcessPoolExecutor has no public terminate before Python 3.14: stop our own workers.
+        processes = list(getattr(pool, "_processes", {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for process in processes:
+            process.terminate()
+        raise
+    pool.shutdown(wait=True)
+
+
+def _ignore_sigint() -> None:
+    """Pool workers leave Ctrl-C to the parent, which cancels and terminates them."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _dask(runs: Sequence[RunSpec], runner: str, workers: int,

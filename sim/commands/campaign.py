@@ -32,7 +32,12 @@ def _handle(args: argparse.Namespace) -> int:
 
     campaign = load_campaign(args.config, output=args.out)
     workers = args.workers if args.workers is not None else len(os.sched_getaffinity(0))
-    result = run_campaign(campaign, executor=args.executor, workers=workers, address=args.address)
+    try:
+        result = run_campaign(campaign, executor=args.executor, workers=workers, address=args.address)
+    except KeyboardInterrupt:
+        print(f"\ncislunar: interrupted; finished runs are kept in {campaign.root}, runs in flight are "
+              f"lost; run the same command again to resume", file=sys.stderr)
+        return 130
     print(f"{result.root}: {result.skipped + result.done}/{result.total} runs finished "
           f"({result.skipped} earlier, {result.done} now), {len(result.failed)} failed")
     for run_id, error in result.failed.items():
