@@ -180,10 +180,27 @@ def coefficient_tensor(
     if phi.shape[:2] != tgt.shape[:2]:
         raise ValueError(f"target_stms must have shape (N, L, 6, 6) = {tgt.shape[:2] + (6, 6)}, got {phi.shape}")
     if not return_matrices:
-        return weighted_information_trace(obs_b, tgt_b, sigma_rad, exposure_tu, left_cauchy_green(phi)[None])
+        return _projected_traces(obs, tgt, left_cauchy_green(phi), sigma_rad, exposure_tu)
     gain = information_gain(obs_b, tgt_b, sigma_rad, exposure_tu)
     mats = np.swapaxes(phi, -1, -2)[None] @ gain @ phi[None]
     return np.trace(mats, axis1=-2, axis2=-1), mats
+
+
+def _projected_traces(
+    obs: np.ndarray,
+    tgt: np.ndarray,
+    cgt: np.ndarray,
+    sigma_rad: float | np.ndarray,
+    exposure_tu: float | np.ndarray,
+) -> np.ndarray:
+    """tr(J C) ``(M, N, L)`` one observer at a time (peak memory O(N L), not O(M N L) temporaries)."""
+    shape = (obs.shape[0],) + tgt.shape[:2]
+    sigma = np.broadcast_to(np.asarray(sigma_rad, dtype=float), shape)
+    dt = np.broadcast_to(np.asarray(exposure_tu, dtype=float), shape)
+    out = np.empty(shape)
+    for i in range(shape[0]):
+        out[i] = weighted_information_trace(obs[i][None], tgt, sigma[i], dt[i], cgt)
+    return out
 
 
 @dataclass(frozen=True)
@@ -295,6 +312,5 @@ def window_information(
         c_proj = np.trace(mats, axis1=-2, axis2=-1)
     else:
         mats = None
-        cgt = left_cauchy_green(phi)[None]
-        c_proj = weighted_information_trace(obs_b, tgt_b, sigma_rad, grid.exposure_tu, cgt)
+        c_proj = _projected_traces(obs_states, tgt_states, left_cauchy_green(phi), sigma_rad, grid.exposure_tu)
     return WindowInformation(grid, obs_states, tgt_states, phi, c_proj, c_meas, mats)

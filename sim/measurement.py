@@ -27,15 +27,32 @@ velocity directions (sigma^-2 dt^4 / (4 r^2)) inherits the error; see :func:`inf
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 ArrayLike = np.ndarray | float
 
 
-def _geometry(
-    observer_state: np.ndarray, target_state: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Line-of-sight quantities: u ``(..., 3)``, 1/r ``(...)``, rho ``(...)``, w ``(..., 3)``, P ``(..., 3, 3)``."""
+@dataclass(frozen=True)
+class _LineOfSight:
+    """Line-of-sight quantities as component lists (structure of arrays over the broadcast shape ``(...)``).
+
+    u[a], w[a]: components of u and w; inv_r = 1/|r|; rho = u.v/|r|; omega2 = |w|^2.
+    """
+
+    u: tuple[np.ndarray, np.ndarray, np.ndarray]
+    w: tuple[np.ndarray, np.ndarray, np.ndarray]
+    inv_r: np.ndarray
+    rho: np.ndarray
+    omega2: np.ndarray
+
+    def proj(self, a: int, b: int) -> np.ndarray:
+        """Entry (a, b) of P = I - u u^T."""
+        return (1.0 if a == b else 0.0) - self.u[a] * self.u[b]
+
+
+def _line_of_sight(observer_state: np.ndarray, target_state: np.ndarray) -> _LineOfSight:
     obs = np.asarray(observer_state, dtype=float)
     tgt = np.asarray(target_state, dtype=float)
     if obs.shape[-1] != 6 or tgt.shape[-1] != 6:
@@ -43,37 +60,33 @@ def _geometry(
             f"observer_state and target_state must end in an axis of 6 (position, velocity); "
             f"got {obs.shape} and {tgt.shape}"
         )
-    rel = tgt - obs
-    r_vec, v_vec = rel[..., :3], rel[..., 3:]
-    rng = np.linalg.norm(r_vec, axis=-1)
-    if np.any(rng <= 0.0):
+    rel = [tgt[..., a] - obs[..., a] for a in range(6)]  # contiguous components over the broadcast shape
+    r2 = rel[0] * rel[0] + rel[1] * rel[1] + rel[2] * rel[2]
+    if np.any(r2 <= 0.0):
         raise ValueError("observer and target positions coincide: the line of sight is undefined")
-    inv_r = 1.0 / rng
-    u = r_vec * inv_r[..., None]
-    v_r = np.sum(u * v_vec, axis=-1)
-    rho = v_r * inv_r
-    w = (v_vec - v_r[..., None] * u) * inv_r[..., None]
-    proj = np.eye(3) - u[..., :, None] * u[..., None, :]
-    return u, inv_r, rho, w, proj
+    inv_r = 1.0 / np.sqrt(r2)
+    u = (rel[0] * inv_r, rel[1] * inv_r, rel[2] * inv_r)
+    v_r = u[0] * rel[3] + u[1] * rel[4] + u[2] * rel[5]
+    w = tuple((rel[3 + a] - v_r * u[a]) * inv_r for a in range(3))
+    omega2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+    return _LineOfSight(u, w, inv_r, v_r * inv_r, omega2)
 
 
 def measure(observer_state: np.ndarray, target_state: np.ndarray) -> np.ndarray:
     """Direction cosine and its rate ``[y, ydot]`` ``(..., 6)`` (rate in 1/TU) of the target seen by the observer."""
-    u, _, _, w, _ = _geometry(observer_state, target_state)
-    return np.concatenate([u, w], axis=-1)
+    los = _line_of_sight(observer_state, target_state)
+    return np.stack(los.u + los.w, axis=-1)
 
 
 def jacobian(observer_state: np.ndarray, target_state: np.ndarray) -> np.ndarray:
     """Analytic Jacobian H = d[y, ydot]/d(target state), ``(..., 6, 6)``; observer state known."""
-    u, inv_r, rho, w, proj = _geometry(observer_state, target_state)
-    h11 = proj * inv_r[..., None, None]
-    wu = w[..., :, None] * u[..., None, :]
-    h21 = -(rho[..., None, None] * proj + wu + np.swapaxes(wu, -1, -2)) * inv_r[..., None, None]
-    shape = np.broadcast_shapes(u.shape[:-1]) + (6, 6)
-    h = np.zeros(shape)
-    h[..., :3, :3] = h11
-    h[..., 3:, :3] = h21
-    h[..., 3:, 3:] = h11
+    los = _line_of_sight(observer_state, target_state)
+    h = np.zeros(los.inv_r.shape + (6, 6))
+    for a in range(3):
+        for b in range(3):
+            p_ab = los.proj(a, b)
+            h[..., a, b] = h[..., 3 + a, 3 + b] = p_ab * los.inv_r
+            h[..., 3 + a, b] = -(los.rho * p_ab + los.w[a] * los.u[b] + los.u[a] * los.w[b]) * los.inv_r
     return h
 
 
@@ -104,25 +117,24 @@ def information_gain(
 
     ``sigma_rad`` and ``exposure_tu`` are scalars or arrays broadcasting against the leading axes.
     """
-    u, inv_r, rho, w, proj = _geometry(observer_state, target_state)
+    los = _line_of_sight(observer_state, target_state)
     s1, s2 = _weights(sigma_rad, exposure_tu)
-    q = inv_r * inv_r
-    a1 = (s1 * q)[..., None, None]
-    a2 = (s2 * q)[..., None, None]
-    rho_ = rho[..., None, None]
-    wu = w[..., :, None] * u[..., None, :]
-    uu = u[..., :, None] * u[..., None, :]
-    ww = w[..., :, None] * w[..., None, :]
-    omega2 = np.sum(w * w, axis=-1)[..., None, None]
-    rho_p = rho_ * proj
-    j11 = a1 * proj + a2 * (rho_ * rho_p + rho_ * (wu + np.swapaxes(wu, -1, -2)) + ww + omega2 * uu)
-    j21 = -a2 * (rho_p + wu)
-    shape = np.broadcast_shapes(j11.shape[:-2], j21.shape[:-2], a2.shape[:-2]) + (6, 6)
-    out = np.empty(shape)
-    out[..., :3, :3] = j11
-    out[..., 3:, :3] = j21
-    out[..., :3, 3:] = np.swapaxes(j21, -1, -2)
-    out[..., 3:, 3:] = a2 * proj
+    q = los.inv_r * los.inv_r
+    a1, a2 = s1 * q, s2 * q
+    a2_rho = a2 * los.rho
+    a2_rho2 = a2_rho * los.rho
+    a2_om2 = a2 * los.omega2
+    out = np.empty(np.broadcast_shapes(q.shape, a2.shape) + (6, 6))
+    u, w = los.u, los.w
+    for a in range(3):
+        for b in range(a, 3):
+            p_ab = los.proj(a, b)
+            j11 = (a1 + a2_rho2) * p_ab + a2_rho * (w[a] * u[b] + u[a] * w[b]) + a2 * w[a] * w[b] + a2_om2 * u[a] * u[b]
+            j22 = a2 * p_ab
+            out[..., a, b] = out[..., b, a] = j11
+            out[..., 3 + a, 3 + b] = out[..., 3 + b, 3 + a] = j22
+        for b in range(3):
+            out[..., 3 + a, b] = out[..., b, 3 + a] = -(a2_rho * los.proj(a, b) + a2 * w[a] * u[b])
     return out
 
 
@@ -130,9 +142,9 @@ def information_trace(
     observer_state: np.ndarray, target_state: np.ndarray, sigma_rad: ArrayLike, exposure_tu: ArrayLike
 ) -> np.ndarray:
     """tr(H^T R^-1 H) ``(...)`` = (2 s1 + s2 (2 + 2 rho^2 + 2 omega^2)) / r^2, without forming matrices."""
-    _, inv_r, rho, w, _ = _geometry(observer_state, target_state)
+    los = _line_of_sight(observer_state, target_state)
     s1, s2 = _weights(sigma_rad, exposure_tu)
-    return 2.0 * (s1 + s2 * (1.0 + rho * rho + np.sum(w * w, axis=-1))) * inv_r * inv_r
+    return 2.0 * (s1 + s2 * (1.0 + los.rho * los.rho + los.omega2)) * los.inv_r * los.inv_r
 
 
 def weighted_information_trace(
@@ -144,28 +156,39 @@ def weighted_information_trace(
 ) -> np.ndarray:
     """tr(H^T R^-1 H C) ``(...)`` for symmetric C ``(..., 6, 6)`` without forming H^T R^-1 H.
 
-    With C = Phi Phi^T this is tr(Phi^T H^T R^-1 H Phi), the projected-information coefficient. It
-    expands the closed form into quadratic forms of the 3x3 blocks of C with u and w (only
-    ``(..., 3)`` intermediates besides C).
+    With C = Phi Phi^T this is tr(Phi^T H^T R^-1 H Phi), the projected-information coefficient. The
+    closed form expands into quadratic forms of the 3x3 blocks of C with u and w:
+    r^2 tr(J C) = (s1 + s2 rho^2) tr(P C11) + s2 (2 rho w.C11 u + w.C11 w + omega^2 u.C11 u)
+                  - 2 s2 (rho tr(P C21) + w.C21 u) + s2 tr(P C22),   tr(P A) = tr A - u.A u,
+    evaluated component-wise (only ``(...)`` intermediates; C may broadcast, e.g. ``(N, L, 6, 6)``
+    against geometry ``(M, N, L)``).
     """
-    u, inv_r, rho, w, _ = _geometry(observer_state, target_state)
+    los = _line_of_sight(observer_state, target_state)
     s1, s2 = _weights(sigma_rad, exposure_tu)
-    c = np.asarray(weight, dtype=float)
-    c11, c21, c22 = c[..., :3, :3], c[..., 3:, :3], c[..., 3:, 3:]
-    c11u = np.einsum("...ab,...b->...a", c11, u)
-    c21u = np.einsum("...ab,...b->...a", c21, u)
-    c22u = np.einsum("...ab,...b->...a", c22, u)
-    u_c11_u = np.sum(u * c11u, axis=-1)
-    tr_p_c11 = np.trace(c11, axis1=-2, axis2=-1) - u_c11_u
-    tr_p_c21 = np.trace(c21, axis1=-2, axis2=-1) - np.sum(u * c21u, axis=-1)
-    tr_p_c22 = np.trace(c22, axis1=-2, axis2=-1) - np.sum(u * c22u, axis=-1)
-    w_c11_w = np.einsum("...a,...ab,...b->...", w, c11, w)
-    omega2 = np.sum(w * w, axis=-1)
-    term11 = s1 * tr_p_c11 + s2 * (
-        rho * rho * tr_p_c11 + 2.0 * rho * np.sum(w * c11u, axis=-1) + w_c11_w + omega2 * u_c11_u
+    c = np.ascontiguousarray(np.moveaxis(np.asarray(weight, dtype=float), (-2, -1), (0, 1)))  # (6, 6, ...)
+    u, w = los.u, los.w
+    c11u = [c[a, 0] * u[0] + c[a, 1] * u[1] + c[a, 2] * u[2] for a in range(3)]
+    c21u = [c[3 + a, 0] * u[0] + c[3 + a, 1] * u[1] + c[3 + a, 2] * u[2] for a in range(3)]
+    u_c11_u = u[0] * c11u[0] + u[1] * c11u[1] + u[2] * c11u[2]
+    w_c11_u = w[0] * c11u[0] + w[1] * c11u[1] + w[2] * c11u[2]
+    u_c21_u = u[0] * c21u[0] + u[1] * c21u[1] + u[2] * c21u[2]
+    w_c21_u = w[0] * c21u[0] + w[1] * c21u[1] + w[2] * c21u[2]
+    w_c11_w = (
+        c[0, 0] * w[0] * w[0] + c[1, 1] * w[1] * w[1] + c[2, 2] * w[2] * w[2]
+        + 2.0 * (c[0, 1] * w[0] * w[1] + c[0, 2] * w[0] * w[2] + c[1, 2] * w[1] * w[2])
     )
-    term21 = -s2 * (rho * tr_p_c21 + np.sum(w * c21u, axis=-1))
-    return (term11 + 2.0 * term21 + s2 * tr_p_c22) * inv_r * inv_r
+    u_c22_u = (
+        c[3, 3] * u[0] * u[0] + c[4, 4] * u[1] * u[1] + c[5, 5] * u[2] * u[2]
+        + 2.0 * (c[3, 4] * u[0] * u[1] + c[3, 5] * u[0] * u[2] + c[4, 5] * u[1] * u[2])
+    )
+    tr_p_c11 = c[0, 0] + c[1, 1] + c[2, 2] - u_c11_u
+    tr_p_c21 = c[3, 0] + c[4, 1] + c[5, 2] - u_c21_u
+    tr_p_c22 = c[3, 3] + c[4, 4] + c[5, 5] - u_c22_u
+    rho = los.rho
+    total = (s1 + s2 * rho * rho) * tr_p_c11 + s2 * (
+        2.0 * rho * (w_c11_u - tr_p_c21) + w_c11_w + los.omega2 * u_c11_u - 2.0 * w_c21_u + tr_p_c22
+    )
+    return total * los.inv_r * los.inv_r
 
 
 def information_eigenvalues(
@@ -181,11 +204,11 @@ def information_eigenvalues(
     Each block has one major eigenvalue in [1, trace] (position-like, close to sigma^-2/r^2) and one
     minor eigenvalue det/major (velocity-like, close to sigma^-2 k / r^2 and sigma^-2 k (1+omega^2) / r^2).
     """
-    _, inv_r, rho, w, _ = _geometry(observer_state, target_state)
+    los = _line_of_sight(observer_state, target_state)
     s1, s2 = _weights(sigma_rad, exposure_tu)
     k = s2 / s1
-    omega2 = np.sum(w * w, axis=-1)
-    scale = s1 * inv_r * inv_r
+    rho, omega2 = los.rho, los.omega2
+    scale = s1 * los.inv_r * los.inv_r
     blocks = []
     for trace, det in (
         (1.0 + k * (1.0 + rho * rho), k),
