@@ -248,3 +248,17 @@ def test_theorem1_bounds_along_orbits() -> None:
     assert th.sigma_max.shape == (3, 4, 60)
     assert_bounds(th)
     assert np.ptp(np.log10(th.cgt_max)) > 1.0  # the deformation really varies along the window
+
+
+def test_theorem1_bounds_on_the_catalog_orbits() -> None:
+    from sim.orbits.catalog import load_catalog
+
+    cat = load_catalog()
+    obs0 = np.stack([o.start_state(0.0) for o in cat.observers])
+    tgt0 = np.stack([t.start_state(0.0) for t in cat.targets])
+    win = window_information(obs0, tgt0, 0.0, 80, 0.02, 0.01, SIGMA, return_matrices=True)  # t_L = 2.4 TU
+    gain = information_gain(win.observer_states[:, None], win.target_states[None], SIGMA, 0.02)
+    th = theorem1(gain, np.broadcast_to(win.backward_stms[None], gain.shape))
+    assert th.sigma_max.shape == (3, 7, 80)
+    assert_bounds(th)
+    np.testing.assert_allclose(th.sigma_max, np.linalg.eigvalsh(win.matrices)[..., -1], rtol=1e-12)
