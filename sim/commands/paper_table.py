@@ -1,0 +1,187 @@
+"""``cislunar paper-table [--config FILE] [--json] [--out DIR]``: the paper's open-loop policy comparison.
+
+Reads the scenario parameters (physical units) from a YAML file (default ``configs/paper-table.yaml``),
+runs :func:`sim.paper_table.run_paper_table`, and writes ``table.md``, ``table.csv``, ``result.json``
+and one allocation figure per policy (``allocation-<policy>.png``) under ``--out`` (default
+``runs/paper-table``), each written atomically. Without ``--json`` the Markdown table goes to stdout;
+with it, exactly one JSON document (solver output is kept off stdout at the file-descriptor level).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+DEFAULT_CONFIG = Path("configs/paper-table.yaml")
+DEFAULT_OUT = Path("runs/paper-table")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``paper-table`` subcommand."""
+    parser = subparsers.add_parser(
+        "paper-table",
+        help="the paper's open-loop comparison of myopic, predictive-max and predictive-maxmin",
+        description="One planning window of the catalog scenario: the paper's four metrics of the Fisher "
+        "information projected to t_L (sum/min trace, max/min sigma_max, nondimensional) per policy, "
+        "as Markdown, CSV, JSON and allocation figures.",
+    )
+    parser.add_argument("--config", default=str(DEFAULT_CONFIG), metavar="FILE",
+                        help=f"scenario parameters, YAML (default {DEFAULT_CONFIG})")
+    parser.add_argument("--json", action="store_true", help="print only the JSON result on stdout")
+    parser.add_argument("--out", default=str(DEFAULT_OUT), metavar="DIR",
+                        help=f"output folder (default {DEFAULT_OUT})")
+    parser.set_defaults(handler=_handle)
+
+
+def load_parameters(path: Path):
+    """Read and validate a paper-table YAML file; UserError with one line naming file and field."""
+    import yaml
+    from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+    from sim.errors import UserError
+    from sim.orbits.catalog import load_catalog
+    from sim.paper_table import PaperTableParameters
+
+    class Schema(BaseModel):
+        model_config = ConfigDict(extra="forbid", frozen=True)
+
+        sigma_arcsec: float = Field(gt=0, description="angle noise 1-sigma, arcsec")
+        exposure_s: float = Field(gt=0, description="exposure dt, s")
+        buffer_s: float = Field(ge=0, description="steering buffer eps, s")
+        steps: int = Field(ge=1, description="decision steps L")
+        t0_tu: float = Field(default=0.0, description="window start, TU")
+        n_min: int = Field(default=2, ge=0, description="minimum looks per target")
+        observers: tuple[int, ...] = Field(default=(1, 2, 3), min_length=1, description="catalog observer ids")
+        targets: tuple[int, ...] = Field(default=(1, 2, 3, 4, 5, 6, 7), min_length=1, description="catalog target ids")
+        time_limit_s: float = Field(default=60.0, gt=0, description="solver time limit, s")
+        mip_rel_gap: float = Field(default=1e-4, ge=0, lt=1, description="relative MIP gap")
+        threads: int = Field(default=1, ge=1, description="HiGHS threads")
+
+        @field_validator("sigma_arcsec", "exposure_s", "buffer_s", "t0_tu", "time_limit_s", "mip_rel_gap")
+        @classmethod
+        def _finite(cls, v: float) -> float:
+            if not math.isfinite(v):
+                raise ValueError("must be a finite number")
+            return v
+
+    source = str(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise UserError(f"{source}: cannot read the config ({exc.strerror}); pass --config FILE") from None
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise UserError(f"{source}: not valid YAML{where}") from None
+    if not isinstance(doc, dict):
+        raise UserError(f"{source}: expected a mapping of parameters (sigma_arcsec, exposure_s, buffer_s, steps, ...)")
+    try:
+        cfg = Schema.model_validate(doc)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        field = ".".join(str(p) for p in err["loc"]) or "(top level)"
+        msg = err["msg"]
+        if err["type"] == "extra_forbidden":
+            msg = f"unknown key; valid keys: {', '.join(Schema.model_fields)}"
+        more = f" (and {len(exc.errors()) - 1} more problem(s))" if len(exc.errors()) > 1 else ""
+        raise UserError(f"{source}: {field}: {msg}{more}".replace("\n", " ")) from None
+    catalog = load_catalog()
+    for role, ids, rows in (("observers", cfg.observers, catalog.observers), ("targets", cfg.targets, catalog.targets)):
+        valid = [r.id for r in rows]
+        bad = [i for i in ids if i not in valid]
+        if bad or len(set(ids)) != len(ids):
+            raise UserError(f"{source}: {role}: ids must be distinct catalog ids from {valid}, got {list(ids)}")
+    return PaperTableParameters(**cfg.model_dump())
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def allocation_figure(result: Any, policy: str, path: Path) -> None:
+    """Observer x time panels, one marker per chosen look at (t_k, target id), log colour = its information."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+    from matplotlib.colors import LogNorm
+
+    out = result.outcome(policy)
+    params = result.parameters
+    times = result.window.grid.decision_times - params.t0_tu
+    chosen = out.schedule.targets()
+    m = chosen.shape[0]
+    positive = out.look_info[np.isfinite(out.look_info) & (out.look_info > 0)]
+    norm = LogNorm(vmin=positive.min(), vmax=positive.max()) if positive.size else None
+    fig, axes = plt.subplots(m, 1, figsize=(9, 1.9 * m + 1.0), sharex=True, squeeze=False)
+    sc = None
+    for i, ax in enumerate(axes[:, 0]):
+        look = chosen[i] >= 0
+        ids = np.array(params.targets)[np.maximum(chosen[i], 0)]
+        sc = ax.scatter(times[look], ids[look], c=out.look_info[i, look], norm=norm, cmap="viridis", s=14, marker="s")
+        ax.set_yticks(list(params.targets))
+        ax.set_ylim(min(params.targets) - 0.6, max(params.targets) + 0.6)
+        ax.set_ylabel(f"observer {params.observers[i]}\ntarget id")
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel(f"time since t0 = {params.t0_tu:g} TU [TU] (t_L = {params.t_l_tu - params.t0_tu:.3f} TU)")
+    when = "at the measurement time" if policy.startswith("myopic") else "projected to t_L"
+    fig.suptitle(f"{policy}: allocation, colour = tr(information) of the chosen look {when}")
+    if sc is not None and norm is not None:
+        fig.colorbar(sc, ax=axes[:, 0].tolist(), label="tr(I) [nondimensional: LU, TU, rad]")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".png")
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=110, format="png")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    finally:
+        plt.close(fig)
+
+
+def _handle(args: argparse.Namespace) -> int:
+    from policies.highs_direct import quiet_stdout
+    from sim.errors import UserError
+    from sim.paper_table import POLICIES, markdown_table, csv_text, run_paper_table
+
+    params = load_parameters(Path(args.config))
+    out_dir = Path(args.out)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"--out {out_dir}: cannot create the folder ({exc.strerror})") from None
+    with quiet_stdout():
+        result = run_paper_table(params)
+        doc = result.to_json()
+        markdown = markdown_table(result)
+        _atomic_write(out_dir / "table.md", markdown.encode())
+        _atomic_write(out_dir / "table.csv", csv_text(result).encode())
+        _atomic_write(out_dir / "result.json", (json.dumps(doc, indent=2) + "\n").encode())
+        for name in POLICIES:
+            allocation_figure(result, name, out_dir / f"allocation-{name}.png")
+    if args.json:
+        sys.stdout.write(json.dumps(doc) + "\n")
+    else:
+        sys.stdout.write(markdown)
+        sys.stdout.write(f"wrote table.md, table.csv, result.json and {len(POLICIES)} figures to {out_dir}\n")
+    warn = [n for n, p in doc["policies"].items() if n != "myopic" and not p["n_min_met"]]
+    if warn:
+        print(f"cislunar: warning: n_min = {params.n_min} not met by {', '.join(warn)}", file=sys.stderr)
+    return 0
