@@ -4,7 +4,8 @@
 (:mod:`sim.recording`, :mod:`sim.figures`): sampled states, estimates and covariances on the
 run's sample grid, the executed looks, the planner's per-window records, and the orbits as
 polylines. Everything is nondimensional (LU, TU) as in the kernels; the viewers convert to km
-and seconds. :func:`orbit_paths` samples one period of catalog orbits for the static orbit drawings.
+and seconds. :func:`orbit_paths` samples one period of catalog orbits for the static orbit drawings;
+:func:`trace_from_loop` builds the trace of a closed-loop run from its world and result.
 """
 
 from __future__ import annotations
@@ -13,8 +14,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.orbits.catalog import OrbitRecord
+from sim.information import backward_stm
+from sim.loop import LoopResult
+from sim.measurement import information_gain
+from sim.orbits.catalog import Catalog, OrbitRecord
 from sim.propagate import propagate
+from sim.world import Spacecraft, World
 
 
 @dataclass(frozen=True)
@@ -45,7 +50,9 @@ class RunTrace:
         times: ``(L,)`` sample times, TU (the measurement times t_k').
         observer_ids: ``(M,)``; target_ids: ``(N,)``.
         observer_states: ``(M, L, 6)``; truth, estimate: ``(N, L, 6)``; covariance: ``(N, L, 6, 6)``.
-        info_trace: ``(N, L)`` trace of each target's information at the sample times (nondimensional).
+        info_trace: ``(N, L)`` trace of the Fisher information of the target's looks executed up to each
+            sample, projected to the mission end along the truth (nondimensional; the last value is the
+            summary's ``info_trace``).
         look_step: ``(K,)`` sample index of each executed look; look_observer, look_target: ``(K,)`` ids;
         look_info: ``(K,)`` information of the look (the planner's objective coefficient).
         window_times: ``(W,)`` planning times, TU; window_status: W strings;
@@ -111,3 +118,74 @@ def orbit_paths(records: tuple[OrbitRecord, ...], samples: int = 400) -> tuple[O
             OrbitPath(rec.role, rec.id, rec.label, rec.family, rec.libration_point, traj.states[:, :3].copy())
         )
     return tuple(paths)
+
+
+def _libration_point(label: str) -> str | None:
+    head = label.split(" ", 1)[0]
+    return head if head in ("L1", "L2") else None
+
+
+def world_orbit_paths(world: World, catalog: Catalog, samples: int = 400) -> tuple[OrbitPath, ...]:
+    """Orbit polylines of a world's spacecraft: one catalog period for catalog orbits (same role, id,
+    family and label), else the nominal start state flown over the mission grid (LU)."""
+    paths = []
+    t0, t_end = world.grid.t0, world.grid.end_time
+    crafts: list[tuple[str, Spacecraft]] = [("observer", c) for c in world.observers]
+    crafts += [("target", c) for c in world.targets]
+    for role, craft in crafts:
+        rows = catalog.observers if role == "observer" else catalog.targets
+        rec = next((r for r in rows if r.id == craft.id and r.family == craft.family and r.label == craft.label), None)
+        if rec is not None:
+            paths.extend(orbit_paths((rec,), samples))
+            continue
+        times = np.linspace(t0, t_end, samples)
+        traj = propagate(craft.state, times, t0, stm=False)
+        lp = _libration_point(craft.label)
+        paths.append(OrbitPath(role, craft.id, craft.label, craft.family, lp, traj.states[:, :3].copy()))
+    return tuple(paths)
+
+
+def cumulative_information_trace(result: LoopResult, world: World) -> np.ndarray:
+    """``(N, K')`` running sum over executed looks of tr(Phi^T H^T R^-1 H Phi), Phi = Phi(t_k', t_f), along the truth."""
+    n, k = len(world.targets), result.steps_done
+    per_step = np.zeros((n, k))
+    i_idx, j_idx, k_idx = np.nonzero(result.allocation)
+    if i_idx.size:
+        phi = backward_stm(world.truth_stms[j_idx, k_idx][:, None], world.truth_end_stm[j_idx])[:, 0]
+        gain = information_gain(
+            world.observer_states[i_idx, k_idx], world.truth_states[j_idx, k_idx], world.sigma_rad[i_idx],
+            world.exposure_tu,
+        )
+        traces = np.trace(np.swapaxes(phi, -1, -2) @ gain @ phi, axis1=-2, axis2=-1)
+        np.add.at(per_step, (j_idx, k_idx), traces)
+    return np.cumsum(per_step, axis=1)
+
+
+def trace_from_loop(world: World, result: LoopResult, policy: str, orbits: tuple[OrbitPath, ...]) -> RunTrace:
+    """The :class:`RunTrace` of a closed-loop run over its ``steps_done`` completed steps (samples at t_k')."""
+    k = result.steps_done
+    obs_ids = np.array([c.id for c in world.observers], dtype=int)
+    tgt_ids = np.array([c.id for c in world.targets], dtype=int)
+    i_idx, j_idx, k_idx = np.nonzero(result.allocation)
+    planner = result.planner
+    return RunTrace(
+        policy=policy,
+        t0=world.grid.t0,
+        times=world.grid.measurement_times[:k],
+        observer_ids=tuple(int(i) for i in obs_ids),
+        target_ids=tuple(int(j) for j in tgt_ids),
+        observer_states=world.observer_states[:, :k],
+        truth=world.truth_states[:, :k],
+        estimate=result.means,
+        covariance=result.covariances,
+        info_trace=cumulative_information_trace(result, world),
+        look_step=k_idx,
+        look_observer=obs_ids[i_idx],
+        look_target=tgt_ids[j_idx],
+        look_info=result.look_information[i_idx, j_idx, k_idx],
+        window_times=np.array([p.t_start for p in planner], dtype=float),
+        window_status=tuple(p.status for p in planner),
+        window_gap=np.array([np.nan if p.gap is None else p.gap for p in planner], dtype=float),
+        window_wall_s=np.array([p.wall_time_s for p in planner], dtype=float),
+        orbits=orbits,
+    )

@@ -1,0 +1,130 @@
+"""Static figures of a run (matplotlib object API on the Agg canvas, PNG).
+
+- :func:`plot_orbits`: the paper's four panels (observers; L2 targets; L1 targets; DRO and
+  Dragonfly), 3-D, km, barycentric rotating frame, Earth and Moon marked.
+- :func:`plot_allocation`: one panel per observer, executed looks as target id against time,
+  coloured by the look's information on a log scale (the paper's allocation figure), plus a colour bar.
+- :func:`plot_uncertainty`: each target's position 1-sigma against time, km, log scale.
+
+:func:`write_figures` saves all three into a run folder.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.colors import LogNorm
+from matplotlib.figure import Figure
+
+from sim.constants import LU_KM, MU, tu_to_days
+from sim.runtrace import OrbitPath, RunTrace
+
+ORBIT_PANELS: tuple[str, ...] = ("Observers", "L2 targets", "L1 targets", "DRO and Dragonfly targets")
+FIGURE_FILES: dict[str, str] = {
+    "orbits": "orbits.png",
+    "allocation": "allocation-{policy}.png",
+    "uncertainty": "uncertainty.png",
+}
+DPI: int = 120
+
+
+def _figure(width: float, height: float) -> Figure:
+    fig = Figure(figsize=(width, height), layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def orbit_panel(path: OrbitPath) -> int:
+    """Index into :data:`ORBIT_PANELS` of an orbit: observers; L2 targets; L1 targets; the rest."""
+    if path.role == "observer":
+        return 0
+    if path.libration_point == "L2":
+        return 1
+    if path.libration_point == "L1":
+        return 2
+    return 3
+
+
+def plot_orbits(paths: tuple[OrbitPath, ...]) -> Figure:
+    """Four 3-D panels of the orbits, km; observers blue, targets red (as in the paper)."""
+    fig = _figure(11.0, 9.5)
+    axes = [fig.add_subplot(2, 2, k + 1, projection="3d") for k in range(len(ORBIT_PANELS))]
+    shades = {"observer": ("tab:blue", "navy", "deepskyblue"), "target": ("tab:red", "darkred", "salmon", "orange")}
+    counts = [0] * len(ORBIT_PANELS)
+    for path in paths:
+        panel = orbit_panel(path)
+        palette = shades["observer" if path.role == "observer" else "target"]
+        colour = palette[counts[panel] % len(palette)]
+        counts[panel] += 1
+        xyz = path.positions * LU_KM
+        axes[panel].plot(xyz[:, 0], xyz[:, 1], xyz[:, 2], color=colour, lw=1.2, label=f"{path.id}: {path.label}")
+    for ax, title, count in zip(axes, ORBIT_PANELS, counts):
+        ax.scatter([-MU * LU_KM], [0.0], [0.0], color="tab:blue", s=30, marker="o", label="Earth")
+        ax.scatter([(1.0 - MU) * LU_KM], [0.0], [0.0], color="0.4", s=12, marker="o", label="Moon")
+        ax.set_xlabel("x, km")
+        ax.set_ylabel("y, km")
+        ax.set_zlabel("z, km")
+        ax.set_title(title if count else f"{title} (none)")
+        ax.legend(fontsize=7, loc="upper left")
+        ax.ticklabel_format(style="sci", scilimits=(0, 0))
+    return fig
+
+
+def plot_allocation(trace: RunTrace) -> Figure:
+    """One panel per observer: executed looks (target id vs time, days), colour = information (log)."""
+    m = len(trace.observer_ids)
+    fig = _figure(10.0, 1.2 + 1.6 * m)
+    axes = fig.subplots(m, 1, sharex=True, squeeze=False)[:, 0]
+    info = np.asarray(trace.look_info, dtype=float)
+    positive = info[info > 0]
+    lo, hi = (positive.min(), positive.max()) if positive.size else (1.0, 10.0)
+    norm = LogNorm(vmin=lo, vmax=max(hi, lo * 10.0))
+    look_days = tu_to_days(trace.times[trace.look_step] - trace.t0)
+    scatter = None
+    for ax, obs in zip(axes, trace.observer_ids):
+        mine = (trace.look_observer == obs) & (info > 0)
+        scatter = ax.scatter(
+            look_days[mine], trace.look_target[mine], c=info[mine], norm=norm, cmap="viridis", s=10, marker="s"
+        )
+        ax.set_yticks(list(trace.target_ids))
+        ax.set_ylim(min(trace.target_ids) - 0.5, max(trace.target_ids) + 0.5)
+        ax.set_ylabel(f"observer {obs}\ntarget id")
+        ax.grid(True, axis="y", alpha=0.3)
+    axes[-1].set_xlabel("mission time, days")
+    axes[0].set_title(f"Allocation, policy {trace.policy}")
+    if scatter is not None:
+        fig.colorbar(scatter, ax=list(axes), label="information of the look (nondimensional)")
+    return fig
+
+
+def plot_uncertainty(trace: RunTrace) -> Figure:
+    """Position 1-sigma sqrt(trace P_rr) of each target against time: one panel, km, log y."""
+    fig = _figure(8.0, 4.5)
+    ax = fig.add_subplot()
+    days = tu_to_days(trace.times - trace.t0)
+    for j, sigma in zip(trace.target_ids, trace.pos_sigma * LU_KM):
+        ax.semilogy(days, sigma, lw=1.2, label=f"target {j}")
+    ax.set_xlabel("mission time, days")
+    ax.set_ylabel("position 1-sigma, km")
+    ax.set_title(f"Position uncertainty, policy {trace.policy}")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8, ncol=2)
+    return fig
+
+
+def write_figures(run_dir: str | Path, trace: RunTrace) -> dict[str, Path]:
+    """Save the orbits, allocation and uncertainty PNGs into ``run_dir``; returns name -> path."""
+    folder = Path(run_dir)
+    figures = {
+        "orbits": plot_orbits(trace.orbits),
+        "allocation": plot_allocation(trace),
+        "uncertainty": plot_uncertainty(trace),
+    }
+    written = {}
+    for name, fig in figures.items():
+        path = folder / FIGURE_FILES[name].format(policy=trace.policy)
+        fig.savefig(path, dpi=DPI)
+        written[name] = path
+    return written
