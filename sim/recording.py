@@ -158,10 +158,14 @@ def _log_looks(rec: rr.RecordingStream, trace: RunTrace, index: rr.TimeColumn) -
 
 
 def write_recording(path: str | Path, trace: RunTrace) -> Path:
-    """Write ``trace`` to the ``.rrd`` file ``path`` (offline, no viewer) with the default blueprint."""
+    """Write ``trace`` to the ``.rrd`` file ``path`` (offline, no viewer) with the default blueprint.
+
+    The file appears complete or not at all (written beside ``path`` as ``.part``, then renamed).
+    """
     out = Path(path)
+    partial = out.with_name(out.name + ".part")
     rec = rr.RecordingStream(APP_ID, recording_id=f"{out.parent.name}/{out.stem}")
-    rec.save(out, default_blueprint=blueprint(trace))
+    rec.save(partial, default_blueprint=blueprint(trace))
     index = _time_index(trace.times, trace.t0)
     _log_static(rec, trace)
     for k, i in enumerate(trace.observer_ids):
@@ -191,4 +195,5 @@ def write_recording(path: str | Path, trace: RunTrace) -> Path:
     rec.send_columns("planner/status", indexes=[windows], columns=rr.TextLog.columns(text=list(trace.window_status)))
     rec.flush()
     rec.disconnect()
+    partial.replace(out)
     return out

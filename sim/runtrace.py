@@ -11,15 +11,18 @@ and seconds. :func:`orbit_paths` samples one period of catalog orbits for the st
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from sim.information import backward_stm
-from sim.loop import LoopResult
 from sim.measurement import information_gain
 from sim.orbits.catalog import Catalog, OrbitRecord
 from sim.propagate import propagate
 from sim.world import Spacecraft, World
+
+if TYPE_CHECKING:
+    from sim.loop import LoopResult
 
 
 @dataclass(frozen=True)

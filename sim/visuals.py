@@ -1,0 +1,49 @@
+"""The viewable outputs of a run folder: ``recording.rrd`` (rerun) and the PNG figures.
+
+:func:`write_run_visuals` is what the run writer calls after a closed-loop run; rerun is imported
+only when the recording is on.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from sim.figures import write_figures
+from sim.orbits.catalog import load_catalog
+from sim.runtrace import RunTrace, trace_from_loop, world_orbit_paths
+from sim.world import World
+
+if TYPE_CHECKING:
+    from sim.loop import LoopResult
+
+RECORDING_FILE: str = "recording.rrd"
+
+
+def run_trace(world: World, loop: LoopResult, policy: str) -> RunTrace:
+    """The :class:`RunTrace` of a finished run, with its orbits drawn from the catalog where they come from it."""
+    return trace_from_loop(world, loop, policy, world_orbit_paths(world, load_catalog()))
+
+
+def write_run_visuals(
+    out: Path, world: World, loop: LoopResult, policy: str, *, recording: bool = True, figures: bool = True
+) -> dict[str, float]:
+    """Write ``out/recording.rrd`` and/or the figures; returns wall times ``{"recording_s", "figures_s"}``."""
+    timings: dict[str, float] = {}
+    if not (recording or figures) or loop.steps_done == 0:
+        return timings
+    tic = time.perf_counter()
+    trace = run_trace(world, loop, policy)
+    build_s = time.perf_counter() - tic
+    if recording:
+        from sim.recording import write_recording
+
+        tic = time.perf_counter()
+        write_recording(Path(out) / RECORDING_FILE, trace)
+        timings["recording_s"] = build_s + time.perf_counter() - tic
+    if figures:
+        tic = time.perf_counter()
+        write_figures(out, trace)
+        timings["figures_s"] = time.perf_counter() - tic + (0.0 if recording else build_s)
+    return timings
