@@ -363,10 +363,10 @@ def _valid_keys(loc: tuple) -> list[str]:
 
 
 def execute_run(config: dict[str, Any], seed: int, policy: str, out_dir: Path) -> dict[str, Any]:
-    """Run one closed-loop simulation (issue 5) into ``out_dir``; returns its summary."""
-    from sim import loop
+    """Run one closed-loop simulation (:func:`sim.api.execute_run`) into ``out_dir``; returns its summary."""
+    from sim import api
 
-    return loop.execute_run(config, seed, policy, out_dir)
+    return api.execute_run(config, seed, policy, out_dir)
 
 
 def _validate_with_schema(runs: Iterable[RunSpec], where: str) -> None:

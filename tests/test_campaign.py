@@ -191,3 +191,39 @@ def test_killed_campaign_resumes_without_redoing_runs(tmp_path: Path) -> None:
     assert {r["status"] for r in index_rows(out)} == {"done"}
     for p in out.glob("*/*.json"):
         json.loads(p.read_text())
+
+
+# ----------------------------------------------------------------------------- the real simulator
+
+
+def test_tiny_real_campaign_is_executor_independent_and_replayable(tmp_path: Path) -> None:
+    """Two cheap policies x 2 seeds of a short paper scenario: local == Dask, and a run replays alone."""
+    from sim.api import execute_run
+    from sim.compare import compare
+
+    doc = {"name": "tiny", "base": str(ROOT / "configs" / "paper.yaml"), "seed": 11,
+           "overrides": {"run.duration_days": 0.0625, "planner.window_steps": 10,
+                         "planner.execute_steps": 5},
+           "sweep": {"policies": ["myopic", "predictive-max"], "seeds": 2}}
+    path = tmp_path / "tiny.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    # One worker each: every worker pays the simulator's imports once (seconds); 2 workers are
+    # exercised with the fake runner above.
+    local = run_campaign(load_campaign(path, output=tmp_path / "local"), "local", 1,
+                         stream=open(os.devnull, "w"))
+    dask = run_campaign(load_campaign(path, output=tmp_path / "dask"), "dask", 1,
+                        stream=open(os.devnull, "w"))
+    assert local.done == dask.done == 4 and not local.failed and not dask.failed
+    assert summaries(tmp_path / "local") == summaries(tmp_path / "dask")
+    # Paired draws: both policies of one seed index start from the same truth error (same seed).
+    seeds = {r["run_id"]: r["seed"] for r in index_rows(tmp_path / "local")}
+    assert seeds["myopic__s001"] == seeds["predictive-max__s001"] != seeds["myopic__s000"]
+    folder = tmp_path / "local" / "predictive-max__s001"
+    record = json.loads((folder / "run.json").read_text())
+    replay = tmp_path / "replay"
+    replay.mkdir()
+    summary = execute_run(yaml.safe_load((folder / "run-config.yaml").read_text()), record["seed"],
+                          record["policy"], replay)
+    assert summary == json.loads((folder / "summary.json").read_text())
+    report = compare(tmp_path / "local", baseline="myopic")
+    assert "worst-sigma-bands.png" in {p.name for p in report.files}
