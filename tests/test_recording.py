@@ -120,3 +120,38 @@ def test_display_detection() -> None:
     assert view_cmd.has_display({"DISPLAY": ":0"}, "linux")
     assert view_cmd.has_display({"WAYLAND_DISPLAY": "wayland-0"}, "linux")
     assert view_cmd.has_display({}, "darwin")
+
+
+def test_recording_of_a_real_tiny_run(tmp_path: Path) -> None:
+    from sim.api import load_config, run
+    from sim.visuals import RECORDING_FILE, run_trace, write_run_visuals
+
+    config = load_config(
+        "configs/paper.yaml",
+        overrides={
+            "run.duration_days": 1.0,
+            "scenario.observers": [1, 3],
+            "scenario.targets": [2, 6],
+            "planner.policy": "myopic",
+            "planner.window_steps": 40,
+            "planner.execute_steps": 40,
+        },
+    )
+    result = run(config)
+    world, loop = result.scenario.world, result.loop
+    trace = run_trace(world, loop, "myopic")
+    assert trace.look_step.size == int(loop.allocation.sum()) > 0
+    for j, tid in enumerate(trace.target_ids):  # the series ends at the summary's info_trace
+        np.testing.assert_allclose(trace.info_trace[j, -1], result.summary["targets"][str(tid)]["info_trace"], rtol=1e-10)
+    timings = write_run_visuals(tmp_path, world, loop, "myopic")
+    assert set(timings) == {"recording_s", "figures_s"}
+    rrd = tmp_path / RECORDING_FILE
+    home = tmp_path / "home"
+    home.mkdir()
+    assert rerun_cli(["rrd", "verify", str(rrd)], home).returncode == 0
+    rows = recorded_rows(rrd, home)
+    k, w = loop.steps_done, len(loop.planner)
+    assert k == 240 and w == 6
+    assert rows["world/targets/6/covariance"] == k and rows["world/looks"] == k and rows["planner/gap"] == w
+    assert dict(rows) == {path: (count or 1) for path, count in entity_paths(trace).items()}
+    assert {p.name for p in tmp_path.iterdir()} >= {"recording.rrd", "orbits.png", "allocation-myopic.png", "uncertainty.png"}
