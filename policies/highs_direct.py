@@ -197,9 +197,10 @@ def solve_program(
     ``start`` is handed over with ``setSolution`` as the MIP's first incumbent.
     """
     t0 = time.perf_counter()
-    h = highspy.Highs()
-    h.setOptionValue("output_flag", False)
-    h.setOptionValue("log_to_console", False)
+    with quiet_stdout():
+        h = highspy.Highs()
+        h.setOptionValue("output_flag", False)
+        h.setOptionValue("log_to_console", False)
     h.setOptionValue("time_limit", max(float(time_limit_s), 1e-3))
     h.setOptionValue("mip_rel_gap", float(mip_rel_gap))
     h.setOptionValue("threads", int(threads))
@@ -229,16 +230,19 @@ def solve_program(
             sol.col_value = list(start)
             sol.value_valid = True
             h.setSolution(sol)
-        h.run()
+        # HiGHS refuses to run when another instance set up its thread pool with another size
+        h.resetGlobalScheduler(True)
+        ran = h.run() != highspy.HighsStatus.kError
     status = h.modelStatusToString(h.getModelStatus())
     info = h.getInfo()
-    has_x = info.primal_solution_status == 2
+    settled = ran and status in ("Optimal", "Time limit reached", "Interrupted by user")
+    has_x = settled and info.primal_solution_status == 2
     x = np.array(h.getSolution().col_value) if has_x else None
     objective = float(info.objective_function_value) if has_x else None
     if relax:
-        bound = objective if status == "Optimal" else -np.inf
+        bound = objective if status == "Optimal" and objective is not None else -np.inf
     else:
-        bound = float(info.mip_dual_bound)
+        bound = float(info.mip_dual_bound) if settled else -np.inf
         if not np.isfinite(bound):
             bound = -np.inf
     return HighsResult(x, objective, bound, status, status == "Time limit reached", time.perf_counter() - t0)

@@ -178,6 +178,9 @@ def solve(
     opt.set_instance(model)
     if start is not None:
         _hand_over_start(opt, model, start)
+    highs = getattr(opt, "_solver_model", None)
+    if highs is not None:
+        highs.resetGlobalScheduler(True)
     res = opt.solve(model)
     termination = res.termination_condition.name
     objective = res.incumbent_objective

@@ -123,18 +123,33 @@ def assign_with_minimum_looks(
     have = np.bincount(base[(base >= 0) & counted], minlength=n)
     if np.all(have >= n_min):
         return assign
-    cols = np.nonzero(counted & allowed.any(axis=1))[0]
-    loss = base_val[cols, None] - weights[cols]
-    keep = base[cols, None] == np.arange(n)[None, :]
+    # Only targets that can end below n_min need demand rows: every change of the optimal schedule
+    # is a designation for such a target, so a target with >= n_min + n_min * |at_risk| looks is safe.
+    at_risk = have < n_min
+    while True:
+        grown = have < n_min * (1 + int(at_risk.sum()))
+        if np.array_equal(grown, at_risk):
+            break
+        at_risk = grown
+    risky = np.nonzero(at_risk)[0]
+    rows = n_min * risky.size
+    usable = np.nonzero(counted & allowed.any(axis=1))[0]
+    loss = base_val[usable, None] - weights[usable][:, risky]
+    keep = base[usable, None] == risky[None, :]
     loss = np.where(keep, 0.0, np.maximum(loss, 0.0) + change_cost)
-    loss = np.where(allowed[cols], loss, np.inf)
-    rows = n * n_min
-    penalty = float(rows) * (1.0 + change_cost) + 1.0 + float(np.max(loss[np.isfinite(loss)], initial=0.0)) * rows
-    cost = np.empty((rows, cols.size + rows))
-    cost[:, : cols.size] = np.repeat(loss.T, n_min, axis=0)
-    cost[:, cols.size :] = penalty
+    loss = np.where(allowed[usable][:, risky], loss, np.inf)
+    # a target's designated slots lie among its `rows` cheapest ones (exchange argument)
+    if usable.size > rows:
+        top = np.argpartition(loss, rows - 1, axis=0)[:rows]
+        pick = np.unique(top)
+        usable, loss = usable[pick], loss[pick]
+    finite = loss[np.isfinite(loss)]
+    penalty = float(rows) * (float(finite.max(initial=0.0)) + 1.0) + 1.0
+    cost = np.empty((rows, usable.size + rows))
+    cost[:, : usable.size] = np.repeat(loss.T, n_min, axis=0)
+    cost[:, usable.size :] = penalty
     row_ind, col_ind = linear_sum_assignment(cost)
-    target = row_ind // n_min
-    real = col_ind < cols.size
-    assign[cols[col_ind[real]]] = target[real]
+    target = risky[row_ind // n_min]
+    real = col_ind < usable.size
+    assign[usable[col_ind[real]]] = target[real]
     return assign

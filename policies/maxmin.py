@@ -1,0 +1,407 @@
+"""Predictive max-min tasking: maximise min_j (prior_j + sum_{i,k} u_ijk tr(I_ij(t_eval, t_k'))).
+
+Same constraints as max-trace. HiGHS alone is slow on this MILP beyond small sizes, so the solve is:
+
+1. A certified upper bound by column generation on the Lagrangian dual (Dantzig-Wolfe over whole
+   schedules): for target weights ``lam`` on the simplex, ``lam . prior + max_u sum_j lam_j info_j(u)``
+   bounds the max-min value; the inner maximisation is the max-trace problem with weights
+   ``lam_j c_sj``, solved exactly by :func:`policies.slots.assign_with_minimum_looks`. The master LP
+   (highspy) mixes the schedules found and gives the next ``lam``; Wentges smoothing towards the best
+   bound's ``lam`` stabilises it. The best bound converges to the LP-relaxation bound.
+2. An incumbent: the master's mixture rounded slot by slot to its largest fraction, repaired to the
+   minimum looks, then local search (moves of one slot to the poorest target, and swaps of a slot of
+   the poorest target for a slot of another target) until no move raises the poorest target. The
+   previous window's schedule (``ctx.warm_start``) is a starting column and incumbent.
+3. When the certified gap is still above ``mip_rel_gap``: the MILP by HiGHS (direct sparse path, or
+   the Pyomo model) with the incumbent handed over by ``setSolution`` and the remaining time; the
+   final bound is the smaller of the column-generation and MIP bounds. The Pyomo path always solves
+   the Pyomo model (the heuristics only give it a start).
+
+Without slew conflicts the inner problem is exact; with them it ignores them (a valid, looser bound)
+and the local search keeps every move slew-feasible (swaps are then skipped).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+
+import highspy
+import numpy as np
+
+from policies.base import PlanningContext, Schedule
+from policies.highs_direct import allocation_from, build_program, quiet_stdout, solve_program, start_vector
+from policies.maxtrace import check_options, missing_looks, use_pyomo
+from policies.myopic import greedy_allocation, repair_min_looks
+from policies.result import finish, objective_value
+from policies.slots import SlotData, assign_with_minimum_looks, assignment_value, slot_data, to_allocation, to_assignment
+
+
+def _info(data: SlotData, assign: np.ndarray) -> np.ndarray:
+    """Scaled per-target information, prior included, ``(N,)``."""
+    busy = assign >= 0
+    return data.prior + np.bincount(assign[busy], weights=assignment_value(data.c, assign)[busy], minlength=data.c.shape[1])
+
+
+def _counted_looks(data: SlotData, assign: np.ndarray) -> np.ndarray:
+    sel = (assign >= 0) & data.counted
+    return np.bincount(assign[sel], minlength=data.c.shape[1])
+
+
+class _Master:
+    """The column-generation master LP: max z s.t. z <= sum_q w_q V_jq, sum_q w_q = 1, w >= 0."""
+
+    def __init__(self, n: int) -> None:
+        self.n = n
+        with quiet_stdout():
+            self.h = highspy.Highs()
+            self.h.setOptionValue("output_flag", False)
+            self.h.setOptionValue("log_to_console", False)
+        inf = highspy.kHighsInf
+        self.h.addRows(n, np.full(n, -inf), np.zeros(n), 0, np.array([], np.int32), np.array([], np.int32), np.array([]))
+        self.h.addRows(1, np.array([1.0]), np.array([1.0]), 0, np.array([], np.int32), np.array([], np.int32), np.array([]))
+        self.h.addCol(-1.0, -inf, inf, n, np.arange(n, dtype=np.int32), np.ones(n))
+        self.columns: list[np.ndarray] = []
+
+    def add(self, values: np.ndarray, assign: np.ndarray) -> None:
+        idx = np.arange(self.n + 1, dtype=np.int32)
+        self.h.addCol(0.0, 0.0, highspy.kHighsInf, self.n + 1, idx, np.append(-values, 1.0))
+        self.columns.append(assign)
+
+    def solve(self) -> tuple[float, np.ndarray, np.ndarray]:
+        """(master value z, duals lam on the simplex (N,), column weights (Q,))."""
+        with quiet_stdout():
+            self.h.resetGlobalScheduler(True)
+            self.h.run()
+        sol = self.h.getSolution()
+        z = -self.h.getInfo().objective_function_value
+        lam = np.maximum(-np.array(sol.row_dual[: self.n]), 0.0)
+        total = lam.sum()
+        lam = lam / total if total > 0 else np.full(self.n, 1.0 / self.n)
+        return z, lam, np.maximum(np.array(sol.col_value[1:]), 0.0)
+
+
+@dataclass
+class _Search:
+    """State of the heuristic solve (scaled units)."""
+
+    data: SlotData
+    conf: np.ndarray | None
+    deadline: float
+    bound: float = np.inf
+    best_lam: np.ndarray | None = None
+    incumbent: np.ndarray | None = None
+    value: float = -np.inf
+    missing: int | None = None
+    iterations: int = 0
+
+    def price(self, lam: np.ndarray) -> tuple[np.ndarray, float]:
+        """Best schedule for weights ``lam`` and the Lagrangian bound it certifies."""
+        d = self.data
+        weights = d.c * lam[None, :]
+        # with slew conflicts the inner problem drops the minimum looks too, so it stays a relaxation
+        n_min = d.n_min if self.conf is None else 0
+        assign = assign_with_minimum_looks(weights, d.allowed, d.counted, n_min)
+        value = float(lam @ d.prior + assignment_value(weights, assign).sum())
+        if value < self.bound:
+            self.bound, self.best_lam = value, lam
+        return assign, value
+
+    def offer(self, assign: np.ndarray) -> None:
+        """Keep ``assign`` if it has the fewest missing looks and a larger minimum."""
+        miss = int(np.maximum(self.data.n_min - _counted_looks(self.data, assign), 0).sum())
+        value = float(_info(self.data, assign).min())
+        if self.missing is None or miss < self.missing or (miss == self.missing and value > self.value):
+            self.incumbent, self.value, self.missing = assign.copy(), value, miss
+
+    def gap(self) -> float:
+        if not np.isfinite(self.bound) or self.incumbent is None:
+            return np.inf
+        return max(self.bound - self.value, 0.0) / max(abs(self.bound), 1e-300)
+
+
+def _slew_ok(assign2d: np.ndarray, obs: np.ndarray, step: np.ndarray, target: np.ndarray, conf: np.ndarray) -> np.ndarray:
+    """Whether putting ``target`` in slots (obs, step) conflicts with neither neighbour, ``(n,)`` bool."""
+    l_steps = assign2d.shape[1]
+    ok = np.ones(obs.shape, bool)
+    has_prev = step > 0
+    prev = np.where(has_prev, assign2d[obs, np.maximum(step - 1, 0)], -1)
+    chk = has_prev & (prev >= 0)
+    ok[chk] &= ~conf[obs[chk], step[chk] - 1, prev[chk], target[chk]]
+    has_next = step + 1 < l_steps
+    nxt = np.where(has_next, assign2d[obs, np.minimum(step + 1, l_steps - 1)], -1)
+    chk = has_next & (nxt >= 0)
+    ok[chk] &= ~conf[obs[chk], step[chk], target[chk], nxt[chk]]
+    return ok
+
+
+_RINS_SHARE = 0.5
+"""Share of the remaining heuristic time given to the neighbourhood MILP."""
+
+_SWAP_POOL = 64
+"""Swaps considered per step: the poorest target's weakest slots x the slots where it is strongest."""
+
+
+def local_search(data: SlotData, assign: np.ndarray, conf: np.ndarray | None, deadline: float, stop_value: float = np.inf) -> np.ndarray:
+    """Raise the poorest target by moves and swaps that keep the counted looks >= n_min where they are.
+
+    Every accepted move or swap strictly improves the sorted vector of target values
+    lexicographically, so the search terminates. Stops early at ``deadline`` or once the poorest
+    target reaches ``stop_value`` (scaled).
+    """
+    c, allowed, counted, n_min = data.c, data.allowed, data.counted, data.n_min
+    m, n, l_steps = data.shape
+    assign = assign.copy()
+    v = _info(data, assign)
+    looks = _counted_looks(data, assign)
+    slots = np.arange(assign.size)
+    while time.perf_counter() < deadline:
+        j = int(v.argmin())
+        if v[j] >= stop_value:
+            break
+        # moves: one slot to j
+        cand = np.nonzero(allowed[:, j] & (assign != j))[0]
+        cur = assign[cand]
+        idle = cur < 0
+        curc = np.where(idle, 0, cur)
+        loss = np.where(idle, 0.0, c[cand, curc])
+        keeps = idle | ~counted[cand] | (looks[curc] > n_min)
+        if conf is not None:
+            keeps &= _slew_ok(assign.reshape(m, l_steps), cand // l_steps, cand % l_steps, np.full(cand.size, j), conf)
+        score = np.minimum(v[j] + c[cand, j], np.where(idle, np.inf, v[curc] - loss))
+        score = np.where(keeps, score, -np.inf)
+        if cand.size and score.max() > v[j] * (1 + 1e-12):
+            b = int(score.argmax())
+            s, old = int(cand[b]), int(cur[b])
+            if old >= 0:
+                v[old] -= c[s, old]
+                looks[old] -= int(counted[s])
+            assign[s] = j
+            v[j] += c[s, j]
+            looks[j] += int(counted[s])
+            continue
+        if conf is not None:
+            break
+        # swaps: a slot s of another target j2 goes to j, a slot s2 of j goes to j2
+        mine = slots[assign == j]
+        other = cand[~idle]
+        if mine.size == 0 or other.size == 0:
+            break
+        # the useful swaps give away j's weakest slots for the slots where j is strongest
+        if mine.size > _SWAP_POOL:
+            mine = mine[np.argpartition(c[mine, j], _SWAP_POOL - 1)[:_SWAP_POOL]]
+        if other.size > _SWAP_POOL:
+            other = other[np.argpartition(-c[other, j], _SWAP_POOL - 1)[:_SWAP_POOL]]
+        j2 = assign[other]
+        gain_j = c[other, j][:, None] - c[mine, j][None, :]
+        new_j2 = (v[j2] - c[other, j2])[:, None] + c[mine[None, :], j2[:, None]]
+        ok = allowed[mine[None, :], j2[:, None]]
+        d_cnt = counted[other].astype(np.int64)[:, None] - counted[mine].astype(np.int64)[None, :]
+        ok &= (d_cnt >= 0) | (looks[j] + d_cnt >= n_min)
+        ok &= (d_cnt <= 0) | (looks[j2][:, None] - d_cnt >= n_min)
+        score = np.where(ok, np.minimum(v[j] + gain_j, new_j2), -np.inf)
+        if score.max() <= v[j] * (1 + 1e-12):
+            break
+        a, b = np.unravel_index(int(score.argmax()), score.shape)
+        s, s2, k2 = int(other[a]), int(mine[b]), int(j2[a])
+        v[j] += c[s, j] - c[s2, j]
+        v[k2] += c[s2, k2] - c[s, k2]
+        looks[j] += int(counted[s]) - int(counted[s2])
+        looks[k2] += int(counted[s2]) - int(counted[s])
+        assign[s], assign[s2] = j, k2
+    return assign
+
+
+def _mixture(columns: list[np.ndarray], weights: np.ndarray, data: SlotData) -> np.ndarray:
+    """Fraction of each (slot, target) in the master's mixture of schedules, ``(S, N)``."""
+    s_count, n = data.c.shape
+    frac = np.zeros((s_count, n))
+    rows = np.arange(s_count)
+    for w, assign in zip(weights, columns):
+        if w > 1e-12:
+            busy = assign >= 0
+            frac[rows[busy], assign[busy]] += w
+    return frac
+
+
+def _neighbourhood_mip(ctx: PlanningContext, frac: np.ndarray, incumbent: np.ndarray, deadline: float, gap: float) -> np.ndarray | None:
+    """Relaxation-induced neighbourhood: the MILP restricted to the looks used by the master's mixture
+    or by the incumbent (started from the incumbent); returns its best assignment or None."""
+    m, n, l_steps = ctx.shape
+    inc = incumbent.reshape(m, l_steps)
+    used = frac.reshape(m, l_steps, n).transpose(0, 2, 1) > 1e-9
+    used |= to_allocation(incumbent, ctx.shape)
+    sub = dataclasses.replace(ctx, allowed=ctx.allowed & used, warm_start=None)
+    sub_data = slot_data(sub)
+    program = build_program(sub, sub_data, maxmin=True)
+    res = solve_program(
+        program, time_limit_s=deadline - time.perf_counter(), mip_rel_gap=gap, threads=1,
+        start=start_vector(program, to_allocation(inc.reshape(-1), ctx.shape), sub_data),
+    )
+    if res.x is None:
+        return None
+    return to_assignment(allocation_from(program, res.x, ctx.shape))
+
+
+def _round(columns: list[np.ndarray], weights: np.ndarray, data: SlotData) -> np.ndarray:
+    """Each slot to the target with the largest weight in the master's mixture (ties: larger c)."""
+    frac = _mixture(columns, weights, data) + 1e-9 * data.c
+    out = np.where(data.allowed, frac, -np.inf).argmax(axis=1)
+    return np.where(data.allowed.any(axis=1) & (frac.max(axis=1) > 0.5), out, -1)
+
+
+def _heuristic_solve(ctx: PlanningContext, data: SlotData, target_gap: float, deadline: float) -> _Search:
+    """Column generation bound + rounding, repair and local search (see the module docstring)."""
+    n = data.c.shape[1]
+    conf = ctx.conflicts()
+    search = _Search(data, conf, deadline)
+    master = _Master(n)
+    seen: set[bytes] = set()
+
+    def add(assign: np.ndarray) -> None:
+        key = assign.tobytes()
+        if key not in seen:
+            seen.add(key)
+            master.add(_info(data, assign), assign)
+
+    def improve(start: np.ndarray, lam: np.ndarray) -> None:
+        if conf is None:
+            repaired = assign_with_minimum_looks(
+                data.c * lam[None, :] + 1e-12, data.allowed, data.counted, data.n_min, base=start, change_cost=1e-12
+            )
+        else:
+            # slew-feasible start: greedy in time, preferring the start's targets, then a greedy repair
+            m, n_t, l_steps = data.shape
+            pref = data.c * lam[None, :] + 2.0 * (start[:, None] == np.arange(n_t)[None, :])
+            scores = pref.reshape(m, l_steps, n_t).transpose(0, 2, 1)
+            alloc = repair_min_looks(greedy_allocation(ctx, scores), ctx, coefficients=scores)
+            repaired = to_assignment(alloc)
+        search.offer(local_search(data, repaired, conf, deadline, stop_value=search.bound * (1 - target_gap / 2)))
+
+    lam = np.full(n, 1.0 / n)
+    assign, _ = search.price(lam)
+    add(assign)
+    if ctx.warm_start is not None:
+        warm = to_assignment(ctx.warm_start)
+        warm = np.where((warm >= 0) & data.allowed[np.arange(warm.size), np.maximum(warm, 0)], warm, -1)
+        improve(warm, lam)
+        add(search.incumbent)
+    improve(assign, lam)
+    alpha = 0.7
+    polished_at = np.inf
+    while time.perf_counter() < deadline:
+        z, lam_m, w = master.solve()
+        search.iterations += 1
+        cg_gap = (search.bound - z) / max(abs(search.bound), 1e-300)
+        converged = cg_gap <= max(1e-9, target_gap * 1e-2)
+        if converged or cg_gap <= polished_at / 3:
+            improve(_round(master.columns, w, data), lam_m)
+            polished_at = cg_gap
+            if converged:
+                if search.gap() > target_gap and conf is None and time.perf_counter() < deadline:
+                    budget = min(deadline, time.perf_counter() + _RINS_SHARE * (deadline - time.perf_counter()))
+                    found = _neighbourhood_mip(ctx, _mixture(master.columns, w, data), search.incumbent, budget, target_gap / 4)
+                    if found is not None:
+                        search.offer(local_search(data, found, conf, deadline, stop_value=search.bound * (1 - target_gap / 2)))
+                break
+        if search.gap() <= target_gap:
+            break
+        lam = alpha * search.best_lam + (1 - alpha) * lam_m
+        assign, _ = search.price(lam)
+        if float(lam_m @ _info(data, assign)) <= z * (1 + 1e-12):
+            assign, _ = search.price(lam_m)
+        add(assign)
+    return search
+
+
+@dataclass(frozen=True)
+class PredictiveMaxMinPolicy:
+    """Max-min tasking.
+
+    Options:
+        backend: "auto" (Pyomo up to ``pyomo_max_vars`` look variables, direct above), "pyomo", "direct".
+        time_limit_s: wall-clock limit of the whole plan, s.
+        mip_rel_gap: certified relative gap at which the plan stops.
+        threads: HiGHS threads.
+        pyomo_max_vars: size threshold of ``auto``.
+        mip_max_vars: the direct path runs the HiGHS MIP (when the heuristics leave a gap) only up to
+            this many look variables; above it, HiGHS stalls at the root (STACK-NOTES).
+    """
+
+    backend: str = "auto"
+    time_limit_s: float = 60.0
+    mip_rel_gap: float = 1e-4
+    threads: int = 1
+    pyomo_max_vars: int = 20_000
+    mip_max_vars: int = 100_000
+
+    def __post_init__(self) -> None:
+        check_options(self.backend, self.time_limit_s, self.mip_rel_gap, self.threads, self.pyomo_max_vars)
+        if int(self.mip_max_vars) < 0:
+            raise ValueError(f"mip_max_vars: must be >= 0, got {self.mip_max_vars!r}")
+
+    def plan(self, ctx: PlanningContext) -> Schedule:
+        """Solve the max-min program of ``ctx``."""
+        t0 = time.perf_counter()
+        deadline = t0 + self.time_limit_s
+        data = slot_data(ctx)
+        pyomo = use_pyomo(self.backend, ctx, self.pyomo_max_vars)
+        run_mip_at_all = pyomo or int(ctx.allowed.sum()) <= self.mip_max_vars
+        heur_deadline = t0 + (0.5 if run_mip_at_all else 1.0) * self.time_limit_s
+        search = _heuristic_solve(ctx, data, self.mip_rel_gap, heur_deadline)
+        t1 = time.perf_counter()
+        timings = {"heuristic_s": t1 - t0, "cg_iterations": float(search.iterations)}
+        alloc = None if search.incumbent is None else to_allocation(search.incumbent, ctx.shape)
+        bound = search.bound * data.scale
+        timed_out = time.perf_counter() >= heur_deadline
+        need_mip = search.gap() > self.mip_rel_gap and time.perf_counter() < deadline
+        if pyomo:
+            return self._plan_pyomo(ctx, data, alloc, bound, t0, deadline, timings)
+        if not (need_mip and run_mip_at_all):
+            return finish(
+                ctx, alloc, maxmin=True, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=timed_out,
+                backend="direct-cg", t_start=t0, timings=timings,
+            )
+        program = build_program(ctx, data, maxmin=True)
+        t2 = time.perf_counter()
+        start = None if alloc is None else start_vector(program, alloc, data)
+        res = solve_program(
+            program, time_limit_s=deadline - time.perf_counter(), mip_rel_gap=self.mip_rel_gap,
+            threads=self.threads, start=start,
+        )
+        timings.update(build_s=t2 - t1, solve_s=res.solve_s)
+        if res.x is not None:
+            mip_alloc = allocation_from(program, res.x, ctx.shape)
+            if alloc is None or _better(ctx, mip_alloc, alloc):
+                alloc = mip_alloc
+        if alloc is not None and np.isfinite(res.bound):
+            bound = min(bound, (-res.bound + program.penalty * missing_looks(alloc, ctx)) * data.scale)
+        return finish(
+            ctx, alloc, maxmin=True, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=res.time_limit_hit,
+            backend="direct-cg+highs", t_start=t0, timings=timings,
+        )
+
+    def _plan_pyomo(self, ctx, data, start, bound, t0, deadline, timings) -> Schedule:
+        from policies.pyomo_model import build_model, solve
+
+        t1 = time.perf_counter()
+        model = build_model(ctx, data, maxmin=True)
+        t2 = time.perf_counter()
+        res = solve(
+            model, ctx.shape, time_limit_s=deadline - t2, mip_rel_gap=self.mip_rel_gap, threads=self.threads, start=start
+        )
+        timings.update(build_s=t2 - t1, solve_s=res.solve_s)
+        alloc = res.allocation
+        if alloc is not None and np.isfinite(res.bound):
+            bound = min(bound, (res.bound + float(model.penalty.value) * missing_looks(alloc, ctx)) * data.scale)
+        return finish(
+            ctx, alloc, maxmin=True, bound=bound, mip_rel_gap=self.mip_rel_gap,
+            timed_out=res.termination == "maxTimeLimit", backend="pyomo", t_start=t0, timings=timings,
+        )
+
+
+def _better(ctx: PlanningContext, a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether schedule ``a`` beats ``b``: fewer missing looks, then a larger minimum."""
+    ma, mb = missing_looks(a, ctx), missing_looks(b, ctx)
+    return ma < mb or (ma == mb and objective_value(a, ctx, True) > objective_value(b, ctx, True))
