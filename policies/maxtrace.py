@@ -107,11 +107,14 @@ class PredictiveMaxPolicy:
         t1 = time.perf_counter()
         res = solve(model, ctx.shape, time_limit_s=self.time_limit_s, mip_rel_gap=self.mip_rel_gap, threads=self.threads)
         if relax and res.allocation is not None and res.fractional > 1e-6:
+            relax = False
             model = build_model(ctx, data, maxmin=False, relax=False)
             left = max(self.time_limit_s - (time.perf_counter() - t0), 1e-3)
             res = solve(model, ctx.shape, time_limit_s=left, mip_rel_gap=self.mip_rel_gap, threads=self.threads)
         bound = np.inf
-        if res.allocation is not None and np.isfinite(res.bound):
+        if res.allocation is not None and relax and res.fractional <= 1e-6 and res.termination == "convergenceCriteriaSatisfied":
+            bound = float(np.sum(ctx.c_projected[res.allocation]))  # an LP solved to optimality
+        elif res.allocation is not None and np.isfinite(res.bound):
             bound = (res.bound + float(model.penalty.value) * missing_looks(res.allocation, ctx)) * data.scale
         return finish(
             ctx, res.allocation, maxmin=False, bound=bound, mip_rel_gap=self.mip_rel_gap,

@@ -10,6 +10,10 @@ from policies.base import PlanningContext, Schedule, deficits, target_informatio
 from policies.myopic import myopic_allocation
 
 
+_ROUNDING = 1e-9
+"""Relative gap that floating-point sums and solver tolerances alone can produce."""
+
+
 def objective_value(allocation: np.ndarray, ctx: PlanningContext, maxmin: bool) -> float:
     """Max-trace: total projected trace of the looks; max-min: min over targets of prior + trace."""
     if maxmin:
@@ -55,7 +59,7 @@ def finish(
     objective = objective_value(allocation, ctx, maxmin)
     gap = relative_gap(objective, bound)
     bound = max(bound, objective)
-    if gap <= mip_rel_gap:
+    if gap <= mip_rel_gap + _ROUNDING:
         status = "optimal"
     else:
         status = "time_limit" if timed_out else "feasible"

@@ -1,0 +1,231 @@
+"""Policies: exhaustive optima on tiny instances, backend agreement, LP integrality, conformance."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from policies.base import (
+    PlanningContext,
+    Schedule,
+    counted_looks,
+    make_policy,
+    policy_ids,
+    slew_violations,
+    target_information,
+)
+from policies.highs_direct import allocation_from, build_program, solve_program
+from policies.myopic import myopic_allocation, repair_min_looks
+from policies.slots import slot_data
+from sim.errors import UserError
+
+
+def _ctx(rng: np.random.Generator, m: int = 2, n: int = 3, l_steps: int = 3, **kw) -> PlanningContext:
+    c = 10.0 ** rng.uniform(6, 13, (m, n, l_steps))
+    return PlanningContext(times=np.arange(l_steps, dtype=float), c_projected=c, **kw)
+
+
+def exhaustive(ctx: PlanningContext, maxmin: bool) -> tuple[int, float]:
+    """(fewest missing looks, best objective among those) over every schedule."""
+    m, n, l_steps = ctx.shape
+    best = None
+    for choice in itertools.product(range(-1, n), repeat=m * l_steps):
+        a = np.array(choice).reshape(m, l_steps)
+        ii, kk = np.nonzero(a >= 0)
+        jj = a[ii, kk]
+        if not ctx.allowed[ii, jj, kk].all():
+            continue
+        alloc = np.zeros(ctx.shape, bool)
+        alloc[ii, jj, kk] = True
+        if slew_violations(alloc, ctx):
+            continue
+        miss = int(np.maximum(ctx.n_min - counted_looks(alloc, ctx), 0).sum())
+        val = float(target_information(alloc, ctx).min()) if maxmin else float(ctx.c_projected[alloc].sum())
+        if best is None or (-miss, val) > (-best[0], best[1]):
+            best = (miss, val)
+    return best
+
+
+CASES = {
+    "plain": {},
+    "mask": {"allowed": "mask"},
+    "prior": {"prior_trace": "prior"},
+    "n_min3": {"n_min": 3},
+    "executed": {"executed_steps": 1},
+    "slew": {"slew_conflicts": "slew"},
+    "infeasible_n_min": {"n_min": 3, "allowed": "mask"},
+}
+
+
+def _case(name: str, seed: int) -> PlanningContext:
+    rng = np.random.default_rng(seed)
+    kw = {}
+    for key, val in CASES[name].items():
+        if val == "mask":
+            kw[key] = rng.random((2, 3, 3)) < 0.6
+        elif val == "prior":
+            kw[key] = 10.0 ** rng.uniform(11, 13, 3)
+        elif val == "slew":
+            kw[key] = rng.random((2, 3, 3)) < 0.4
+        else:
+            kw[key] = val
+    return _ctx(rng, **kw)
+
+
+@pytest.mark.parametrize("policy_id", ["predictive-max", "predictive-maxmin"])
+@pytest.mark.parametrize("backend", ["direct", "pyomo"])
+@pytest.mark.parametrize("case", list(CASES))
+def test_predictive_equals_exhaustive(policy_id: str, backend: str, case: str) -> None:
+    maxmin = policy_id == "predictive-maxmin"
+    for seed in range(3):
+        ctx = _case(case, seed)
+        miss, best = exhaustive(ctx, maxmin)
+        s = make_policy(policy_id, backend=backend, mip_rel_gap=0.0).plan(ctx)
+        assert sum(s.relaxed.values()) == miss
+        assert s.objective == pytest.approx(best, rel=1e-9, abs=1e-9 * max(abs(best), 1.0))
+        assert s.status == "optimal"
+        assert slew_violations(s.allocation, ctx) == 0
+        assert np.all(ctx.allowed[s.allocation])
+
+
+def test_infeasible_n_min_is_relaxed_and_reported() -> None:
+    rng = np.random.default_rng(3)
+    allowed = np.ones((2, 4, 3), bool)
+    allowed[:, 3, :] = False  # target 3 can never be seen
+    ctx = _ctx(rng, 2, 4, 3, allowed=allowed, n_min=1)
+    for pid in ("predictive-max", "predictive-maxmin"):
+        s = make_policy(pid).plan(ctx)
+        assert dict(s.relaxed) == {3: 1}
+        assert np.all(s.looks()[:3] >= 1)
+    # too few slots: M * L < n_min * N
+    ctx = _ctx(rng, 1, 4, 3, n_min=1)
+    s = make_policy("predictive-max").plan(ctx)
+    assert sum(s.relaxed.values()) == 1 and len(s.relaxed) == 1
+
+
+def test_max_trace_lp_relaxation_is_integral() -> None:
+    for seed in range(8):
+        rng = np.random.default_rng(100 + seed)
+        m, n, l_steps = rng.integers(2, 5), rng.integers(3, 9), rng.integers(4, 30)
+        kw = {"n_min": int(rng.integers(1, 4)), "allowed": rng.random((m, n, l_steps)) < 0.8}
+        if seed % 2:
+            kw["executed_steps"] = int(rng.integers(1, l_steps))
+        ctx = _ctx(rng, m, n, l_steps, **kw)
+        data = slot_data(ctx)
+        program = build_program(ctx, data, maxmin=False)
+        lp = solve_program(program, time_limit_s=10, mip_rel_gap=0.0, threads=1, relax=True)
+        u = lp.x[: program.n_u]
+        assert np.max(np.minimum(u, 1 - u)) < 1e-9
+        exact = make_policy("predictive-max", backend="direct").plan(ctx)
+        assert -lp.objective * data.scale == pytest.approx(
+            exact.objective - program.penalty * sum(exact.relaxed.values()) * data.scale, rel=1e-9
+        )
+
+
+@pytest.mark.parametrize("policy_id", ["predictive-max", "predictive-maxmin"])
+def test_pyomo_and_direct_agree(policy_id: str) -> None:
+    for seed in range(3):
+        rng = np.random.default_rng(200 + seed)
+        ctx = _ctx(rng, 3, 5, 12, allowed=rng.random((3, 5, 12)) < 0.85, executed_steps=6,
+                   prior_trace=10.0 ** rng.uniform(9, 12, 5))
+        a = make_policy(policy_id, backend="direct", mip_rel_gap=0.0).plan(ctx)
+        b = make_policy(policy_id, backend="pyomo", mip_rel_gap=0.0).plan(ctx)
+        assert a.objective == pytest.approx(b.objective, rel=1e-9)
+        assert dict(a.relaxed) == dict(b.relaxed)
+
+
+def test_executed_steps_bind_n_min() -> None:
+    rng = np.random.default_rng(7)
+    ctx = _ctx(rng, 2, 4, 10, executed_steps=4, n_min=2)
+    assert ctx.counted_steps() == 4
+    for pid in ("predictive-max", "predictive-maxmin"):
+        s = make_policy(pid).plan(ctx)
+        assert np.all(s.looks(4) >= 2)
+    short = _ctx(rng, 2, 4, 10, executed_steps=3, n_min=2)  # M*E = 6 < 8: whole window counts
+    assert short.counted_steps() == 10
+
+
+def _conformance_ctx(seed: int) -> PlanningContext:
+    rng = np.random.default_rng(seed)
+    m, n, l_steps = 3, 6, 15
+    return _ctx(
+        rng, m, n, l_steps, allowed=rng.random((m, n, l_steps)) < 0.7,
+        slew_conflicts=rng.random((m, l_steps - 1, n, n)) < 0.3, n_min=2,
+    )
+
+
+@pytest.mark.parametrize("policy_id", policy_ids())
+def test_registry_conformance(policy_id: str) -> None:
+    for seed in range(3):
+        ctx = _conformance_ctx(seed)
+        s = make_policy(policy_id).plan(ctx)
+        assert isinstance(s, Schedule) and s.allocation.shape == ctx.shape
+        assert s.allocation.sum(axis=1).max() <= 1
+        assert np.all(ctx.allowed[s.allocation])
+        assert slew_violations(s.allocation, ctx) == 0
+        again = make_policy(policy_id).plan(ctx)
+        assert np.array_equal(s.allocation, again.allocation)
+        if policy_id != "myopic":
+            assert not s.relaxed, "n_min is feasible here"
+    plain = _ctx(np.random.default_rng(9), 3, 6, 15, n_min=2)
+    s = make_policy(policy_id).plan(plain)
+    if policy_id != "myopic":
+        assert np.all(s.looks() >= 2)
+
+
+def test_myopic_takes_best_measurement_per_observer() -> None:
+    rng = np.random.default_rng(11)
+    c_meas = rng.random((3, 4, 6))
+    ctx = PlanningContext(times=np.arange(6.0), c_projected=rng.random((3, 4, 6)), c_measurement=c_meas)
+    alloc = myopic_allocation(ctx)
+    assert np.array_equal(alloc.argmax(axis=1), c_meas.argmax(axis=1))
+    assert np.all(alloc.sum(axis=1) == 1)
+
+
+def test_repair_is_least_loss_and_identity_when_feasible() -> None:
+    for seed in range(4):
+        ctx = _ctx(np.random.default_rng(300 + seed), 2, 5, 6, n_min=2)
+        alloc = myopic_allocation(ctx)
+        repaired = repair_min_looks(alloc, ctx)
+        assert np.all(counted_looks(repaired, ctx) >= 2)
+        changed = int((repaired != alloc).any(axis=1).sum())
+        assert changed <= int(np.maximum(2 - counted_looks(alloc, ctx), 0).sum()) * 2
+        # least loss: no schedule meeting n_min that keeps myopic elsewhere does better than max-trace,
+        # and the repair is never better than the max-trace optimum
+        best = make_policy("predictive-max").plan(ctx)
+        assert ctx.c_projected[repaired].sum() <= best.objective * (1 + 1e-12)
+        assert np.array_equal(repair_min_looks(repaired, ctx), repaired)
+
+
+def test_time_limit_returns_incumbent_with_gap() -> None:
+    rng = np.random.default_rng(5)
+    ctx = _ctx(rng, 3, 20, 60)
+    s = make_policy("predictive-maxmin", backend="direct", time_limit_s=0.05, mip_rel_gap=0.0).plan(ctx)
+    assert s.status in ("time_limit", "optimal", "feasible")
+    assert s.gap is not None and s.bound >= s.objective
+    assert s.wall_time_s < 2.0
+    assert np.all(s.looks() >= 2)
+
+
+def test_bad_ids_and_options_are_user_errors() -> None:
+    with pytest.raises(UserError, match="valid ids"):
+        make_policy("greedy")
+    with pytest.raises(UserError, match="valid options"):
+        make_policy("predictive-max", time_limit=3)
+    with pytest.raises(UserError, match="backend"):
+        make_policy("predictive-maxmin", backend="gurobi")
+    with pytest.raises(UserError, match="c_projected"):
+        PlanningContext(times=np.arange(3.0), c_projected=-np.ones((1, 2, 3)))
+
+
+def test_direct_sparse_program_matches_assignment_with_slew_free_mip() -> None:
+    rng = np.random.default_rng(13)
+    ctx = _ctx(rng, 2, 5, 10, n_min=2, executed_steps=5)
+    data = slot_data(ctx)
+    program = build_program(ctx, data, maxmin=False)
+    res = solve_program(program, time_limit_s=10, mip_rel_gap=0.0, threads=1)
+    alloc = allocation_from(program, res.x, ctx.shape)
+    exact = make_policy("predictive-max", backend="direct").plan(ctx)
+    assert ctx.c_projected[alloc].sum() == pytest.approx(exact.objective, rel=1e-9)
