@@ -229,3 +229,20 @@ def test_direct_sparse_program_matches_assignment_with_slew_free_mip() -> None:
     alloc = allocation_from(program, res.x, ctx.shape)
     exact = make_policy("predictive-max", backend="direct").plan(ctx)
     assert ctx.c_projected[alloc].sum() == pytest.approx(exact.objective, rel=1e-9)
+
+
+def test_solvers_print_nothing_on_stdout() -> None:
+    import subprocess
+    import sys
+
+    code = (
+        "import numpy as np\n"
+        "from policies.base import PlanningContext, make_policy\n"
+        "rng = np.random.default_rng(1)\n"
+        "ctx = PlanningContext(times=np.arange(20.0), c_projected=10 ** rng.uniform(6, 13, (3, 7, 20)))\n"
+        "for b in ('direct', 'pyomo'):\n"
+        "    for p in ('predictive-max', 'predictive-maxmin'):\n"
+        "        make_policy(p, backend=b, mip_rel_gap=0.0).plan(ctx)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout == ""
