@@ -14,7 +14,7 @@ import sys
 
 from sim.errors import UserError
 
-COMMAND_MODULES: tuple[str, ...] = ("sim.commands.orbits", "sim.commands.analyze", "sim.commands.campaign", "sim.commands.compare", "sim.commands.view", "sim.commands.paper_table")
+COMMAND_MODULES: tuple[str, ...] = ("sim.commands.orbits", "sim.commands.run", "sim.commands.analyze", "sim.commands.campaign", "sim.commands.compare", "sim.commands.view", "sim.commands.paper_table")
 
 
 def build_parser() -> argparse.ArgumentParser:

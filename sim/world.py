@@ -213,6 +213,7 @@ def build_world(
     seed: int,
     noise_on: bool = True,
     process_noise: ProcessNoise | None = None,
+    initial_error: bool = True,
 ) -> World:
     """Integrate observers and truth on the mission grid (one integration per spacecraft without process noise).
 
@@ -222,12 +223,15 @@ def build_world(
         initial_covariance: ``(6, 6)`` covariance of the initial error (nondimensional).
         seed: seed of every random draw.
         process_noise: white acceleration noise on the truth, or None.
+        initial_error: offset the truth from the nominal by a draw from ``initial_covariance``.
     """
     sigma = np.asarray(sigma_rad, dtype=float).reshape(len(observers))
     t_meas = grid.measurement_times
     times = np.append(t_meas, grid.end_time)
     obs_states = np.stack([propagate(s.state, t_meas, grid.t0, stm=False).states for s in observers])
     errors = initial_errors(seed, tuple(t.id for t in targets), np.asarray(initial_covariance, dtype=float))
+    if not initial_error:
+        errors = np.zeros_like(errors)
     truth0 = np.stack([t.state for t in targets]) + errors
     n, k = len(targets), grid.steps
     states, stms = np.empty((n, k, 6)), np.empty((n, k, 6, 6))

@@ -1,0 +1,29 @@
+# The paper's scenario closed loop: 3 observers and 7 targets of the catalog (paper tables
+# "Observer/Target Libration Point Orbits"), re-planned every executed block from the filters' estimates.
+scenario:
+  observers: [1, 2, 3]
+  targets: [1, 2, 3, 4, 5, 6, 7]
+  start_tu: 0.0
+sensor:
+  sigma_arcsec: 2.0        # angle noise 1-sigma
+  exposure_s: 300.0        # dt
+  buffer_s: 60.0           # steering buffer eps; decision step dt + eps = 6 min
+  n_min: 2                 # looks per target in every executed block
+  noise: true
+estimator:
+  kind: ekf
+  initial:
+    pos_sigma_km: 10.0
+    vel_sigma_mps: 10.0
+planner:
+  policy: predictive-maxmin
+  window_steps: 60         # 6 h planning window
+  execute_steps: 20        # re-plan every 2 h
+  evaluation: window_end
+  time_limit_s: 5.0
+  mip_rel_gap: 1.0e-2
+run:
+  seed: 0
+  duration_days: 14.0       # ~3.2 TU
+  output_dir: runs
+  custody_threshold_km: 100.0

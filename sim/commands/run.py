@@ -1,0 +1,137 @@
+"""``cislunar run CONFIG [--seed N] [--policy ID] [--out DIR] [--force]``: one closed-loop run into a folder."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Any, TextIO
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``run`` subcommand."""
+    parser = subparsers.add_parser(
+        "run",
+        help="run the closed-loop receding-horizon simulation of a config",
+        description=(
+            "Run the closed loop (truth, noisy measurements, per-target filters, re-planning every window) "
+            "and write a run folder: config.yaml, manifest.json, metrics.csv, schedule.csv, planner.csv, "
+            "summary.json, timings.json."
+        ),
+    )
+    parser.add_argument("config", help="run config (YAML), e.g. configs/paper.yaml")
+    parser.add_argument("--seed", type=int, default=None, help="seed of truth and noise draws (overrides run.seed)")
+    parser.add_argument("--policy", default=None, help="policy id (overrides planner.policy)")
+    parser.add_argument("--out", default=None, help="run folder (default runs/<config-stem>-<policy>-s<seed>/)")
+    parser.add_argument("--force", action="store_true", help="write into a non-empty existing folder")
+    parser.set_defaults(handler=handle)
+
+
+class _Progress:
+    """A one-line progress bar on stderr (only when it is a terminal)."""
+
+    def __init__(self, stream: TextIO, total: int) -> None:
+        self.stream = stream
+        self.total = max(total, 1)
+        self.start_time = time.perf_counter()
+
+    def start(self, world: Any, settings: Any) -> None:
+        self.stream.write(f"\r[{' ' * 30}] window 0/{self.total}")
+        self.stream.flush()
+
+    def window(self, record: Any, world: Any) -> None:
+        import numpy as np
+
+        from sim.constants import LU_KM, tu_to_days
+
+        done = record.index + 1
+        filled = int(30 * done / self.total)
+        worst = float(np.sqrt(np.trace(record.covariances[:, -1, :3, :3], axis1=-2, axis2=-1)).max() * LU_KM)
+        t_days = tu_to_days(float(world.grid.measurement_times[record.steps[-1]] - world.grid.t0))
+        elapsed = time.perf_counter() - self.start_time
+        eta = elapsed / done * (self.total - done)
+        self.stream.write(
+            f"\r[{'#' * filled}{' ' * (30 - filled)}] window {done}/{self.total}  t = {t_days:6.2f} d  "
+            f"worst 1-sigma {worst:10.3f} km  {record.planner.status:<15s} ETA {eta:5.0f} s "
+        )
+        self.stream.flush()
+
+    def close(self) -> None:
+        self.stream.write("\n")
+        self.stream.flush()
+
+
+def _table(summary: dict[str, Any], labels: dict[str, str]) -> str:
+    head = f"{'target':>6}  {'orbit':<22} {'looks':>6} {'pos 1-sigma km':>15} {'pos err km':>11} {'NEES':>8} {'custody':>8}"
+    lines = [head, "-" * len(head)]
+    for tid, row in summary["targets"].items():
+        lines.append(
+            f"{tid:>6}  {labels.get(tid, ''):<22} {row['looks']:>6d} {row['pos_sigma_km']:>15.4g} {row['pos_err_km']:>11.4g} "
+            f"{row['nees_mean']:>8.3g} {row['custody_fraction']:>8.1%}"
+        )
+    o = summary["overall"]
+    lines.append(
+        f"worst 1-sigma {o['worst_pos_sigma_km']:.4g} km, mean {o['mean_pos_sigma_km']:.4g} km, worst error "
+        f"{o['worst_pos_err_km']:.4g} km, NEES {o['nees_mean']:.3g}, min custody {o['min_custody_fraction']:.1%}; "
+        f"Fisher at the end: sum tr {o['sum_trace']:.4g}, min tr {o['min_trace']:.4g}"
+    )
+    return "\n".join(lines)
+
+
+def handle(args: argparse.Namespace) -> int:
+    """Load, run, write; Ctrl-C writes what was completed and says where."""
+    from sim.api import build_scenario, run, write_header, write_run_files
+    from sim.config import load_config
+    from sim.loop import window_count
+    from sim.runio import prepare_run_dir
+
+    overrides: dict[str, Any] = {}
+    if args.seed is not None:
+        overrides["run.seed"] = args.seed
+    if args.policy is not None:
+        overrides["planner.policy"] = args.policy
+    config = load_config(args.config, overrides=overrides)
+    out = Path(args.out) if args.out else (
+        Path(config.run.output_dir) / f"{Path(args.config).stem}-{config.planner.policy}-s{config.run.seed}"
+    )
+    out = prepare_run_dir(out, args.force)
+    write_header(out, config, str(args.config), "running")
+    progress = None
+    try:
+        scenario = build_scenario(config)
+        recorders = []
+        if sys.stderr.isatty():
+            progress = _Progress(sys.stderr, window_count(scenario.world.grid.steps, scenario.settings.execute_steps))
+            recorders.append(progress)
+        result = run(scenario, recorders=recorders)
+        if progress is not None:
+            progress.close()
+            progress = None
+        write_run_files(out, result, str(args.config))
+    except KeyboardInterrupt:
+        if progress is not None:
+            progress.close()
+        print(f"cislunar: interrupted; every file in {out} is complete (manifest.json says how far it got)", file=sys.stderr)
+        return 130
+    relaxed = [r for r in result.loop.planner if r.relaxed]
+    if relaxed:
+        print(
+            f"cislunar: warning: n_min could not hold in {len(relaxed)} of {len(result.loop.planner)} windows "
+            f"(relaxed with a penalised slack; see {out / 'planner.csv'})",
+            file=sys.stderr,
+        )
+    fallback = sum(r.status == "fallback-myopic" for r in result.loop.planner)
+    if fallback:
+        print(f"cislunar: warning: {fallback} window(s) fell back to the myopic schedule (no solver incumbent)", file=sys.stderr)
+    if result.interrupted:
+        print(
+            f"cislunar: interrupted after {result.loop.steps_done} of {scenario.world.grid.steps} steps; "
+            f"the completed part is written to {out}",
+            file=sys.stderr,
+        )
+        return 130
+    labels = {str(t.id): t.label for t in scenario.world.targets}
+    print(_table(result.summary, labels))
+    print(f"run folder: {out}  (wall {result.timings['total_s']:.1f} s, planning {result.timings['planning_s']:.1f} s)")
+    return 0

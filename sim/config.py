@@ -1,0 +1,393 @@
+"""Run configuration: pydantic v2 schemas, YAML loading, and one-line errors.
+
+A run config has five sections (physical units, converted to nondimensional once, in
+:mod:`sim.api`):
+
+- ``scenario``: observers and targets, each by catalog id (``3`` or ``{id: 3}``) or explicit
+  (``{id: 8, state: [6 numbers, LU and LU/TU at the start time], family: halo, label: ...}``), and the
+  start time (``start_tu``).
+- ``sensor``: angle noise ``sigma_arcsec``, ``exposure_s``, steering ``buffer_s``, ``n_min`` looks per
+  target per window, ``noise`` on/off, and per-observer overrides of ``sigma_arcsec``. Exposure and
+  buffer are shared because they define the common decision grid t_k = t0 + k (dt + eps).
+- ``estimator``: ``kind`` (ekf | eif), initial 1-sigma ``pos_sigma_km`` / ``vel_sigma_mps`` or a full
+  ``covariance`` (km, m/s units), optional ``process_noise``.
+- ``planner``: ``policy`` id and its ``options``, ``window_steps`` W, ``execute_steps`` E,
+  ``evaluation`` (window_end | mission_end), ``time_limit_s`` and ``mip_rel_gap`` (handed to the
+  optimising policies).
+- ``run``: ``seed``, ``duration_days`` or ``duration_tu``, ``output_dir``, ``custody_threshold_km``.
+
+Unknown keys are errors. Every error raised here is a :class:`~sim.errors.UserError` whose message
+is one line: ``FILE: FIELD: what is wrong; what is valid``.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import types
+import typing
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from sim.constants import TU_S, days_to_tu
+from sim.errors import UserError
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class OrbitRef(_Section):
+    """One spacecraft: a catalog id alone, or an explicit start state with its family."""
+
+    id: int = Field(description="Catalog id (as in the paper's tables) or, with `state`, a free identifier.")
+    state: Annotated[list[float], Field(min_length=6, max_length=6)] | None = Field(
+        default=None, description="Explicit state at the start time, nondimensional (LU, LU/TU)."
+    )
+    family: str | None = Field(default=None, description="Family label of an explicit orbit (e.g. halo, dro).")
+    label: str | None = Field(default=None, description="Human-readable name.")
+
+    @model_validator(mode="after")
+    def _explicit_needs_family(self) -> OrbitRef:
+        if self.state is not None and not self.family:
+            raise ValueError("an explicit `state` needs a `family` label (e.g. halo, dro, dragonfly)")
+        if self.state is None and self.family is not None:
+            raise ValueError("`family` is only for explicit orbits given with `state`; catalog orbits carry their own")
+        if self.state is not None and not all(math.isfinite(v) for v in self.state):
+            raise ValueError("`state` must be six finite numbers")
+        return self
+
+
+def _orbit_refs(value: Any) -> Any:
+    if isinstance(value, list):
+        return [{"id": v} if isinstance(v, int) and not isinstance(v, bool) else v for v in value]
+    return value
+
+
+class Scenario(_Section):
+    """Who observes whom, from when."""
+
+    observers: list[OrbitRef] = Field(min_length=1, description="Observer spacecraft (known states).")
+    targets: list[OrbitRef] = Field(min_length=1, description="Target spacecraft (estimated).")
+    start_tu: float = Field(default=0.0, description="Scenario start time t0, TU (orbit phases refer to t = 0).")
+
+    _refs = field_validator("observers", "targets", mode="before")(_orbit_refs)
+
+    @field_validator("observers", "targets")
+    @classmethod
+    def _unique_ids(cls, value: list[OrbitRef]) -> list[OrbitRef]:
+        ids = [ref.id for ref in value]
+        dup = sorted({i for i in ids if ids.count(i) > 1})
+        if dup:
+            raise ValueError(f"ids must be unique, repeated: {dup}")
+        return value
+
+
+class ObserverSensor(_Section):
+    """Per-observer sensor override."""
+
+    sigma_arcsec: float = Field(gt=0, description="Angle noise 1-sigma of this observer, arcsec.")
+
+
+class Sensor(_Section):
+    """Optical sensor shared by the observers (overrides per observer id)."""
+
+    sigma_arcsec: float = Field(default=2.0, gt=0, description="Angle noise 1-sigma, arcsec.")
+    exposure_s: float = Field(default=300.0, gt=0, description="Exposure time dt, s.")
+    buffer_s: float = Field(default=60.0, ge=0, description="Steering buffer eps between exposures, s.")
+    n_min: int = Field(default=2, ge=0, description="Minimum looks per target in each window's executed steps.")
+    noise: bool = Field(default=True, description="Add measurement noise (false: exact measurements).")
+    observers: dict[int, ObserverSensor] = Field(default_factory=dict, description="Overrides by observer id.")
+
+
+class InitialUncertainty(_Section):
+    """Initial estimate error: diagonal 1-sigmas or a full covariance."""
+
+    pos_sigma_km: float = Field(default=10.0, gt=0, description="Initial 1-sigma per position axis, km.")
+    vel_sigma_mps: float = Field(default=10.0, gt=0, description="Initial 1-sigma per velocity axis, m/s.")
+    covariance: list[Annotated[list[float], Field(min_length=6, max_length=6)]] | None = Field(
+        default=None,
+        min_length=6,
+        max_length=6,
+        description="Full 6x6 covariance in km and m/s (km^2, km m/s, (m/s)^2); replaces the sigmas.",
+    )
+    draw_error: bool = Field(
+        default=True,
+        description="Start the truth at nominal + an error drawn from this covariance (false: a perfect initial estimate).",
+    )
+
+
+class ProcessNoiseConfig(_Section):
+    """White acceleration noise, applied to the truth and modelled by the filters."""
+
+    accel_psd_m2_s3: float = Field(ge=0, description="Power spectral density per axis, m^2/s^3.")
+
+
+class Estimator(_Section):
+    """Per-target estimator."""
+
+    kind: Literal["ekf", "eif"] = Field(default="ekf", description="Filter: ekf (filterpy adapter) or eif.")
+    initial: InitialUncertainty = Field(default_factory=InitialUncertainty)
+    process_noise: ProcessNoiseConfig | None = Field(default=None, description="Off when absent.")
+
+
+class Planner(_Section):
+    """Receding-horizon planning."""
+
+    policy: str = Field(default="predictive-maxmin", description="Policy id (see policies.base registry).")
+    options: dict[str, Any] = Field(default_factory=dict, description="Policy options (see its class).")
+    window_steps: int = Field(default=60, ge=1, description="W: decision steps per planning window.")
+    execute_steps: int = Field(default=20, ge=1, description="E: steps executed before re-planning (E <= W).")
+    evaluation: Literal["window_end", "mission_end"] = Field(
+        default="window_end", description="Where the plan's information is evaluated."
+    )
+    time_limit_s: float = Field(default=10.0, gt=0, description="Solver time limit per window, s.")
+    mip_rel_gap: float = Field(default=1e-3, ge=0, description="Relative MIP gap at which a solve stops.")
+
+    @model_validator(mode="after")
+    def _execute_within_window(self) -> Planner:
+        if self.execute_steps > self.window_steps:
+            raise ValueError(
+                f"execute_steps ({self.execute_steps}) must be <= window_steps ({self.window_steps})"
+            )
+        return self
+
+
+class Run(_Section):
+    """Seed, duration, output."""
+
+    seed: int = Field(default=0, ge=0, description="Seed of the truth and measurement-noise draws.")
+    duration_days: float | None = Field(default=None, gt=0, description="Mission duration, days.")
+    duration_tu: float | None = Field(default=None, gt=0, description="Mission duration, TU (instead of days).")
+    output_dir: str = Field(default="runs", description="Parent folder of the default run folder.")
+    custody_threshold_km: float = Field(
+        default=100.0, gt=0, description="Custody: 3-sigma position uncertainty below this, km."
+    )
+
+    @model_validator(mode="after")
+    def _one_duration(self) -> Run:
+        if (self.duration_days is None) == (self.duration_tu is None):
+            raise ValueError("give exactly one of duration_days or duration_tu")
+        return self
+
+    @property
+    def duration(self) -> float:
+        """Mission duration, TU."""
+        return self.duration_tu if self.duration_tu is not None else days_to_tu(self.duration_days or 0.0)
+
+
+class RunConfig(_Section):
+    """A complete closed-loop run."""
+
+    scenario: Scenario
+    sensor: Sensor = Field(default_factory=Sensor)
+    estimator: Estimator = Field(default_factory=Estimator)
+    planner: Planner = Field(default_factory=Planner)
+    run: Run
+
+    @property
+    def step_s(self) -> float:
+        """Decision-step length dt + eps, s."""
+        return self.sensor.exposure_s + self.sensor.buffer_s
+
+
+# ---------------------------------------------------------------- error messages
+
+
+def _unwrap(annotation: Any) -> list[Any]:
+    """The classes an annotation may hold (through Optional, list, dict, Annotated)."""
+    origin = typing.get_origin(annotation)
+    if origin is Annotated:
+        return _unwrap(typing.get_args(annotation)[0])
+    if origin in (Union, types.UnionType, list, dict):
+        out: list[Any] = []
+        for arg in typing.get_args(annotation):
+            out.extend(_unwrap(arg))
+        return out
+    return [annotation]
+
+
+def _model_at(loc: tuple[Any, ...]) -> type[BaseModel] | None:
+    """The schema class holding the last key of ``loc`` (for listing valid keys)."""
+    model: type[BaseModel] = RunConfig
+    for part in loc[:-1]:
+        if isinstance(part, int) or part not in model.model_fields:
+            continue
+        candidates = [c for c in _unwrap(model.model_fields[part].annotation) if isinstance(c, type) and issubclass(c, BaseModel)]
+        if not candidates:
+            return None
+        model = candidates[0]
+    return model
+
+
+def _field_path(loc: tuple[Any, ...]) -> str:
+    out = ""
+    for part in loc:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out or "(top level)"
+
+
+def _describe(error: dict[str, Any]) -> tuple[str, str]:
+    loc = tuple(p for p in error["loc"] if p not in ("function-after",))
+    kind = error["type"]
+    if kind == "extra_forbidden":
+        model = _model_at(loc)
+        valid = ", ".join(model.model_fields) if model is not None else "see the documentation"
+        return _field_path(loc), f"unknown key {loc[-1]!r}; valid keys here: {valid}"
+    msg = error["msg"]
+    if msg.startswith("Value error, "):
+        msg = msg[len("Value error, ") :]
+    if kind == "missing":
+        return _field_path(loc), "required field is missing"
+    got = error.get("input")
+    suffix = "" if isinstance(got, (dict, list)) or got is None else f" (got {got!r})"
+    return _field_path(loc), f"{msg}{suffix}"
+
+
+def format_validation_error(exc: ValidationError, source: str) -> str:
+    """One line naming the file, the field and what is valid (first error, count of the others)."""
+    errors = exc.errors()
+    field_name, message = _describe(errors[0])
+    more = f" (and {len(errors) - 1} more problem(s))" if len(errors) > 1 else ""
+    return f"{source}: {field_name}: {message}{more}"
+
+
+# ---------------------------------------------------------------- loading and checks
+
+
+def _check_references(config: RunConfig, source: str) -> None:
+    """Catalog ids, sensor overrides, policy id and options, and duration against one window."""
+    from sim.orbits.catalog import load_catalog
+    from policies.base import make_policy, policy_ids
+
+    catalog = load_catalog()
+    for role, refs, rows in (
+        ("observer", config.scenario.observers, catalog.observers),
+        ("target", config.scenario.targets, catalog.targets),
+    ):
+        valid = [r.id for r in rows]
+        for idx, ref in enumerate(refs):
+            if ref.state is None and ref.id not in valid:
+                raise UserError(
+                    f"{source}: scenario.{role}s[{idx}].id: unknown {role} id {ref.id}; valid catalog ids: "
+                    f"{', '.join(map(str, valid))} (or give an explicit `state` and `family`)"
+                )
+    observer_ids = [ref.id for ref in config.scenario.observers]
+    for obs_id in config.sensor.observers:
+        if obs_id not in observer_ids:
+            raise UserError(
+                f"{source}: sensor.observers.{obs_id}: no observer with id {obs_id} in the scenario; "
+                f"valid: {', '.join(map(str, observer_ids))}"
+            )
+    if config.planner.policy not in policy_ids():
+        raise UserError(
+            f"{source}: planner.policy: unknown policy id {config.planner.policy!r}; valid: {', '.join(policy_ids())}"
+        )
+    try:
+        make_policy(config.planner.policy, **policy_options(config))
+    except UserError as exc:
+        raise UserError(f"{source}: planner.options: {exc}") from None
+    window_s = config.planner.window_steps * config.step_s
+    duration_s = config.run.duration * TU_S
+    if duration_s < window_s:
+        which = "duration_tu" if config.run.duration_tu is not None else "duration_days"
+        raise UserError(
+            f"{source}: run.{which}: the mission ({duration_s:.6g} s) is shorter than one planning window "
+            f"(window_steps x (exposure_s + buffer_s) = {window_s:.6g} s); give a duration of at least "
+            f"{window_s / 86400.0:.6g} days or fewer window_steps"
+        )
+    cov = config.estimator.initial.covariance
+    if cov is not None:
+        import numpy as np
+
+        mat = np.array(cov, dtype=float)
+        if not np.allclose(mat, mat.T, rtol=1e-12, atol=0.0) or np.any(np.linalg.eigvalsh(0.5 * (mat + mat.T)) <= 0):
+            raise UserError(
+                f"{source}: estimator.initial.covariance: must be symmetric positive definite (km, m/s units)"
+            )
+
+
+def policy_options(config: RunConfig) -> dict[str, Any]:
+    """The policy's options: ``planner.options`` plus the solver limits when the policy takes them."""
+    from policies.base import policy_options as valid_options
+
+    valid = valid_options(config.planner.policy)
+    options = dict(config.planner.options)
+    for name, value in (("time_limit_s", config.planner.time_limit_s), ("mip_rel_gap", config.planner.mip_rel_gap)):
+        if name in valid and name not in options:
+            options[name] = value
+    return options
+
+
+def config_from_dict(data: Any, source: str = "<config>") -> RunConfig:
+    """Validate a mapping (as read from YAML) into a :class:`RunConfig`; raises UserError."""
+    if not isinstance(data, dict):
+        raise UserError(f"{source}: (top level): expected a mapping with keys {', '.join(RunConfig.model_fields)}")
+    try:
+        config = RunConfig.model_validate(data)
+    except ValidationError as exc:
+        raise UserError(format_validation_error(exc, source)) from None
+    _check_references(config, source)
+    return config
+
+
+def load_config(path: str | Path, overrides: dict[str, Any] | None = None) -> RunConfig:
+    """Read and validate a YAML run config, after applying dotted-path ``overrides`` (e.g. ``{"run.seed": 3}``)."""
+    path = Path(path)
+    source = str(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise UserError(f"{source}: cannot read the config file: {exc.strerror or exc}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        where = getattr(exc, "problem_mark", None)
+        line = f" at line {where.line + 1}" if where is not None else ""
+        raise UserError(f"{source}: not valid YAML{line}: {getattr(exc, 'problem', exc)}") from None
+    if overrides:
+        data = apply_overrides(data, overrides, source)
+    return config_from_dict(data, source)
+
+
+def apply_overrides(data: Any, overrides: dict[str, Any], source: str = "<config>") -> dict[str, Any]:
+    """A copy of the raw mapping ``data`` with each dotted path set (paths checked against the schema)."""
+    if not isinstance(data, dict):
+        raise UserError(f"{source}: (top level): expected a mapping with keys {', '.join(RunConfig.model_fields)}")
+    out = copy.deepcopy(data)
+    for dotted, value in overrides.items():
+        parts = dotted.split(".")
+        model: type[BaseModel] | None = RunConfig
+        node = out
+        for depth, part in enumerate(parts):
+            if model is not None:
+                if part not in model.model_fields:
+                    raise UserError(
+                        f"{source}: {dotted}: unknown field {part!r}; valid here: {', '.join(model.model_fields)}"
+                    )
+                classes = [
+                    c
+                    for c in _unwrap(model.model_fields[part].annotation)
+                    if isinstance(c, type) and issubclass(c, BaseModel)
+                ]
+                next_model = classes[0] if classes else None
+            else:
+                next_model = None
+            if depth == len(parts) - 1:
+                node[part] = value
+            else:
+                child = node.get(part)
+                if not isinstance(child, dict):
+                    child = {}
+                    node[part] = child
+                node = child
+                model = next_model
+    return out
+
+
+def config_to_yaml(config: RunConfig) -> str:
+    """The resolved config as YAML (every default written out)."""
+    return yaml.safe_dump(config.model_dump(mode="json"), sort_keys=False)

@@ -1,0 +1,171 @@
+"""Run metrics: pure functions of a loop result and its world -> tidy rows and the summary.
+
+Definitions (physical units at this edge):
+
+- ``pos_sigma_km`` = sqrt(tr P_rr) (the RSS position 1-sigma), ``vel_sigma_mps`` = sqrt(tr P_vv);
+- ``pos_err_km`` = |r_hat - r_true|; ``nees`` = e^T P^-1 e on the full 6-D error (chi2 with 6 dof
+  when the filter is consistent);
+- custody at a step: 3 ``pos_sigma_km`` below the threshold; ``custody_fraction`` = share of steps;
+- ``info_trace`` and the paper's four metrics use the Fisher information of the executed looks,
+  sum over looks of Phi(t_k', t_f)^T H^T R^-1 H Phi(t_k', t_f), along the *true* trajectory, projected
+  to the end of the mission grid t_f (nondimensional, as in the paper's table).
+
+Per-step quantities are evaluated at the measurement times t_k', after that step's updates.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from sim.constants import LU_KM, VU_KMS, tu_to_days
+from sim.estimation.base import nees
+from sim.information import backward_stm
+from sim.loop import LoopResult
+from sim.measurement import information_gain
+from sim.world import World
+
+STEP_COLUMNS: tuple[str, ...] = (
+    "step", "time_tu", "time_days", "target", "looks", "looks_total", "pos_sigma_km", "vel_sigma_mps",
+    "pos_err_km", "vel_err_mps", "nees", "custody",
+)
+SCHEDULE_COLUMNS: tuple[str, ...] = (
+    "step", "time_tu", "time_days", "observer", "target", "information", "information_measurement",
+)
+PLANNER_COLUMNS: tuple[str, ...] = (
+    "window", "start_step", "steps", "executed_steps", "t_start_tu", "t_eval_tu", "status", "objective",
+    "bound", "gap", "wall_time_s", "backend", "relaxed",
+)
+
+
+def step_arrays(result: LoopResult, world: World) -> dict[str, np.ndarray]:
+    """Per-target, per-step arrays ``(N, K')``: pos/vel sigma and error (km, m/s) and NEES."""
+    k = result.steps_done
+    err = result.means - world.truth_states[:, :k]
+    cov = result.covariances
+    if k == 0:
+        empty = np.zeros((len(world.targets), 0))
+        return {"pos_sigma_km": empty, "vel_sigma_mps": empty, "pos_err_km": empty, "vel_err_mps": empty, "nees": empty}
+    return {
+        "pos_sigma_km": np.sqrt(np.trace(cov[..., :3, :3], axis1=-2, axis2=-1)) * LU_KM,
+        "vel_sigma_mps": np.sqrt(np.trace(cov[..., 3:, 3:], axis1=-2, axis2=-1)) * VU_KMS * 1000.0,
+        "pos_err_km": np.linalg.norm(err[..., :3], axis=-1) * LU_KM,
+        "vel_err_mps": np.linalg.norm(err[..., 3:], axis=-1) * VU_KMS * 1000.0,
+        "nees": nees(err, cov),
+    }
+
+
+def fisher_information(result: LoopResult, world: World) -> np.ndarray:
+    """Fisher information of the executed looks projected to the mission end along the truth ``(N, 6, 6)``."""
+    n = len(world.targets)
+    out = np.zeros((n, 6, 6))
+    i_idx, j_idx, k_idx = np.nonzero(result.allocation)
+    if i_idx.size == 0:
+        return out
+    phi = backward_stm(world.truth_stms[j_idx, k_idx][:, None], world.truth_end_stm[j_idx])[:, 0]
+    gain = information_gain(
+        world.observer_states[i_idx, k_idx], world.truth_states[j_idx, k_idx], world.sigma_rad[i_idx], world.exposure_tu
+    )
+    projected = np.swapaxes(phi, -1, -2) @ gain @ phi
+    np.add.at(out, j_idx, projected)
+    return out
+
+
+def step_rows(result: LoopResult, world: World, custody_threshold_km: float) -> list[dict[str, Any]]:
+    """One row per executed step and target (columns :data:`STEP_COLUMNS`)."""
+    arr = step_arrays(result, world)
+    t = world.grid.measurement_times
+    cum = np.cumsum(result.looks, axis=1)
+    rows = []
+    for k in range(result.steps_done):
+        for j, tgt in enumerate(world.targets):
+            rows.append({
+                "step": k,
+                "time_tu": float(t[k]),
+                "time_days": tu_to_days(float(t[k])),
+                "target": tgt.id,
+                "looks": int(result.looks[j, k]),
+                "looks_total": int(cum[j, k]),
+                "pos_sigma_km": float(arr["pos_sigma_km"][j, k]),
+                "vel_sigma_mps": float(arr["vel_sigma_mps"][j, k]),
+                "pos_err_km": float(arr["pos_err_km"][j, k]),
+                "vel_err_mps": float(arr["vel_err_mps"][j, k]),
+                "nees": float(arr["nees"][j, k]),
+                "custody": int(3.0 * arr["pos_sigma_km"][j, k] < custody_threshold_km),
+            })
+    return rows
+
+
+def schedule_rows(result: LoopResult, world: World) -> list[dict[str, Any]]:
+    """One row per executed look (columns :data:`SCHEDULE_COLUMNS`); information is nondimensional tr(I)."""
+    t = world.grid.measurement_times
+    rows = []
+    for k in range(result.steps_done):
+        for i, j in zip(*np.nonzero(result.allocation[:, :, k])):
+            rows.append({
+                "step": k,
+                "time_tu": float(t[k]),
+                "time_days": tu_to_days(float(t[k])),
+                "observer": world.observers[i].id,
+                "target": world.targets[j].id,
+                "information": float(result.look_information[i, j, k]),
+                "information_measurement": float(result.look_information_measurement[i, j, k]),
+            })
+    return rows
+
+
+def planner_rows(result: LoopResult) -> list[dict[str, Any]]:
+    """One row per planning window (columns :data:`PLANNER_COLUMNS`)."""
+    return [
+        {
+            "window": r.window,
+            "start_step": r.start_step,
+            "steps": r.steps,
+            "executed_steps": r.executed_steps,
+            "t_start_tu": r.t_start,
+            "t_eval_tu": r.t_eval,
+            "status": r.status,
+            "objective": r.objective,
+            "bound": "" if r.bound is None else r.bound,
+            "gap": "" if r.gap is None else r.gap,
+            "wall_time_s": r.wall_time_s,
+            "backend": r.backend,
+            "relaxed": ";".join(f"{j}:{d}" for j, d in sorted(r.relaxed.items())),
+        }
+        for r in result.planner
+    ]
+
+
+def summarize(result: LoopResult, world: World, custody_threshold_km: float) -> dict[str, Any]:
+    """``{"targets": {"<id>": {...}}, "overall": {...}}`` (see the module docstring for definitions)."""
+    arr = step_arrays(result, world)
+    fisher = fisher_information(result, world)
+    traces = np.trace(fisher, axis1=-2, axis2=-1)
+    sigma_max = np.linalg.eigvalsh(fisher)[:, -1]
+    done = result.steps_done
+    targets: dict[str, dict[str, float | int]] = {}
+    for j, tgt in enumerate(world.targets):
+        last = done - 1
+        targets[str(tgt.id)] = {
+            "pos_sigma_km": float(arr["pos_sigma_km"][j, last]) if done else float("nan"),
+            "vel_sigma_mps": float(arr["vel_sigma_mps"][j, last]) if done else float("nan"),
+            "pos_err_km": float(arr["pos_err_km"][j, last]) if done else float("nan"),
+            "nees_mean": float(arr["nees"][j].mean()) if done else float("nan"),
+            "looks": int(result.looks[j].sum()),
+            "custody_fraction": float(np.mean(3.0 * arr["pos_sigma_km"][j] < custody_threshold_km)) if done else 0.0,
+            "info_trace": float(traces[j]),
+        }
+    rows = list(targets.values())
+    overall = {
+        "worst_pos_sigma_km": max(r["pos_sigma_km"] for r in rows),
+        "mean_pos_sigma_km": float(np.mean([r["pos_sigma_km"] for r in rows])),
+        "worst_pos_err_km": max(r["pos_err_km"] for r in rows),
+        "nees_mean": float(np.mean([r["nees_mean"] for r in rows])),
+        "min_custody_fraction": min(r["custody_fraction"] for r in rows),
+        "sum_trace": float(traces.sum()),
+        "min_trace": float(traces.min()),
+        "max_sigma_max": float(sigma_max.max()),
+        "min_sigma_max": float(sigma_max.min()),
+    }
+    return {"targets": targets, "overall": overall}

@@ -1,0 +1,155 @@
+"""Closed loop: determinism, common random numbers, filter consistency, exactness, starvation, the paper scenario."""
+
+from __future__ import annotations
+
+import copy
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.stats import chi2
+
+from sim.api import build_scenario, run
+from sim.config import config_from_dict, load_config
+from sim.loop import window_count
+from sim.metrics import schedule_rows, step_arrays
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+SMALL = {
+    "scenario": {"observers": [1, 2], "targets": [2, 6, 7]},
+    "sensor": {"sigma_arcsec": 2.0, "exposure_s": 300, "buffer_s": 60, "n_min": 1},
+    "planner": {"policy": "predictive-max", "window_steps": 12, "execute_steps": 6},
+    "run": {"seed": 3, "duration_days": 0.25},
+}
+
+
+def _config(**edits):
+    data = copy.deepcopy(SMALL)
+    for dotted, value in edits.items():
+        node = data
+        *head, last = dotted.split(".")
+        for part in head:
+            node = node.setdefault(part, {})
+        node[last] = value
+    return config_from_dict(data)
+
+
+def test_same_seed_gives_identical_summary_and_schedule_and_seeds_differ():
+    a, b = run(_config()), run(_config())
+    assert json.dumps(a.summary) == json.dumps(b.summary)
+    assert schedule_rows(a.loop, a.scenario.world) == schedule_rows(b.loop, b.scenario.world)
+    assert all(r.status == "optimal" for r in a.loop.planner)
+    c = run(_config(**{"run.seed": 4}))
+    assert json.dumps(c.summary) != json.dumps(a.summary)
+
+
+def test_two_policies_with_one_seed_share_initial_errors_and_noise():
+    wa = build_scenario(_config(**{"planner.policy": "myopic"})).world
+    wb = build_scenario(_config(**{"planner.policy": "round-robin"})).world
+    assert np.array_equal(wa.truth_initial, wb.truth_initial)
+    assert np.array_equal(wa.truth_states, wb.truth_states)
+    for i, j, k in [(0, 0, 0), (1, 2, 17), (0, 1, 35)]:
+        assert np.array_equal(wa.measurement(i, j, k), wb.measurement(i, j, k))
+    # and the runs really differ in what they looked at
+    ra, rb = run(_config(**{"planner.policy": "myopic"})), run(_config(**{"planner.policy": "round-robin"}))
+    assert not np.array_equal(ra.loop.allocation, rb.loop.allocation)
+
+
+@pytest.mark.parametrize("kind", ["ekf", "eif"])
+def test_perfect_start_without_noise_stays_on_the_truth(kind):
+    cfg = _config(**{"sensor.noise": False, "estimator.kind": kind, "estimator.initial.draw_error": False})
+    res = run(cfg)
+    arr = step_arrays(res.loop, res.scenario.world)
+    assert res.loop.looks.sum() > 0
+    assert arr["pos_err_km"].max() < 1e-6  # km: integration rounding only
+    assert arr["vel_err_mps"].max() < 1e-6
+
+
+def test_ekf_and_eif_loops_agree():
+    a = run(_config(**{"estimator.kind": "ekf"}))
+    b = run(_config(**{"estimator.kind": "eif"}))
+    assert np.array_equal(a.loop.allocation, b.loop.allocation)
+    rel = np.abs(a.loop.covariances - b.loop.covariances).max(axis=(-2, -1)) / np.abs(a.loop.covariances).max(axis=(-2, -1))
+    assert rel.max() < 1e-8
+    assert np.abs(a.loop.means - b.loop.means).max() < 1e-8 * np.abs(a.loop.means).max()
+
+
+def test_interrupt_returns_the_completed_windows():
+    class Stop:
+        def start(self, world, settings):
+            self.seen = 0
+
+        def window(self, record, world):
+            self.seen += 1
+            if self.seen == 2:
+                raise KeyboardInterrupt
+
+    res = run(_config(), recorders=[Stop()])
+    assert res.interrupted and res.loop.steps_done == 12
+    assert len(res.loop.planner) == 2
+    assert res.summary["targets"]["2"]["looks"] == int(res.loop.allocation[:, 0].sum())
+
+
+@pytest.mark.parametrize("policy", ["predictive-max", "predictive-maxmin"])
+def test_no_target_starves_when_the_executed_block_has_enough_slots(policy):
+    """M*E >= n_min*N: every executed block gives every target >= n_min looks (gap < 2 blocks)."""
+    cfg = config_from_dict({
+        "scenario": {"observers": [1, 2, 3], "targets": [1, 2, 3, 4, 5, 6, 7]},
+        "sensor": {"sigma_arcsec": 2.0, "exposure_s": 300, "buffer_s": 60, "n_min": 2},
+        "planner": {"policy": policy, "window_steps": 30, "execute_steps": 5, "time_limit_s": 2.0, "mip_rel_gap": 1e-2},
+        "run": {"seed": 0, "duration_days": 0.5},
+    })
+    m, n, e, n_min = 3, 7, 5, 2
+    assert m * e >= n_min * n
+    res = run(cfg)
+    alloc = res.loop.allocation
+    k = res.loop.steps_done
+    assert len(res.loop.planner) == window_count(k, e)
+    assert all(r.status != "fallback-myopic" for r in res.loop.planner), [r.status for r in res.loop.planner]
+    for start in range(0, k, e):
+        block = alloc[:, :, start : start + e].sum(axis=(0, 2))
+        assert np.all(block >= n_min), (start, block)
+    for j in range(n):
+        seen = np.flatnonzero(alloc[:, j].any(axis=0))
+        assert seen[0] < e and np.diff(seen).max() < 2 * e and k - 1 - seen[-1] < 2 * e
+
+
+@pytest.mark.slow
+def test_average_nees_is_consistent_over_30_seeded_runs():
+    """Average NEES over R runs inside the two-sided 95% chi2(6R)/R interval at >= 90% of update times."""
+    runs = 30
+    base = {
+        "scenario": {"observers": [1, 2], "targets": [2, 6]},
+        "sensor": {"sigma_arcsec": 2.0, "exposure_s": 300, "buffer_s": 60, "n_min": 1},
+        "planner": {"policy": "round-robin", "window_steps": 10, "execute_steps": 10},
+        "run": {"seed": 0, "duration_days": 0.5},
+    }
+    values, looks = [], None
+    for seed in range(runs):
+        base["run"]["seed"] = seed
+        res = run(config_from_dict(base))
+        values.append(step_arrays(res.loop, res.scenario.world)["nees"])
+        looks = res.loop.looks if looks is None else looks
+        assert np.array_equal(looks, res.loop.looks)  # round-robin: the same update times in every run
+    avg = np.mean(values, axis=0)
+    lo, hi = chi2.ppf(0.025, 6 * runs) / runs, chi2.ppf(0.975, 6 * runs) / runs
+    for j in range(avg.shape[0]):
+        updates = looks[j] > 0
+        assert updates.sum() > 50
+        inside = (avg[j, updates] > lo) & (avg[j, updates] < hi)
+        assert inside.mean() >= 0.9, (j, inside.mean())
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("policy", ["predictive-max", "predictive-maxmin"])
+def test_paper_scenario_closed_loop_shrinks_every_target_far_below_its_initial_uncertainty(policy):
+    cfg = load_config(REPO / "configs" / "paper.yaml", overrides={"run.duration_tu": 1.0, "run.duration_days": None,
+                                                                  "planner.policy": policy})
+    res = run(cfg)
+    initial_km = np.sqrt(3.0) * cfg.estimator.initial.pos_sigma_km
+    final = {tid: row["pos_sigma_km"] for tid, row in res.summary["targets"].items()}
+    assert all(sigma < 0.1 * initial_km for sigma in final.values()), final
+    assert all(row["pos_err_km"] < 0.1 * initial_km for row in res.summary["targets"].values())
