@@ -445,7 +445,8 @@ def run_status(root: Path, run: RunSpec) -> str:
     """
     folder = root / run.run_id
     if (folder / SUMMARY_FILE).is_file():
-        stored = json.loads((folder / RUN_FILE).read_text()).get("fingerprint")
+        record = folder / RUN_FILE
+        stored = json.loads(record.read_text()).get("fingerprint") if record.is_file() else None
         if stored != run.fingerprint():
             raise UserError(f"{folder}: this finished run was made from a different config; "
                             "use another output folder (--out) or remove the old runs")

@@ -10,15 +10,18 @@ from __future__ import annotations
 
 import logging
 import multiprocessing
+import os
 import signal
 import uuid
 from collections.abc import Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 
 from sim.campaign import RunOutcome, RunSpec, execute_task, failed_outcome
 from sim.errors import UserError
 
 EXECUTORS = ("local", "dask")
+THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 def run_all(runs: Sequence[RunSpec], runner: str, executor: str = "local", workers: int = 1,
@@ -47,7 +50,8 @@ def _local(runs: Sequence[RunSpec], runner: str, workers: int) -> Iterator[RunOu
     pool = ProcessPoolExecutor(max_workers=min(workers, len(runs)), mp_context=context,
                                initializer=_ignore_sigint)
     try:
-        futures: dict[Future, RunSpec] = {pool.submit(execute_task, runner, run): run for run in runs}
+        with _single_threaded_children():  # the workers start during the first submits
+            futures: dict[Future, RunSpec] = {pool.submit(execute_task, runner, run): run for run in runs}
         for future in as_completed(futures):
             yield _outcome(future, futures[future])
     except BaseException:
@@ -58,6 +62,25 @@ def _local(runs: Sequence[RunSpec], runner: str, workers: int) -> Iterator[RunOu
             process.terminate()
         raise
     pool.shutdown(wait=True)
+
+
+@contextmanager
+def _single_threaded_children() -> Iterator[None]:
+    """Start child processes with one BLAS/OpenMP thread each (unless the user set a count).
+
+    The same default as Dask's workers: one run per core, no oversubscription.
+    """
+    saved = {name: os.environ.get(name) for name in THREAD_VARIABLES}
+    for name in THREAD_VARIABLES:
+        os.environ.setdefault(name, "1")
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
 
 
 def _ignore_sigint() -> None:

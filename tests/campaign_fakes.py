@@ -9,6 +9,7 @@ policy entering as a fixed factor so that paired differences across policies are
 from __future__ import annotations
 
 import json
+import os
 import time
 from pathlib import Path
 
@@ -49,18 +50,11 @@ def fake_run(config: dict, seed: int, policy: str, out_dir: Path) -> dict:
         "max_sigma_max": max(v["info_trace"] for v in vals) / 2,
         "min_sigma_max": min(v["info_trace"] for v in vals) / 2}}
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=True))
-    (out_dir / "timings.json").write_text(json.dumps({"planning_s": 0.01 * factor, "total_s": 0.1}))
+    timings = {"planning_s": 0.01 * factor, "total_s": 0.1, "omp_threads": os.environ.get("OMP_NUM_THREADS")}
+    (out_dir / "timings.json").write_text(json.dumps(timings))
     rows = ["step,time_tu,target,pos_sigma_km,pos_err_km"]
     rows += [f"{k},{0.1 * k:.6f},{t},{float(sigma[k, j])!r},{float(0.5 * sigma[k, j])!r}"
              for k in range(STEPS) for j, t in enumerate(TARGETS)]
     (out_dir / "metrics.csv").write_text("\n".join(rows) + "\n")
     return summary
 
-
-def spin_run(config: dict, seed: int, policy: str, out_dir: Path) -> dict:
-    """A CPU-bound fake run: ``fake.spin_s`` seconds of numpy work, then :func:`fake_run`."""
-    end = time.process_time() + float(config.get("fake", {}).get("spin_s", 0.5))
-    x = np.ones(200)
-    while time.process_time() < end:
-        x = np.sqrt(x * x + 1e-9)
-    return fake_run(config, seed, policy, out_dir)

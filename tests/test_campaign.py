@@ -109,7 +109,9 @@ def test_bad_campaign_exits_2_with_one_line(tmp_path: Path, capsys: pytest.Captu
 # ----------------------------------------------------------------------------- execution
 
 
-def test_local_run_resume_and_failures(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+def test_local_run_resume_and_failures(tmp_path: Path, capsys: pytest.CaptureFixture,
+                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
     sweep = {"policies": ["myopic", "boom"], "seeds": 3}
     path = write_campaign(tmp_path, sweep, overrides={"fake.fail_policies": ["boom"]})
     out = tmp_path / "out"
@@ -126,6 +128,7 @@ def test_local_run_resume_and_failures(tmp_path: Path, capsys: pytest.CaptureFix
         failure = json.loads((bad / "failed.json").read_text())
         assert "injected failure" in failure["error"] and "Traceback" in failure["traceback"]
         assert not (bad / "summary.json").exists()
+        assert json.loads((good / "timings.json").read_text())["omp_threads"] == "1"
         record = json.loads((good / "run.json").read_text())
         assert record["seed"] == int(rows[good.name]["seed"])
         assert yaml.safe_load((good / "run-config.yaml").read_text())["fake"]["fail_policies"] == ["boom"]
@@ -135,6 +138,7 @@ def test_local_run_resume_and_failures(tmp_path: Path, capsys: pytest.CaptureFix
     result = run_campaign(camp, workers=2, stream=open(os.devnull, "w"))
     assert (result.skipped, result.done, len(result.failed)) == (3, 0, 3)
     assert stamps == {p: p.stat().st_mtime_ns for p in out.glob("myopic__*/summary.json")}
+    assert "OMP_NUM_THREADS" not in os.environ  # the parent's environment is restored
     # A changed base config is not silently mixed with the old runs.
     write_campaign(tmp_path, sweep, overrides={"fake.fail_policies": ["boom"], "fake.offset": 1.0})
     assert cli.main(["campaign", str(path), "--out", str(out)]) == 2
