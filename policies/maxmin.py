@@ -100,8 +100,10 @@ class _Search:
         """Best schedule for weights ``lam`` and the Lagrangian bound it certifies."""
         d = self.data
         weights = d.c * lam[None, :]
-        # with slew conflicts the inner problem drops the minimum looks too, so it stays a relaxation
-        n_min = d.n_min if self.conf is None else 0
+        # with slew conflicts, or on large windows (where the exact inner assignment costs seconds),
+        # the inner problem drops the minimum looks: still a relaxation, so the bound stays valid
+        exact = self.conf is None and d.c.size <= _EXACT_PRICING_MAX
+        n_min = d.n_min if exact else 0
         assign = assign_with_minimum_looks(weights, d.allowed, d.counted, n_min)
         value = float(lam @ d.prior + assignment_value(weights, assign).sum())
         if value < self.bound:
@@ -138,6 +140,15 @@ def _slew_ok(assign2d: np.ndarray, obs: np.ndarray, step: np.ndarray, target: np
 
 _RINS_SHARE = 0.5
 """Share of the remaining heuristic time given to the neighbourhood MILP."""
+
+_EXACT_PRICING_MAX = 1_000_000
+"""Largest S * N for which the column-generation pricing keeps the minimum looks."""
+
+_CG_SHARE = 0.75
+"""Share of the heuristic time for column generation; the rest is kept for the last local search."""
+
+_POLISH_SHARE = 0.1
+"""Share of the remaining time an intermediate local search may take (the final one takes the rest)."""
 
 _SWAP_POOL = 64
 """Swaps considered per step: the poorest target's weakest slots x the slots where it is strongest."""
@@ -265,7 +276,7 @@ def _heuristic_solve(ctx: PlanningContext, data: SlotData, target_gap: float, de
             seen.add(key)
             master.add(_info(data, assign), assign)
 
-    def improve(start: np.ndarray, lam: np.ndarray) -> None:
+    def improve(start: np.ndarray, lam: np.ndarray, final: bool = False) -> None:
         if conf is None:
             repaired = assign_with_minimum_looks(
                 data.c * lam[None, :] + 1e-12, data.allowed, data.counted, data.n_min, base=start, change_cost=1e-12
@@ -277,7 +288,9 @@ def _heuristic_solve(ctx: PlanningContext, data: SlotData, target_gap: float, de
             scores = pref.reshape(m, l_steps, n_t).transpose(0, 2, 1)
             alloc = repair_min_looks(greedy_allocation(ctx, scores), ctx, coefficients=scores)
             repaired = to_assignment(alloc)
-        search.offer(local_search(data, repaired, conf, deadline, stop_value=search.bound * (1 - target_gap / 2)))
+        now = time.perf_counter()
+        until = deadline if final else min(deadline, now + _POLISH_SHARE * (deadline - now))
+        search.offer(local_search(data, repaired, conf, until, stop_value=search.bound * (1 - target_gap / 2)))
 
     lam = np.full(n, 1.0 / n)
     assign, _ = search.price(lam)
@@ -290,13 +303,16 @@ def _heuristic_solve(ctx: PlanningContext, data: SlotData, target_gap: float, de
     improve(assign, lam)
     alpha = 0.7
     polished_at = np.inf
-    while time.perf_counter() < deadline:
+    cg_deadline = time.perf_counter() + _CG_SHARE * (deadline - time.perf_counter())
+    converged = False
+    w = np.zeros(0)
+    while time.perf_counter() < cg_deadline:
         z, lam_m, w = master.solve()
         search.iterations += 1
         cg_gap = (search.bound - z) / max(abs(search.bound), 1e-300)
         converged = cg_gap <= max(1e-9, target_gap * 1e-2)
         if converged or cg_gap <= polished_at / 3:
-            improve(_round(master.columns, w, data), lam_m)
+            improve(_round(master.columns, w, data), lam_m, final=converged)
             polished_at = cg_gap
             if converged:
                 if search.gap() > target_gap and conf is None and time.perf_counter() < deadline:
@@ -312,6 +328,8 @@ def _heuristic_solve(ctx: PlanningContext, data: SlotData, target_gap: float, de
         if float(lam_m @ _info(data, assign)) <= z * (1 + 1e-12):
             assign, _ = search.price(lam_m)
         add(assign)
+    if not converged and search.gap() > target_gap and w.size:
+        improve(_round(master.columns, w, data), lam_m, final=True)
     return search
 
 
