@@ -17,6 +17,8 @@ estimator:
     vel_sigma_mps: 10.0
 planner:
   policy: predictive-maxmin
+  options:
+    backend: direct        # sparse matrices straight to HiGHS (the Pyomo model is the readable twin)
   window_steps: 60         # 6 h planning window
   execute_steps: 20        # re-plan every 2 h
   evaluation: window_end
@@ -24,6 +26,6 @@ planner:
   mip_rel_gap: 1.0e-2
 run:
   seed: 0
-  duration_days: 14.0       # ~3.2 TU
+  duration_days: 28.0       # ~6.3 TU: every target orbit completes at least one period
   output_dir: runs
   custody_threshold_km: 100.0

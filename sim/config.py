@@ -311,11 +311,18 @@ def _check_references(config: RunConfig, source: str) -> None:
 
 
 def policy_options(config: RunConfig) -> dict[str, Any]:
-    """The policy's options: ``planner.options`` plus the solver limits when the policy takes them."""
+    """The chosen policy's options: ``planner.options`` plus the solver limits when the policy takes them.
+
+    Options that belong to another registered policy (e.g. ``backend`` of the predictive ones) are
+    dropped for a policy without them, so one config serves every policy (``--policy``, campaigns);
+    an option no policy knows is kept, and :func:`policies.base.make_policy` rejects it.
+    """
+    from policies.base import policy_ids
     from policies.base import policy_options as valid_options
 
     valid = valid_options(config.planner.policy)
-    options = dict(config.planner.options)
+    elsewhere = {name for pid in policy_ids() if pid != config.planner.policy for name in valid_options(pid)}
+    options = {k: v for k, v in config.planner.options.items() if k in valid or k not in elsewhere}
     for name, value in (("time_limit_s", config.planner.time_limit_s), ("mip_rel_gap", config.planner.mip_rel_gap)):
         if name in valid and name not in options:
             options[name] = value

@@ -113,3 +113,14 @@ def test_paper_config_loads():
     cfg = load_config(REPO / "configs" / "paper.yaml")
     assert [o.id for o in cfg.scenario.observers] == [1, 2, 3]
     assert [t.id for t in cfg.scenario.targets] == [1, 2, 3, 4, 5, 6, 7]
+
+
+def test_options_of_other_policies_are_dropped_but_typos_are_not(tmp_path):
+    data = yaml.safe_load(yaml.safe_dump(BASE))
+    data["planner"].update(policy="myopic", options={"backend": "direct"})
+    assert policy_options(load_config(_write(tmp_path, data))) == {}
+    data["planner"].update(policy="predictive-max")
+    assert policy_options(load_config(_write(tmp_path, data)))["backend"] == "direct"
+    data["planner"].update(policy="myopic", options={"backend": "direct", "bakend": "x"})
+    with pytest.raises(UserError, match="planner.options: .*unknown option"):
+        load_config(_write(tmp_path, data))

@@ -153,3 +153,11 @@ def test_paper_scenario_closed_loop_shrinks_every_target_far_below_its_initial_u
     final = {tid: row["pos_sigma_km"] for tid, row in res.summary["targets"].items()}
     assert all(sigma < 0.1 * initial_km for sigma in final.values()), final
     assert all(row["pos_err_km"] < 0.1 * initial_km for row in res.summary["targets"].values())
+
+
+def test_mission_end_evaluation_projects_every_plan_to_the_end():
+    res = run(_config(**{"planner.evaluation": "mission_end"}))
+    end = res.scenario.world.grid.end_time
+    assert all(r.t_eval == end for r in res.loop.planner)
+    window_end = run(_config())
+    assert [r.t_eval for r in window_end.loop.planner][0] < end

@@ -114,7 +114,7 @@ def handle(args: argparse.Namespace) -> int:
             progress.close()
         print(f"cislunar: interrupted; every file in {out} is complete (manifest.json says how far it got)", file=sys.stderr)
         return 130
-    relaxed = [r for r in result.loop.planner if r.relaxed]
+    relaxed = [r for r in result.loop.planner if r.relaxed and r.status != "heuristic"]
     if relaxed:
         print(
             f"cislunar: warning: n_min could not hold in {len(relaxed)} of {len(result.loop.planner)} windows "
