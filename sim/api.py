@@ -30,6 +30,7 @@ from sim.loop import LoopResult, LoopSettings, Recorder, VisibilityFn, run_loop
 from sim.metrics import PLANNER_COLUMNS, SCHEDULE_COLUMNS, STEP_COLUMNS, planner_rows, schedule_rows, step_rows, summarize
 from sim.orbits.catalog import load_catalog
 from sim.runio import manifest, prepare_run_dir, write_csv_atomic, write_json_atomic, write_text_atomic
+from sim.visuals import write_run_visuals
 from sim.world import Spacecraft, World, build_world, mission_grid
 
 __all__ = ["RunResult", "Scenario", "build_scenario", "execute_run", "load_config", "run"]
@@ -164,6 +165,13 @@ def write_run_files(out: Path, result: RunResult, config_source: str | None) -> 
     write_csv_atomic(out / "metrics.csv", step_rows(result.loop, scen.world, threshold), STEP_COLUMNS)
     write_csv_atomic(out / "schedule.csv", schedule_rows(result.loop, scen.world), SCHEDULE_COLUMNS)
     write_csv_atomic(out / "planner.csv", planner_rows(result.loop), PLANNER_COLUMNS)
+    run_cfg = scen.config.run
+    result.timings.update(
+        write_run_visuals(
+            out, scen.world, result.loop, scen.config.planner.policy,
+            recording=run_cfg.recording, figures=run_cfg.figures,
+        )
+    )
     write_json_atomic(out / "timings.json", result.timings)
     write_json_atomic(out / "summary.json", result.summary)
 

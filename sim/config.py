@@ -166,6 +166,8 @@ class Run(_Section):
     custody_threshold_km: float = Field(
         default=100.0, gt=0, description="Custody: 3-sigma position uncertainty below this, km."
     )
+    recording: bool = Field(default=True, description="Write recording.rrd (rerun) into the run folder.")
+    figures: bool = Field(default=True, description="Write the PNG figures into the run folder.")
 
     @model_validator(mode="after")
     def _one_duration(self) -> Run:

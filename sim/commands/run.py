@@ -25,6 +25,8 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--policy", default=None, help="policy id (overrides planner.policy)")
     parser.add_argument("--out", default=None, help="run folder (default runs/<config-stem>-<policy>-s<seed>/)")
     parser.add_argument("--force", action="store_true", help="write into a non-empty existing folder")
+    parser.add_argument("--no-recording", action="store_true", help="skip recording.rrd (overrides run.recording)")
+    parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures (overrides run.figures)")
     parser.set_defaults(handler=handle)
 
 
@@ -91,6 +93,10 @@ def handle(args: argparse.Namespace) -> int:
         overrides["run.seed"] = args.seed
     if args.policy is not None:
         overrides["planner.policy"] = args.policy
+    if args.no_recording:
+        overrides["run.recording"] = False
+    if args.no_figures:
+        overrides["run.figures"] = False
     config = load_config(args.config, overrides=overrides)
     out = Path(args.out) if args.out else (
         Path(config.run.output_dir) / f"{Path(args.config).stem}-{config.planner.policy}-s{config.run.seed}"
