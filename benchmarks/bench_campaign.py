@@ -3,7 +3,8 @@
 A short version of the paper campaign (configs/campaign-paper.yaml): its three policies x 10 seeds,
 each run a fraction of a day of the paper scenario. Each configuration runs the whole campaign in a
 fresh folder; wall time includes starting the pool or cluster (workers import and load the compiled
-integrators once each). Prints a table and the ratios: speed-up 1 -> 2 workers (aim >= 1.8) and
+integrators once each); 'mean run s' is the mean wall time of one run inside its worker (it grows
+when the cores are shared). Prints a table and the ratios: speed-up 1 -> 2 workers (aim >= 1.8) and
 the Dask overhead against the local pool of 2 (aim < 10%).
 
     .venv/bin/python benchmarks/bench_campaign.py [--seeds 10] [--duration-days 0.25]
@@ -73,6 +74,7 @@ def main() -> None:
 
     from sim.campaign import run_campaign
 
+    load_before = os.getloadavg()[0]
     configs = [("local", 1), ("local", 2), ("dask", 2)]
     results: dict[tuple[str, int], tuple[float, int, float]] = {}
     summaries: dict[tuple[str, int], dict[str, str]] = {}
@@ -94,7 +96,9 @@ def main() -> None:
     what = f"spin {args.spin_s} s fake runs" if args.spin_s else (
         f"paper scenario, {args.duration_days} d, W={args.window_steps}, E={args.execute_steps}")
     n = len(campaign.runs)
-    print(f"campaign: 3 policies x {args.seeds} seeds = {n} runs ({what}); cpus: {os.cpu_count()}")
+    print(f"campaign: 3 policies x {args.seeds} seeds = {n} runs ({what}); cpus: {os.cpu_count()}; "
+          f"load average before/after: {load_before:.2f}/{os.getloadavg()[0]:.2f} (other processes "
+          "on the machine slow the parallel runs: compare 'mean run s')")
     print(f"{'executor':<10}{'workers':>8}{'wall s':>10}{'runs/min':>10}{'mean run s':>12}{'done':>6}")
     for (executor, workers), (wall, done, mean_run) in results.items():
         print(f"{executor:<10}{workers:>8}{wall:>10.1f}{60 * done / wall:>10.2f}{mean_run:>12.2f}{done:>6}")

@@ -155,6 +155,19 @@ def test_local_and_dask_give_identical_summaries(tmp_path: Path) -> None:
     assert local.done == dask.done == 12 and not local.failed and not dask.failed
     assert summaries(tmp_path / "local") == summaries(tmp_path / "dask")
     assert len(summaries(tmp_path / "local")) == 12
+    # An existing scheduler (--address) instead of a LocalCluster of our own.
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=None) as cluster:
+        remote = run_campaign(load_campaign(path, output=tmp_path / "remote"), "dask", 1,
+                              address=cluster.scheduler_address, stream=open(os.devnull, "w"))
+    assert remote.done == 12 and summaries(tmp_path / "remote") == summaries(tmp_path / "local")
+
+
+def test_real_cli_registers_both_commands() -> None:
+    out = subprocess.run([sys.executable, "-m", "sim.cli", "--help"], cwd=ROOT, capture_output=True,
+                         text=True, timeout=60)
+    assert out.returncode == 0 and "campaign" in out.stdout and "compare" in out.stdout
 
 
 def test_killed_campaign_resumes_without_redoing_runs(tmp_path: Path) -> None:

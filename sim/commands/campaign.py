@@ -21,7 +21,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--executor", choices=("local", "dask"), default="local",
                         help="local process pool (default) or dask.distributed")
     parser.add_argument("--address", default=None, metavar="HOST:PORT",
-                        help="an existing dask scheduler (with --executor dask); default: a LocalCluster")
+                        help="an existing dask scheduler (with --executor dask; its workers need this "
+                        "package); default: a LocalCluster of --workers single-threaded workers")
     parser.add_argument("--out", default=None, metavar="DIR",
                         help="campaign folder (default: the file's output, or runs/<name>)")
     parser.set_defaults(handler=_handle)
@@ -31,7 +32,7 @@ def _handle(args: argparse.Namespace) -> int:
     from sim.campaign import load_campaign, run_campaign
 
     campaign = load_campaign(args.config, output=args.out)
-    workers = args.workers if args.workers is not None else len(os.sched_getaffinity(0))
+    workers = args.workers if args.workers is not None else _available_cpus()
     try:
         result = run_campaign(campaign, executor=args.executor, workers=workers, address=args.address)
     except KeyboardInterrupt:
@@ -47,3 +48,10 @@ def _handle(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return 1
     return 0
+
+
+def _available_cpus() -> int:
+    """CPUs this process may run on (its affinity mask where the OS has one)."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
