@@ -5,11 +5,10 @@ is then an assignment ``a (S,)`` of each slot to a target, or -1 (idle).
 
 :func:`assign_with_minimum_looks` solves, exactly, "maximise the total weight of the looks subject to
 at most one look per slot and at least ``n_min`` counted looks per target (penalised slack when that
-cannot hold)". Any optimal schedule takes each slot's best target except for ``n_min`` slots per
-target that are *designated* to that target; choosing the designated slots is a rectangular
-assignment problem (``N * n_min`` demand copies x counted slots, cost = loss against the slot's best
-target) solved by the Jonker-Volgenant algorithm in :func:`scipy.optimize.linear_sum_assignment`.
-Dummy columns of cost ``penalty`` absorb demands that cannot be met (missing looks).
+cannot hold)". It starts from each slot's best target (optimal without the minimum looks) and adds
+the missing looks one by one along shortest paths of a min-cost flow whose nodes are the targets
+(moving a slot from target a to target b costs the weight it loses), so each step is a Dijkstra on
+N + 3 nodes whatever the number of slots: milliseconds to a fraction of a second at 20 x 200 x 1000.
 """
 
 from __future__ import annotations
@@ -17,7 +16,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
+import scipy.sparse as sp
+from scipy.sparse.csgraph import dijkstra
 
 from policies.base import PlanningContext
 
@@ -112,44 +112,103 @@ def assign_with_minimum_looks(
 
     Returns:
         The assignment ``(S,)`` int: lexicographically fewest missing looks, then least loss.
+
+    Method: a min-cost flow solved by successive shortest paths (see :func:`_min_looks_flow`).
     """
     s_count, n = weights.shape
-    if base is None:
-        base = best_targets(weights, allowed)
+    repair = base is not None
+    base = best_targets(weights, allowed) if base is None else np.asarray(base)
     assign = base.copy()
     if n_min == 0 or n == 0:
         return assign
-    base_val = assignment_value(weights, base)
     have = np.bincount(base[(base >= 0) & counted], minlength=n)
     if np.all(have >= n_min):
         return assign
-    # Only targets that can end below n_min need demand rows: every change of the optimal schedule
-    # is a designation for such a target, so a target with >= n_min + n_min * |at_risk| looks is safe.
-    at_risk = have < n_min
-    while True:
-        grown = have < n_min * (1 + int(at_risk.sum()))
-        if np.array_equal(grown, at_risk):
-            break
-        at_risk = grown
-    risky = np.nonzero(at_risk)[0]
-    rows = n_min * risky.size
-    usable = np.nonzero(counted & allowed.any(axis=1))[0]
-    loss = base_val[usable, None] - weights[usable][:, risky]
-    keep = base[usable, None] == risky[None, :]
-    loss = np.where(keep, 0.0, np.maximum(loss, 0.0) + change_cost)
-    loss = np.where(allowed[usable][:, risky], loss, np.inf)
-    # a target's designated slots lie among its `rows` cheapest ones (exchange argument)
-    if usable.size > rows:
-        top = np.argpartition(loss, rows - 1, axis=0)[:rows]
-        pick = np.unique(top)
-        usable, loss = usable[pick], loss[pick]
-    finite = loss[np.isfinite(loss)]
-    penalty = float(rows) * (float(finite.max(initial=0.0)) + 1.0) + 1.0
-    cost = np.empty((rows, usable.size + rows))
-    cost[:, : usable.size] = np.repeat(loss.T, n_min, axis=0)
-    cost[:, usable.size :] = penalty
-    row_ind, col_ind = linear_sum_assignment(cost)
-    target = risky[row_ind // n_min]
-    real = col_ind < usable.size
-    assign[usable[col_ind[real]]] = target[real]
+    idx = np.nonzero(counted & allowed.any(axis=1))[0]
+    if repair:
+        b = base[idx]
+        held = b >= 0
+        w_base = np.where(held, weights[idx, np.maximum(b, 0)], 0.0)
+        value = -(np.maximum(w_base[:, None] - weights[idx], 0.0) + change_cost)
+        value[np.nonzero(held)[0], b[held]] = 0.0
+    else:
+        value = weights[idx].astype(np.float64, copy=True)
+    value = np.where(allowed[idx], value, -np.inf)
+    assign[idx] = _min_looks_flow(value, base[idx], have, n_min)
     return assign
+
+
+def _min_looks_flow(value: np.ndarray, start: np.ndarray, have: np.ndarray, n_min: int) -> np.ndarray:
+    """Successive shortest paths for "at least ``n_min`` slots per target, maximum total value".
+
+    The counted slots ``(S_c,)`` start at ``start`` (a target, or -1 = idle), where each slot has its
+    largest ``value`` ``(S_c, N)`` (-inf = not allowed; idle slots count as value 0 where they are):
+    the min-cost flow of zero demand. Nodes: the N targets, an ``idle`` node, a source joined to
+    every target with more than ``n_min`` slots (and to ``idle``), a sink joined from every target
+    with fewer. Moving slot s from target a to target b is an edge a -> b of cost
+    ``value[s, a] - value[s, b]``; only the cheapest slot of each (a, b) pair matters, so the graph
+    has N + 3 nodes whatever S is. Each augmentation (Dijkstra on reduced costs, Johnson potentials)
+    gives one missing look at the least loss; the loop stops when every target has ``n_min`` or no
+    path is left (the remaining looks are missing). Returns the new slot -> target ``(S_c,)``.
+    """
+    s_c, n = value.shape
+    idle, src, sink = n, n + 1, n + 2
+    cur = np.where(start >= 0, start, idle)
+    home = np.where(start >= 0, value[np.arange(s_c), np.maximum(start, 0)], 0.0)
+    count = np.append(have.astype(np.int64), s_c)  # idle: unlimited supply (its own slots only)
+    cheap = np.full((n + 1, n), np.inf)
+    arg = np.zeros((n + 1, n), np.int64)
+
+    def refresh(a: int, cols: np.ndarray | slice) -> None:
+        mine = np.nonzero(cur == a)[0]
+        if mine.size == 0:
+            cheap[a, cols] = np.inf
+            return
+        cost = home[mine, None] - value[mine][:, cols]
+        best = cost.argmin(axis=0)
+        cheap[a, cols] = cost[best, np.arange(cost.shape[1])]
+        arg[a, cols] = mine[best]
+        if a < n:
+            cheap[a, a] = np.inf
+
+    for a in range(n + 1):
+        refresh(a, slice(None))
+    pi = np.zeros(n + 3)
+    graph = np.full((n + 3, n + 3), np.inf)
+    while True:
+        deficit = count[:n] < n_min
+        if not deficit.any():
+            break
+        surplus = np.append(count[:n] > n_min, bool((cur == idle).any()))
+        graph[:] = np.inf
+        graph[: n + 1, :n] = np.maximum(cheap + pi[: n + 1, None] - pi[None, :n], 0.0)
+        lab = -pi[: n + 1]
+        lab = np.where(surplus, lab - lab[surplus].min(initial=0.0), np.inf)
+        graph[src, : n + 1] = lab
+        graph[np.nonzero(deficit)[0], sink] = np.maximum(pi[:n][deficit] - pi[sink], 0.0)
+        rows, cols = np.nonzero(np.isfinite(graph))
+        edges = sp.csr_matrix((graph[rows, cols] + 1e-300, (rows, cols)), shape=graph.shape)  # keep 0-cost edges
+        dist, pred = dijkstra(edges, indices=src, return_predecessors=True)
+        if not np.isfinite(dist[sink]):
+            break
+        pi += np.minimum(dist, dist[sink])
+        path = [int(pred[sink])]
+        while pred[path[-1]] != src:
+            path.append(int(pred[path[-1]]))
+        path.reverse()  # surplus node ... deficit target
+        moves = [(a, b, int(arg[a, b])) for a, b in zip(path[:-1], path[1:])]
+        for a, b, s in moves:
+            cur[s] = b
+            home[s] = value[s, b]
+        count[path[0]] -= 1
+        count[path[-1]] += 1
+        for a, b, s in moves:
+            lost = np.nonzero(arg[a] == s)[0]
+            if lost.size:
+                refresh(a, lost)
+            cost = home[s] - value[s]
+            better = cost < cheap[b]
+            better[b] = False
+            cheap[b, better] = cost[better]
+            arg[b, better] = s
+    return np.where(cur == idle, -1, cur)

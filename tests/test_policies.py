@@ -246,3 +246,53 @@ def test_solvers_print_nothing_on_stdout() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout == ""
+
+
+def _min_looks_score(a, w, counted, n_min, base, change_cost):
+    """(missing looks, cost) of a slot assignment; cost = -weight, or the repair loss against ``base``."""
+    s_count, n = w.shape
+    busy = a >= 0
+    looks = np.bincount(a[busy & counted], minlength=n)
+    miss = int(np.maximum(n_min - looks, 0).sum())
+    val = np.where(busy, w[np.arange(s_count), np.maximum(a, 0)], 0.0)
+    if base is None:
+        return miss, float(-val.sum())
+    bval = np.where(base >= 0, w[np.arange(s_count), np.maximum(base, 0)], 0.0)
+    ch = a != base
+    return miss, float((np.maximum(bval - val, 0.0) * ch).sum() + change_cost * ch.sum())
+
+
+def _exhaustive_min_looks(w, allowed, counted, n_min, base, change_cost):
+    """The best (missing looks, cost) over every assignment."""
+    s_count, n = w.shape
+    scores = []
+    for choice in itertools.product(range(-1, n), repeat=s_count):
+        a = np.array(choice)
+        busy = a >= 0
+        if allowed[np.nonzero(busy)[0], a[busy]].all():
+            scores.append(_min_looks_score(a, w, counted, n_min, base, change_cost))
+    return min(scores)
+
+
+@pytest.mark.parametrize("repair", [False, True])
+def test_min_looks_flow_equals_exhaustive(repair: bool) -> None:
+    from policies.slots import assign_with_minimum_looks
+
+    rng = np.random.default_rng(17 if repair else 19)
+    for _ in range(40):
+        s_count, n = int(rng.integers(2, 7)), int(rng.integers(2, 4))
+        w = rng.random((s_count, n)) ** 3
+        allowed = rng.random((s_count, n)) < 0.75
+        counted = rng.random(s_count) < 0.8
+        n_min = int(rng.integers(1, 3))
+        base, cc = None, 0.0
+        if repair:
+            base = rng.integers(-1, n, s_count)
+            base = np.where((base >= 0) & allowed[np.arange(s_count), np.maximum(base, 0)], base, -1)
+            cc = 1e-3
+        a = assign_with_minimum_looks(w, allowed, counted, n_min, base=base, change_cost=cc)
+        busy = a >= 0
+        assert allowed[np.nonzero(busy)[0], a[busy]].all()
+        miss, cost = _exhaustive_min_looks(w, allowed, counted, n_min, base, cc)
+        got = _min_looks_score(a, w, counted, n_min, base, cc)
+        assert got[0] == miss and got[1] == pytest.approx(cost, abs=1e-12)
