@@ -57,7 +57,8 @@ def build(args: argparse.Namespace, out: Path):
             "base": base, "seed": 20240601, "sweep": {"policies": policies, "seeds": args.seeds},
             "overrides": {"run.duration_days": args.duration_days,
                           "planner.window_steps": args.window_steps,
-                          "planner.execute_steps": args.execute_steps}})
+                          "planner.execute_steps": args.execute_steps,
+                          "run.recording": False, "run.figures": False}})
     runs = expand(spec, spec.base, where="bench")
     return Campaign(name=out.name, root=out, runner=spec.runner, seed=spec.seed, runs=runs, source={})
 

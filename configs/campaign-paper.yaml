@@ -6,6 +6,9 @@
 name: campaign-paper
 base: paper.yaml          # relative to this file
 seed: 20240601            # campaign seed; run seeds are its SeedSequence children
+overrides:                # applied to every run (dotted paths of the run config)
+  run.recording: false    # no per-run rerun recording ...
+  run.figures: false      # ... nor per-run figures: `cislunar compare` draws the campaign's
 sweep:
   policies: [myopic, predictive-max, predictive-maxmin]
   seeds: 20

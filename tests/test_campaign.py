@@ -220,7 +220,7 @@ def test_tiny_real_campaign_is_executor_independent_and_replayable(tmp_path: Pat
 
     doc = {"name": "tiny", "base": str(ROOT / "configs" / "paper.yaml"), "seed": 11,
            "overrides": {"run.duration_days": 0.0625, "planner.window_steps": 10,
-                         "planner.execute_steps": 5},
+                         "planner.execute_steps": 5, "run.recording": False, "run.figures": False},
            "sweep": {"policies": ["myopic", "predictive-max"], "seeds": 2}}
     path = tmp_path / "tiny.yaml"
     path.write_text(yaml.safe_dump(doc))
