@@ -71,6 +71,8 @@ INDEX_FILE = "index.csv"
 MANIFEST_FILE = "campaign.json"
 PARTIAL_DIR = ".partial"
 LOCK_FILE = ".lock"
+INDEX_EVERY_S = 1.0
+"""Rewrite ``index.csv`` at most this often while running (and once at the end)."""
 INDEX_COLUMNS = ("run_id", "policy", "grid", "seed_index", "seed", "status", "wall_s", "error")
 
 
@@ -606,6 +608,9 @@ def run_campaign(campaign: Campaign, executor: str = "local", workers: int = 1,
             if status[run.run_id] != "pending":
                 record = json.loads((root / run.run_id / RUN_FILE).read_text())
                 wall[run.run_id] = float(record.get("wall_s", 0.0))
+            if status[run.run_id] == "failed":
+                failure = json.loads((root / run.run_id / FAILED_FILE).read_text())
+                errors[run.run_id] = str(failure.get("error"))
         manifest = {"name": campaign.name, "seed": campaign.seed, "runner": campaign.runner,
                     "runs": [run.run_id for run in campaign.runs], **campaign.source}
         write_atomic(root / MANIFEST_FILE, json.dumps(manifest, indent=2, default=str) + "\n")
@@ -617,13 +622,20 @@ def run_campaign(campaign: Campaign, executor: str = "local", workers: int = 1,
         progress = Progress(len(campaign.runs), skipped, stream)
         by_id = {run.run_id: run for run in todo}
         new_failed: dict[str, str] = {}
-        for outcome in executors.run_all(todo, campaign.runner, executor, workers, address):
-            run = by_id[outcome.run_id]
-            status[run.run_id] = commit_outcome(root, run, outcome)
-            wall[run.run_id] = outcome.wall_s
-            if not outcome.ok:
-                errors[run.run_id] = new_failed[run.run_id] = outcome.error or "unknown error"
+        last_index = time.monotonic()
+        try:
+            for outcome in executors.run_all(todo, campaign.runner, executor, workers, address):
+                run = by_id[outcome.run_id]
+                status[run.run_id] = commit_outcome(root, run, outcome)
+                wall[run.run_id] = outcome.wall_s
+                errors.pop(run.run_id, None)
+                if not outcome.ok:
+                    errors[run.run_id] = new_failed[run.run_id] = outcome.error or "unknown error"
+                if time.monotonic() - last_index >= INDEX_EVERY_S:  # the run folders are the truth
+                    write_index(root, campaign.runs, status, wall, errors)
+                    last_index = time.monotonic()
+                progress.update(run.run_id, status[run.run_id], outcome.wall_s)
+        finally:
             write_index(root, campaign.runs, status, wall, errors)
-            progress.update(run.run_id, status[run.run_id], outcome.wall_s)
         shutil.rmtree(root / PARTIAL_DIR, ignore_errors=True)
     return CampaignResult(root, len(campaign.runs), skipped, len(todo) - len(new_failed), new_failed)

@@ -137,6 +137,7 @@ def test_local_run_resume_and_failures(tmp_path: Path, capsys: pytest.CaptureFix
     camp = load_campaign(path, output=out)
     result = run_campaign(camp, workers=2, stream=open(os.devnull, "w"))
     assert (result.skipped, result.done, len(result.failed)) == (3, 0, 3)
+    assert all("injected failure" in r["error"] for r in index_rows(out) if r["status"] == "failed")
     assert stamps == {p: p.stat().st_mtime_ns for p in out.glob("myopic__*/summary.json")}
     assert "OMP_NUM_THREADS" not in os.environ  # the parent's environment is restored
     # A changed base config is not silently mixed with the old runs.
