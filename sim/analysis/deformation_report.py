@@ -6,7 +6,6 @@ orbit catalog. Units: TU, LU, rad inside; the summary also gives the physical in
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,6 +22,7 @@ from sim.analysis.deformation import (
 )
 from sim.analysis.figures import plot_deformation, plot_information_bounds, plot_sample_cloud
 from sim.propagate import propagate_state
+from sim.runio import save_figure_atomic, write_json_atomic
 
 FIGURE_FILES: dict[str, str] = {
     "deformation": "deformation-sigma-max.png",
@@ -146,8 +146,8 @@ def write_report(setup: DeformationSetup, rng: np.random.Generator, out_dir: Pat
     figures = build_figures(setup, results)
     out_dir.mkdir(parents=True, exist_ok=True)
     for key, fig in figures.items():
-        fig.savefig(out_dir / FIGURE_FILES[key], dpi=120)
+        save_figure_atomic(fig, out_dir / FIGURE_FILES[key], dpi=120)
     summary = summarize(setup, results)
     summary["files"] = sorted(FIGURE_FILES.values()) + ["summary.json"]
-    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    write_json_atomic(out_dir / "summary.json", summary)
     return summary

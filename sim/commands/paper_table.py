@@ -12,9 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -102,17 +100,6 @@ def load_parameters(path: Path):
     return PaperTableParameters(**cfg.model_dump())
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def allocation_figure(result: Any, policy: str, path: Path) -> None:
     """Observer x time panels, one marker per chosen look at (t_k, target id), log colour = its information."""
     import matplotlib
@@ -121,6 +108,8 @@ def allocation_figure(result: Any, policy: str, path: Path) -> None:
     import matplotlib.pyplot as plt
     import numpy as np
     from matplotlib.colors import LogNorm
+
+    from sim.runio import save_figure_atomic
 
     out = result.outcome(policy)
     params = result.parameters
@@ -144,14 +133,8 @@ def allocation_figure(result: Any, policy: str, path: Path) -> None:
     fig.suptitle(f"{policy}: allocation, colour = tr(information) of the chosen look {when}")
     if sc is not None and norm is not None:
         fig.colorbar(sc, ax=axes[:, 0].tolist(), label="tr(I) [nondimensional: LU, TU, rad]")
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".png")
-    os.close(fd)
     try:
-        fig.savefig(tmp, dpi=110, format="png")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+        save_figure_atomic(fig, path, dpi=110)
     finally:
         plt.close(fig)
 
@@ -159,7 +142,8 @@ def allocation_figure(result: Any, policy: str, path: Path) -> None:
 def _handle(args: argparse.Namespace) -> int:
     from policies.highs_direct import quiet_stdout
     from sim.errors import UserError
-    from sim.paper_table import POLICIES, markdown_table, csv_text, run_paper_table
+    from sim.paper_table import POLICIES, csv_text, markdown_table, run_paper_table
+    from sim.runio import write_json_atomic, write_text_atomic
 
     params = load_parameters(Path(args.config))
     out_dir = Path(args.out)
@@ -171,9 +155,9 @@ def _handle(args: argparse.Namespace) -> int:
         result = run_paper_table(params)
         doc = result.to_json()
         markdown = markdown_table(result)
-        _atomic_write(out_dir / "table.md", markdown.encode())
-        _atomic_write(out_dir / "table.csv", csv_text(result).encode())
-        _atomic_write(out_dir / "result.json", (json.dumps(doc, indent=2) + "\n").encode())
+        write_text_atomic(out_dir / "table.md", markdown)
+        write_text_atomic(out_dir / "table.csv", csv_text(result))
+        write_json_atomic(out_dir / "result.json", doc)
         for name in POLICIES:
             allocation_figure(result, name, out_dir / f"allocation-{name}.png")
     if args.json:
