@@ -26,9 +26,22 @@ from policies.base import Policy, make_policy
 from sim.config import RunConfig, apply_overrides, config_from_dict, config_to_yaml, load_config, policy_options
 from sim.constants import ARCSEC_RAD, LU_KM, TU_S, VU_KMS, km_to_lu, mps_to_vu, s_to_tu
 from sim.estimation import Estimator, ProcessNoise, make_estimator
-from sim.loop import LoopResult, LoopSettings, Recorder, VisibilityFn, run_loop
-from sim.metrics import PLANNER_COLUMNS, SCHEDULE_COLUMNS, STEP_COLUMNS, planner_rows, schedule_rows, step_rows, summarize
+from sim.loop import LoopResult, LoopSettings, Recorder, run_loop
+from sim.metrics import (
+    PLANNER_COLUMNS,
+    SCHEDULE_COLUMNS,
+    STEP_COLUMNS,
+    VISIBILITY_PAIR_COLUMNS,
+    VISIBILITY_STEP_COLUMNS,
+    planner_rows,
+    schedule_rows,
+    step_rows,
+    summarize,
+    visibility_pair_rows,
+    visibility_step_rows,
+)
 from sim.orbits.catalog import load_catalog
+from sim.realism import Realism, is_active, magnitude_offsets
 from sim.runio import manifest, prepare_run_dir, write_csv_atomic, write_json_atomic, write_text_atomic
 from sim.visuals import write_run_visuals
 from sim.world import Spacecraft, World, build_world, mission_grid
@@ -47,6 +60,7 @@ class Scenario:
         initial_covariance: ``(6, 6)`` the filters' initial covariance (= that of the truth's error).
         process_noise: the white acceleration noise of truth and filters, or None.
         build_s: wall-clock seconds spent building it (mostly integrating the world).
+        realism: the observation-feasibility model, or None when the config's ``visibility`` is all off.
     """
 
     config: RunConfig
@@ -55,6 +69,7 @@ class Scenario:
     initial_covariance: np.ndarray
     process_noise: ProcessNoise | None
     build_s: float = 0.0
+    realism: Realism | None = None
 
     def estimators(self) -> list[Estimator]:
         """Fresh filters, one per target, at the nominal states and the start time."""
@@ -124,7 +139,16 @@ def build_scenario(config: RunConfig) -> Scenario:
         evaluation=config.planner.evaluation,
         n_min=sensor.n_min,
     )
-    return Scenario(config, world, settings, p0, noise, time.perf_counter() - tic)
+    return Scenario(config, world, settings, p0, noise, time.perf_counter() - tic, build_realism(config, grid.buffer_tu))
+
+
+def build_realism(config: RunConfig, buffer_tu: float) -> Realism | None:
+    """The config's feasibility model with per-target optics, or None when every constraint is off."""
+    model = config.visibility.model()
+    if not is_active(model):
+        return None
+    diameters, albedos = config.visibility.optics([ref.id for ref in config.scenario.targets])
+    return Realism(model, buffer_tu, magnitude_offsets(np.array(diameters), np.array(albedos), model))
 
 
 @dataclass(frozen=True)
@@ -157,7 +181,8 @@ def write_header(out: Path, config: RunConfig, config_source: str | None, status
 
 
 def write_run_files(out: Path, result: RunResult, config_source: str | None) -> None:
-    """Every file of the run folder, each atomically."""
+    """Every file of the run folder, each atomically (``visibility.csv`` per observer and target and
+    ``visibility-steps.csv`` per step when the run had a feasibility model)."""
     scen = result.scenario
     status = "interrupted" if result.interrupted else "complete"
     write_header(out, scen.config, config_source, status)
@@ -165,6 +190,11 @@ def write_run_files(out: Path, result: RunResult, config_source: str | None) -> 
     write_csv_atomic(out / "metrics.csv", step_rows(result.loop, scen.world, threshold), STEP_COLUMNS)
     write_csv_atomic(out / "schedule.csv", schedule_rows(result.loop, scen.world), SCHEDULE_COLUMNS)
     write_csv_atomic(out / "planner.csv", planner_rows(result.loop), PLANNER_COLUMNS)
+    if result.loop.visibility is not None:
+        write_csv_atomic(out / "visibility.csv", visibility_pair_rows(result.loop, scen.world), VISIBILITY_PAIR_COLUMNS)
+        write_csv_atomic(
+            out / "visibility-steps.csv", visibility_step_rows(result.loop, scen.world), VISIBILITY_STEP_COLUMNS
+        )
     run_cfg = scen.config.run
     result.timings.update(
         write_run_visuals(
@@ -180,9 +210,9 @@ def run(
     scenario: Scenario | RunConfig | str | Path,
     *,
     recorders: Sequence[Recorder] = (),
-    visibility: VisibilityFn | None = None,
 ) -> RunResult:
-    """Run the closed loop on a :class:`Scenario` (or a config, or a config file path).
+    """Run the closed loop on a :class:`Scenario` (or a config, or a config file path), with its
+    feasibility model (``scenario.realism``) when the config turns one on.
 
     Ctrl-C ends the loop after the last completed window; the result then has ``interrupted`` set.
     """
@@ -193,7 +223,7 @@ def run(
     world_s = scenario.build_s
     loop = run_loop(
         scenario.world, scenario.estimators(), scenario.policy(), scenario.settings,
-        process_noise=scenario.process_noise, recorders=recorders, visibility=visibility,
+        process_noise=scenario.process_noise, recorders=recorders, visibility=scenario.realism,
     )
     summary = summarize(loop, scenario.world, scenario.config.run.custody_threshold_km)
     timings = dict(loop.timings)

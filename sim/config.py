@@ -1,6 +1,6 @@
 """Run configuration: pydantic v2 schemas, YAML loading, and one-line errors.
 
-A run config has five sections (physical units, converted to nondimensional once, in
+A run config has six sections (physical units, converted to nondimensional once, in
 :mod:`sim.api`):
 
 - ``scenario``: observers and targets, each by catalog id (``3`` or ``{id: 3}``) or explicit
@@ -15,6 +15,9 @@ A run config has five sections (physical units, converted to nondimensional once
   ``evaluation`` (window_end | mission_end), ``time_limit_s`` and ``mip_rel_gap`` (handed to the
   optimising policies).
 - ``run``: ``seed``, ``duration_days`` or ``duration_tu``, ``output_dir``, ``custody_threshold_km``.
+- ``visibility``: the observation-feasibility model (Sun exclusion, Earth/Moon limbs and occlusion,
+  eclipse, range, target brightness, slewing; see :mod:`sim.visibility`), every constraint off by
+  default; per-target ``diameter_m`` / ``albedo`` overrides by target id.
 
 Unknown keys are errors. Every error raised here is a :class:`~sim.errors.UserError` whose message
 is one line: ``FILE: FIELD: what is wrong; what is valid``.
@@ -156,6 +159,67 @@ class Planner(_Section):
         return self
 
 
+class TargetOptics(_Section):
+    """Per-target size and albedo (overrides of the visibility section's defaults)."""
+
+    diameter_m: float | None = Field(default=None, gt=0, description="Diameter of the diffuse sphere, m.")
+    albedo: float | None = Field(default=None, gt=0, le=1, description="Diffuse (Lambert) albedo.")
+
+
+class Visibility(_Section):
+    """Observation feasibility (issue 8); every constraint off (null / false) by default.
+
+    Converted once into :class:`sim.visibility.VisibilityModel` (:meth:`model`); with everything off
+    the loop never calls the kernel and results equal those of a config without this section.
+    """
+
+    sun_exclusion_deg: float | None = Field(
+        default=None, ge=0, le=180, description="Refuse looks closer than this to the Sun, deg."
+    )
+    earth_limb_deg: float | None = Field(
+        default=None, ge=0, le=180, description="Refuse looks closer than this to the Earth's limb, deg."
+    )
+    moon_limb_deg: float | None = Field(
+        default=None, ge=0, le=180, description="Refuse looks closer than this to the Moon's limb, deg."
+    )
+    occlusion: bool = Field(default=False, description="Refuse lines of sight through the Earth or the Moon.")
+    eclipse: bool = Field(default=False, description="Refuse targets in the shadow of the Earth or the Moon.")
+    max_range_km: float | None = Field(default=None, gt=0, description="Refuse targets farther than this, km.")
+    limiting_magnitude: float | None = Field(
+        default=None, allow_inf_nan=False, description="Refuse targets fainter than this apparent visual magnitude."
+    )
+    target_diameter_m: float = Field(default=2.0, gt=0, description="Target diameter (diffuse sphere), m.")
+    target_albedo: float = Field(default=0.2, gt=0, le=1, description="Target diffuse (Lambert) albedo.")
+    targets: dict[int, TargetOptics] = Field(default_factory=dict, description="Per-target optics by target id.")
+    noise_ref_magnitude: float | None = Field(
+        default=None, allow_inf_nan=False, description="Brightness noise: sigma grows for targets fainter than this magnitude."
+    )
+    noise_background_ratio: float = Field(
+        default=0.0, ge=0, description="Background / source signal at the reference magnitude (0: photon-limited)."
+    )
+    slew_rate_deg_s: float | None = Field(default=None, gt=0, description="Sensor slew rate, deg/s.")
+    settle_s: float = Field(default=0.0, ge=0, description="Settling time after each retarget, s.")
+    sun_angle0_deg: float = Field(
+        default=0.0, ge=-360, le=360, description="Sun angle from +x in the rotating frame at t = 0, deg (0: new Moon)."
+    )
+
+    def model(self) -> Any:
+        """The kernel's :class:`sim.visibility.VisibilityModel` (default target optics)."""
+        from sim.visibility import VisibilityModel
+
+        fields = self.model_dump(exclude={"targets"})
+        return VisibilityModel(**fields)
+
+    def optics(self, target_ids: list[int]) -> tuple[list[float], list[float]]:
+        """Diameters (m) and albedos of the targets ``target_ids``, overrides applied."""
+        diameters, albedos = [], []
+        for tid in target_ids:
+            own = self.targets.get(tid)
+            diameters.append(own.diameter_m if own is not None and own.diameter_m is not None else self.target_diameter_m)
+            albedos.append(own.albedo if own is not None and own.albedo is not None else self.target_albedo)
+        return diameters, albedos
+
+
 class Run(_Section):
     """Seed, duration, output."""
 
@@ -189,6 +253,7 @@ class RunConfig(_Section):
     estimator: Estimator = Field(default_factory=Estimator)
     planner: Planner = Field(default_factory=Planner)
     run: Run
+    visibility: Visibility = Field(default_factory=Visibility)
 
     @property
     def step_s(self) -> float:
@@ -277,6 +342,13 @@ def _check_references(config: RunConfig, source: str) -> None:
                     f"{source}: scenario.{role}s[{idx}].id: unknown {role} id {ref.id}; valid catalog ids: "
                     f"{', '.join(map(str, valid))} (or give an explicit `state` and `family`)"
                 )
+    target_ids = [ref.id for ref in config.scenario.targets]
+    for tgt_id in config.visibility.targets:
+        if tgt_id not in target_ids:
+            raise UserError(
+                f"{source}: visibility.targets.{tgt_id}: no target with id {tgt_id} in the scenario; "
+                f"valid: {', '.join(map(str, target_ids))}"
+            )
     observer_ids = [ref.id for ref in config.scenario.observers]
     for obs_id in config.sensor.observers:
         if obs_id not in observer_ids:

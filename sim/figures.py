@@ -5,8 +5,11 @@
 - :func:`plot_allocation`: one panel per observer, executed looks as target id against time,
   coloured by the look's information on a log scale (the paper's allocation figure), plus a colour bar.
 - :func:`plot_uncertainty`: each target's position 1-sigma against time, km, log scale.
+- :func:`plot_visibility` (runs with a feasibility model): one panel per observer, target against
+  time, coloured by the first reason the look was impossible on the truth (white: allowed), with
+  the executed looks as black ticks.
 
-:func:`write_figures` saves all three into a run folder.
+:func:`write_figures` saves them into a run folder.
 """
 
 from __future__ import annotations
@@ -15,7 +18,8 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.colors import LogNorm
+from matplotlib.colors import BoundaryNorm, ListedColormap, LogNorm
+from matplotlib.patches import Patch
 from matplotlib.figure import Figure
 
 from sim.constants import LU_KM, MU, tu_to_days
@@ -26,7 +30,19 @@ FIGURE_FILES: dict[str, str] = {
     "orbits": "orbits.png",
     "allocation": "allocation-{policy}.png",
     "uncertainty": "uncertainty.png",
+    "visibility": "visibility.png",
 }
+REASON_COLOURS: dict[str, str] = {
+    "sun": "gold",
+    "earth_occluded": "navy",
+    "moon_occluded": "dimgray",
+    "earth_limb": "cornflowerblue",
+    "moon_limb": "silver",
+    "range": "purple",
+    "eclipsed": "darkgreen",
+    "faint": "lightcoral",
+}
+"""Colour of each refusal reason in :func:`plot_visibility` (a reason not listed is drawn tan)."""
 DPI: int = 120
 
 
@@ -114,14 +130,52 @@ def plot_uncertainty(trace: RunTrace) -> Figure:
     return fig
 
 
+def plot_visibility(trace: RunTrace) -> Figure:
+    """One panel per observer: target vs time (days), colour = first refusal reason (white = allowed),
+    black ticks = executed looks. Needs ``trace.refusal``."""
+    if trace.refusal is None:
+        raise ValueError("plot_visibility: the trace has no refusals (the run had no feasibility model)")
+    names = trace.refusal_names
+    colours = ["white"] + [REASON_COLOURS.get(name, "tan") for name in names]
+    cmap = ListedColormap(colours)
+    norm = BoundaryNorm(np.arange(len(colours) + 1) - 0.5, len(colours))
+    m, n = len(trace.observer_ids), len(trace.target_ids)
+    fig = _figure(10.0, 1.4 + (0.9 + 0.25 * n) * m)
+    axes = fig.subplots(m, 1, sharex=True, squeeze=False)[:, 0]
+    days = tu_to_days(trace.times - trace.t0)
+    half = 0.5 * (days[1] - days[0]) if days.size > 1 else 0.5
+    extent = (days[0] - half, days[-1] + half, -0.5, n - 0.5)
+    row = {j: r for r, j in enumerate(trace.target_ids)}
+    look_days = days[trace.look_step]
+    for i, (ax, obs) in enumerate(zip(axes, trace.observer_ids)):
+        ax.imshow(trace.refusal[i], cmap=cmap, norm=norm, aspect="auto", origin="lower", extent=extent,
+                  interpolation="nearest")
+        mine = trace.look_observer == obs
+        ax.scatter(look_days[mine], [row[int(j)] for j in trace.look_target[mine]], c="k", s=4, marker="|", lw=0.6)
+        ax.set_yticks(range(n), [str(j) for j in trace.target_ids])
+        ax.set_ylabel(f"observer {obs}\ntarget id")
+        refused = float(np.mean(trace.refusal[i] > 0))
+        ax.set_title(f"observer {obs}: {refused:.0%} of looks impossible", fontsize=9, loc="left")
+    axes[-1].set_xlabel("mission time, days")
+    present = sorted({int(c) for c in np.unique(trace.refusal)} - {0})
+    handles = [Patch(facecolor=colours[c], edgecolor="0.5", label=names[c - 1]) for c in present]
+    handles.append(Patch(facecolor="white", edgecolor="0.5", label="allowed"))
+    fig.legend(handles=handles, loc="outside upper center", ncol=min(len(handles), 5), fontsize=8,
+               title=f"first reason a look was impossible (truth), policy {trace.policy}; ticks: executed looks")
+    return fig
+
+
 def write_figures(run_dir: str | Path, trace: RunTrace) -> dict[str, Path]:
-    """Save the orbits, allocation and uncertainty PNGs into ``run_dir``; returns name -> path."""
+    """Save the orbits, allocation and uncertainty PNGs (and the visibility chart when the trace has
+    refusals) into ``run_dir``; returns name -> path."""
     folder = Path(run_dir)
     figures = {
         "orbits": plot_orbits(trace.orbits),
         "allocation": plot_allocation(trace),
         "uncertainty": plot_uncertainty(trace),
     }
+    if trace.refusal is not None:
+        figures["visibility"] = plot_visibility(trace)
     written = {}
     for name, fig in figures.items():
         path = folder / FIGURE_FILES[name].format(policy=trace.policy)

@@ -17,15 +17,18 @@ Per window starting at mission step s (L = min(W, K - s) steps, E' = min(E, L) e
    target (mean and covariance after that step's updates, or predicted).
 
 Recorders (:class:`Recorder`) see the world once and every window (issue 7's recording plugs in
-here); an optional ``visibility`` callable gives the allowed-look mask ``(M, N, L)`` (issue 8), and
-the loop never executes a look it forbids. Ctrl-C stops the loop at the end of the last completed
+here). With a feasibility model (:class:`~sim.realism.Realism`, issue 8) the policy plans on the
+mask and slew conflicts evaluated along the forecasts (faint targets' coefficients use the scaled
+noise), and the executed looks are those the model allows on the *truth* (see :mod:`sim.realism`);
+why looks were impossible is kept in :attr:`LoopResult.visibility`. Without one the kernel is never
+called. Ctrl-C stops the loop at the end of the last completed
 window: the result is returned with ``interrupted=True`` and holds every completed step.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal, Protocol
 
@@ -35,13 +38,11 @@ from policies.base import PlanningContext, Policy, Schedule
 from sim.estimation.base import Estimator, ProcessNoise, process_covariance
 from sim.information import coefficient_tensor, symplectic_inverse
 from sim.propagate import propagate
+from sim.realism import Previous, Realism, VisibilityRecord
+from sim.visibility import REASONS
 from sim.world import World
 
 Evaluation = Literal["window_end", "mission_end"]
-
-VisibilityFn = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
-"""(times (L,) t_k', mission steps (L,), observer states (M, L, 6), estimated target states (N, L, 6))
--> allowed looks ``(M, N, L)`` bool."""
 
 
 @dataclass(frozen=True)
@@ -128,8 +129,10 @@ class LoopResult:
         look_information_measurement: tr(H^T R^-1 H) at t_k' of each executed look ``(M, N, K')``.
         planner: one :class:`PlannerRecord` per window.
         final_information: each filter's information matrix at its last epoch ``(N, 6, 6)``.
-        timings: wall-clock seconds (integration, coefficients, planning, filtering, total).
+        timings: wall-clock seconds (integration, coefficients, planning, filtering, total; visibility
+            when a feasibility model is on).
         interrupted: Ctrl-C stopped the run.
+        visibility: refusals and dropped looks of the feasibility model, or None without one.
     """
 
     steps_done: int
@@ -143,6 +146,7 @@ class LoopResult:
     final_information: np.ndarray
     timings: dict[str, float] = field(default_factory=dict)
     interrupted: bool = False
+    visibility: VisibilityRecord | None = None
 
 
 def window_count(total_steps: int, execute_steps: int) -> int:
@@ -184,7 +188,7 @@ def run_loop(
     *,
     process_noise: ProcessNoise | None = None,
     recorders: Sequence[Recorder] = (),
-    visibility: VisibilityFn | None = None,
+    visibility: Realism | None = None,
 ) -> LoopResult:
     """Run the receding horizon over the whole mission grid of ``world``.
 
@@ -193,7 +197,7 @@ def run_loop(
         policy: any registered policy; settings: W, E, evaluation time, n_min.
         process_noise: the filters' process-noise model (used for predicted covariances between updates).
         recorders: notified once at the start and after every window.
-        visibility: optional mask provider (see :data:`VisibilityFn`).
+        visibility: the feasibility model, or None (every look allowed, the kernel never called).
     """
     grid = world.grid
     m, n, k_total = len(world.observers), len(world.targets), grid.steps
@@ -211,6 +215,14 @@ def run_loop(
     info_meas_all = np.zeros((m, n, k_total))
     records: list[PlannerRecord] = []
     timers = {"integration_s": 0.0, "coefficients_s": 0.0, "planning_s": 0.0, "filtering_s": 0.0}
+    if visibility is not None:
+        timers["visibility_s"] = 0.0
+        n_reasons = len(REASONS)
+        vis_reasons = np.zeros((n_reasons, m, n, k_total), dtype=bool)
+        vis_planned = np.zeros((m, n, k_total), dtype=bool)
+        vis_drop_mask = np.zeros((m, n, k_total), dtype=bool)
+        vis_drop_slew = np.zeros((m, n, k_total), dtype=bool)
+        vis_scale = None if visibility.model.noise_ref_magnitude is None else np.ones((m, n, k_total))
     start_wall = time.perf_counter()
     for rec in recorders:
         rec.start(world, settings)
@@ -235,9 +247,20 @@ def run_loop(
                 tracks.append(_Track(est, s, fc_states[j], fc_stms[j]))
             timers["integration_s"] += time.perf_counter() - tic
 
-            tic = time.perf_counter()
             obs = world.observer_states[:, steps]
             sig = sigma[:, None, None]
+            view = None
+            if visibility is not None:
+                tic = time.perf_counter()
+                prev_est = None if s == 0 else Previous(
+                    float(t_meas_all[s - 1]), world.observer_states[:, s - 1], means[:, s - 1], alloc_all[:, :, s - 1]
+                )
+                view = visibility.plan_view(t_meas, obs, fc_states, prev_est)
+                if view.sigma_scale is not None:
+                    sig = sig * view.sigma_scale
+                timers["visibility_s"] += time.perf_counter() - tic
+
+            tic = time.perf_counter()
             c_proj = coefficient_tensor(obs, fc_states, fc_stms, fc_eval, sig, dt)
             c_meas = coefficient_tensor(obs, fc_states, None, None, sig, dt, at_measurement=True)
             back = symplectic_inverse(fc_eval)  # Phi(t_e, t_eval)
@@ -245,7 +268,7 @@ def run_loop(
             prior = np.trace(np.swapaxes(back, -1, -2) @ info_now @ back, axis1=-2, axis2=-1)
             timers["coefficients_s"] += time.perf_counter() - tic
 
-            allowed = None if visibility is None else np.asarray(visibility(t_meas, steps, obs, fc_states), dtype=bool)
+            allowed = None if view is None else view.allowed
             ctx = PlanningContext(
                 times=t_dec_all[steps],
                 c_projected=c_proj,
@@ -253,6 +276,7 @@ def run_loop(
                 prior_trace=np.maximum(prior, 0.0),
                 allowed=allowed,
                 n_min=settings.n_min,
+                slew_conflicts=None if view is None else view.slew_conflicts,
                 executed_steps=executed,
                 warm_start=_shift(previous, prev_exec, length),
             )
@@ -260,8 +284,27 @@ def run_loop(
             schedule = policy.plan(ctx)
             timers["planning_s"] += time.perf_counter() - tic
             plan = schedule.allocation
-            if allowed is not None:
-                plan = plan & allowed
+            look_scale = None
+            if visibility is not None:
+                tic = time.perf_counter()
+                ex_steps = steps[:executed]
+                prev_true = None if s == 0 else Previous(
+                    float(t_meas_all[s - 1]), world.observer_states[:, s - 1], world.truth_states[:, s - 1], alloc_all[:, :, s - 1]
+                )
+                assert allowed is not None
+                planned = plan[:, :, :executed] & allowed[:, :, :executed]
+                outcome = visibility.execute(
+                    planned, t_meas_all[ex_steps], world.observer_states[:, ex_steps], world.truth_states[:, ex_steps], prev_true
+                )
+                plan = outcome.executed
+                sl = slice(s, s + executed)
+                vis_reasons[:, :, :, sl] = outcome.reasons
+                vis_planned[:, :, sl] = allowed[:, :, :executed]
+                vis_drop_mask[:, :, sl], vis_drop_slew[:, :, sl] = outcome.dropped_mask, outcome.dropped_slew
+                look_scale = outcome.sigma_scale
+                if vis_scale is not None and look_scale is not None:
+                    vis_scale[:, :, sl] = look_scale
+                timers["visibility_s"] += time.perf_counter() - tic
 
             tic = time.perf_counter()
             w_means = np.empty((n, executed, 6))
@@ -281,7 +324,12 @@ def run_loop(
                         continue
                     est.predict(float(t_meas[k]), track.at(g) if est.time == track.time else None)
                     for i in who:
-                        est.update(world.measurement(int(i), j, g), world.observer_states[i, g], float(sigma[i]), dt)
+                        if look_scale is None:
+                            est.update(world.measurement(int(i), j, g), world.observer_states[i, g], float(sigma[i]), dt)
+                        else:
+                            scale = float(look_scale[i, j, k])
+                            z = world.measurement(int(i), j, g, sigma_scale=scale)
+                            est.update(z, world.observer_states[i, g], float(sigma[i]) * scale, dt)
                     w_means[j, k], w_covs[j, k] = est.mean, est.covariance
                     if k + 1 < executed:
                         t_ref = time.perf_counter()
@@ -329,6 +377,12 @@ def run_loop(
         interrupted = True
     done = s
     timers["total_s"] = time.perf_counter() - start_wall
+    vis_record = None
+    if visibility is not None:
+        vis_record = VisibilityRecord(
+            vis_reasons[..., :done], vis_planned[..., :done], vis_drop_mask[..., :done], vis_drop_slew[..., :done],
+            None if vis_scale is None else vis_scale[..., :done],
+        )
     return LoopResult(
         steps_done=done,
         means=means[:, :done],
@@ -341,6 +395,7 @@ def run_loop(
         final_information=np.stack([est.information for est in estimators]),
         timings=timers,
         interrupted=interrupted,
+        visibility=vis_record,
     )
 
 

@@ -11,6 +11,13 @@ Definitions (physical units at this edge):
   to the end of the mission grid t_f (nondimensional, as in the paper's table).
 
 Per-step quantities are evaluated at the measurement times t_k', after that step's updates.
+
+With a feasibility model (issue 8) the Fisher information uses each executed look's noise multiplier,
+and :func:`visibility_step_rows` / :func:`visibility_pair_rows` / the summary's ``visibility`` section
+say why looks were impossible on the truth: per step, how many (observer, target) pairs each reason
+refused (reasons overlap, so the counts may sum to more than the refused pairs) and how many planned
+looks were dropped; per pair, the share of steps each reason refused. ``first_reason_share`` gives
+each refused look to its first reason in :data:`sim.visibility.REASONS` order (the shares sum to 1).
 """
 
 from __future__ import annotations
@@ -24,6 +31,7 @@ from sim.estimation.base import nees
 from sim.information import backward_stm
 from sim.loop import LoopResult
 from sim.measurement import information_gain
+from sim.visibility import REASONS
 from sim.world import World
 
 STEP_COLUMNS: tuple[str, ...] = (
@@ -36,6 +44,13 @@ SCHEDULE_COLUMNS: tuple[str, ...] = (
 PLANNER_COLUMNS: tuple[str, ...] = (
     "window", "start_step", "steps", "executed_steps", "t_start_tu", "t_eval_tu", "status", "objective",
     "bound", "gap", "wall_time_s", "backend", "relaxed",
+)
+VISIBILITY_STEP_COLUMNS: tuple[str, ...] = (
+    "step", "time_tu", "time_days", "pairs", "allowed", *REASONS, "planned_refused", "dropped_mask", "dropped_slew",
+)
+VISIBILITY_PAIR_COLUMNS: tuple[str, ...] = (
+    "observer", "target", "steps", "allowed_fraction", *(f"{r}_fraction" for r in REASONS), "looks",
+    "dropped_mask", "dropped_slew",
 )
 
 
@@ -56,6 +71,15 @@ def step_arrays(result: LoopResult, world: World) -> dict[str, np.ndarray]:
     }
 
 
+def look_sigma(result: LoopResult, world: World, i_idx: np.ndarray, j_idx: np.ndarray, k_idx: np.ndarray) -> np.ndarray:
+    """Noise sigma (rad) of the looks ``(i, j, k)``: the observer's, times the look's brightness multiplier."""
+    sigma = world.sigma_rad[i_idx]
+    vis = result.visibility
+    if vis is not None and vis.sigma_scale is not None:
+        sigma = sigma * vis.sigma_scale[i_idx, j_idx, k_idx]
+    return sigma
+
+
 def fisher_information(result: LoopResult, world: World) -> np.ndarray:
     """Fisher information of the executed looks projected to the mission end along the truth ``(N, 6, 6)``."""
     n = len(world.targets)
@@ -65,7 +89,8 @@ def fisher_information(result: LoopResult, world: World) -> np.ndarray:
         return out
     phi = backward_stm(world.truth_stms[j_idx, k_idx][:, None], world.truth_end_stm[j_idx])[:, 0]
     gain = information_gain(
-        world.observer_states[i_idx, k_idx], world.truth_states[j_idx, k_idx], world.sigma_rad[i_idx], world.exposure_tu
+        world.observer_states[i_idx, k_idx], world.truth_states[j_idx, k_idx], look_sigma(result, world, i_idx, j_idx, k_idx),
+        world.exposure_tu,
     )
     projected = np.swapaxes(phi, -1, -2) @ gain @ phi
     np.add.at(out, j_idx, projected)
@@ -137,8 +162,80 @@ def planner_rows(result: LoopResult) -> list[dict[str, Any]]:
     ]
 
 
+def visibility_step_rows(result: LoopResult, world: World) -> list[dict[str, Any]]:
+    """One row per executed step (columns :data:`VISIBILITY_STEP_COLUMNS`); needs ``result.visibility``."""
+    vis = result.visibility
+    assert vis is not None
+    t = world.grid.measurement_times
+    pairs = len(world.observers) * len(world.targets)
+    by_reason = vis.reasons.sum(axis=(1, 2))  # (R, K')
+    allowed = vis.allowed.sum(axis=(0, 1))
+    refused_plan = (~vis.planned_allowed).sum(axis=(0, 1))
+    drop_mask, drop_slew = vis.dropped_mask.sum(axis=(0, 1)), vis.dropped_slew.sum(axis=(0, 1))
+    rows = []
+    for k in range(result.steps_done):
+        row: dict[str, Any] = {
+            "step": k, "time_tu": float(t[k]), "time_days": tu_to_days(float(t[k])), "pairs": pairs,
+            "allowed": int(allowed[k]),
+        }
+        row.update({name: int(by_reason[r, k]) for r, name in enumerate(REASONS)})
+        row.update({"planned_refused": int(refused_plan[k]), "dropped_mask": int(drop_mask[k]), "dropped_slew": int(drop_slew[k])})
+        rows.append(row)
+    return rows
+
+
+def visibility_pair_rows(result: LoopResult, world: World) -> list[dict[str, Any]]:
+    """One row per (observer, target) (columns :data:`VISIBILITY_PAIR_COLUMNS`); needs ``result.visibility``."""
+    vis = result.visibility
+    assert vis is not None
+    k = max(result.steps_done, 1)
+    allowed = vis.allowed
+    rows = []
+    for i, obs in enumerate(world.observers):
+        for j, tgt in enumerate(world.targets):
+            row: dict[str, Any] = {
+                "observer": obs.id, "target": tgt.id, "steps": result.steps_done,
+                "allowed_fraction": float(allowed[i, j].sum() / k),
+            }
+            row.update({f"{name}_fraction": float(vis.reasons[r, i, j].sum() / k) for r, name in enumerate(REASONS)})
+            row.update({
+                "looks": int(result.allocation[i, j].sum()),
+                "dropped_mask": int(vis.dropped_mask[i, j].sum()),
+                "dropped_slew": int(vis.dropped_slew[i, j].sum()),
+            })
+            rows.append(row)
+    return rows
+
+
+def visibility_summary(result: LoopResult, world: World) -> dict[str, Any]:
+    """The summary's ``visibility`` section (shares over every (observer, target, executed step))."""
+    vis = result.visibility
+    assert vis is not None
+    total = max(vis.planned_allowed.size, 1)
+    refused = ~vis.allowed
+    first = vis.first_reason()
+    n_refused = int(refused.sum())
+    visible = vis.allowed.any(axis=0)  # (N, K'): some observer may look
+    k = max(result.steps_done, 1)
+    out: dict[str, Any] = {
+        "allowed_fraction": float(vis.allowed.sum() / total),
+        "refused_fraction_by_reason": {name: float(vis.reasons[r].sum() / total) for r, name in enumerate(REASONS)},
+        "first_reason_share": {
+            name: float((first == r + 1).sum() / n_refused) if n_refused else 0.0 for r, name in enumerate(REASONS)
+        },
+        "planner_mask_disagreement": float((vis.planned_allowed != vis.allowed).sum() / total),
+        "planned_looks_dropped": {"mask": int(vis.dropped_mask.sum()), "slew": int(vis.dropped_slew.sum())},
+        "target_visible_fraction": {str(t.id): float(visible[j].sum() / k) for j, t in enumerate(world.targets)},
+    }
+    if vis.sigma_scale is not None:
+        looks = result.allocation
+        out["mean_sigma_scale_of_looks"] = float(vis.sigma_scale[looks].mean()) if looks.any() else 1.0
+    return out
+
+
 def summarize(result: LoopResult, world: World, custody_threshold_km: float) -> dict[str, Any]:
-    """``{"targets": {"<id>": {...}}, "overall": {...}}`` (see the module docstring for definitions)."""
+    """``{"targets": {"<id>": {...}}, "overall": {...}}`` (see the module docstring for definitions), plus
+    ``"visibility"`` (:func:`visibility_summary`) when the run had a feasibility model."""
     arr = step_arrays(result, world)
     fisher = fisher_information(result, world)
     traces = np.trace(fisher, axis1=-2, axis2=-1)
@@ -168,4 +265,7 @@ def summarize(result: LoopResult, world: World, custody_threshold_km: float) -> 
         "max_sigma_max": float(sigma_max.max()),
         "min_sigma_max": float(sigma_max.min()),
     }
-    return {"targets": targets, "overall": overall}
+    summary: dict[str, Any] = {"targets": targets, "overall": overall}
+    if result.visibility is not None:
+        summary["visibility"] = visibility_summary(result, world)
+    return summary

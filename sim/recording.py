@@ -17,6 +17,9 @@ Entity paths (``<i>`` observer id, ``<j>`` target id; rows = time points):
 - ``metrics/pos_sigma_km/<j>``: position 1-sigma sqrt(trace P_rr), km, L rows.
 - ``metrics/info_trace/<j>``: trace of the target's information, L rows.
 - ``planner/gap``, ``planner/wall_time_s``: per window, W rows; ``planner/status``: text, W rows.
+- with a feasibility model: ``visibility/refused/<reason>``: (observer, target) pairs the reason refused
+  on the truth, L rows per reason; ``visibility/pairs/<i>/<j>``: text, one row where the pair's state
+  changes (``visible`` or the first refusing reason), so the log stays light.
 """
 
 from __future__ import annotations
@@ -58,7 +61,21 @@ def entity_paths(trace: RunTrace) -> dict[str, int]:
     rows["world/looks"] = length
     for name in ("gap", "wall_time_s", "status"):
         rows[f"planner/{name}"] = windows
+    if trace.refusal is not None:
+        for name in trace.refusal_names:
+            rows[f"visibility/refused/{name}"] = length
+        changes = _refusal_changes(trace.refusal)
+        for a, i in enumerate(trace.observer_ids):
+            for b, j in enumerate(trace.target_ids):
+                rows[f"visibility/pairs/{i}/{j}"] = int(changes[a, b].sum())
     return rows
+
+
+def _refusal_changes(refusal: np.ndarray) -> np.ndarray:
+    """``(M, N, L)`` bool: the first sample and every sample whose refusal code differs from the previous."""
+    changes = np.ones(refusal.shape, dtype=bool)
+    changes[..., 1:] = refusal[..., 1:] != refusal[..., :-1]
+    return changes
 
 
 def covariance_ellipsoids(covariance: np.ndarray, scale: float = SIGMA_SCALE) -> tuple[np.ndarray, np.ndarray]:
@@ -89,6 +106,11 @@ def blueprint(trace: RunTrace) -> rrb.Blueprint:
                 rrb.Horizontal(
                     rrb.TimeSeriesView(origin="planner/gap", name="planner gap"),
                     rrb.TimeSeriesView(origin="planner/wall_time_s", name="planner wall time (s)"),
+                ),
+                *(
+                    [rrb.TimeSeriesView(origin="visibility/refused", name="looks refused, by reason (pairs)")]
+                    if trace.refusal is not None
+                    else []
                 ),
             ),
             column_shares=[3, 2],
@@ -157,6 +179,23 @@ def _log_looks(rec: rr.RecordingStream, trace: RunTrace, index: rr.TimeColumn) -
     rec.send_columns("world/looks", indexes=[index], columns=columns.partition(lengths))
 
 
+def _log_refusals(rec: rr.RecordingStream, trace: RunTrace, index: rr.TimeColumn) -> None:
+    assert trace.refusal is not None and trace.refusal_counts is not None
+    for r, name in enumerate(trace.refusal_names):
+        _log_scalars(rec, f"visibility/refused/{name}", index, trace.refusal_counts[r])
+    labels = np.array(("visible",) + tuple(trace.refusal_names), dtype=object)
+    changes = _refusal_changes(trace.refusal)
+    seconds = (np.asarray(trace.times, dtype=float) - trace.t0) * TU_S
+    for a, i in enumerate(trace.observer_ids):
+        for b, j in enumerate(trace.target_ids):
+            at = np.flatnonzero(changes[a, b])
+            rec.send_columns(
+                f"visibility/pairs/{i}/{j}",
+                indexes=[rr.TimeColumn(TIMELINE, duration=seconds[at])],
+                columns=rr.TextLog.columns(text=list(labels[trace.refusal[a, b, at]])),
+            )
+
+
 def write_recording(path: str | Path, trace: RunTrace) -> Path:
     """Write ``trace`` to the ``.rrd`` file ``path`` (offline, no viewer) with the default blueprint.
 
@@ -193,6 +232,8 @@ def write_recording(path: str | Path, trace: RunTrace) -> Path:
     _log_scalars(rec, "planner/gap", windows, trace.window_gap)
     _log_scalars(rec, "planner/wall_time_s", windows, trace.window_wall_s)
     rec.send_columns("planner/status", indexes=[windows], columns=rr.TextLog.columns(text=list(trace.window_status)))
+    if trace.refusal is not None:
+        _log_refusals(rec, trace, index)
     rec.flush()
     rec.disconnect()
     partial.replace(out)

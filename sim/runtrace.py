@@ -19,6 +19,7 @@ from sim.information import backward_stm
 from sim.measurement import information_gain
 from sim.orbits.catalog import Catalog, OrbitRecord
 from sim.propagate import propagate
+from sim.visibility import REASONS
 from sim.world import Spacecraft, World
 
 if TYPE_CHECKING:
@@ -61,6 +62,10 @@ class RunTrace:
         window_times: ``(W,)`` planning times, TU; window_status: W strings;
         window_gap: ``(W,)`` relative MIP gap (NaN when not a MIP); window_wall_s: ``(W,)`` planning wall time, s.
         orbits: observers' and targets' orbit polylines.
+        refusal: ``(M, N, L)`` int8 why looks were impossible on the truth: 0 allowed, else 1 + the index of
+            the first refusing reason in ``refusal_names``; None when the run had no feasibility model.
+        refusal_counts: ``(R, L)`` int, (observer, target) pairs each reason refused (reasons overlap), or None.
+        refusal_names: the reason names (:data:`sim.visibility.REASONS`), empty without a model.
     """
 
     policy: str
@@ -82,6 +87,9 @@ class RunTrace:
     window_gap: np.ndarray
     window_wall_s: np.ndarray
     orbits: tuple[OrbitPath, ...]
+    refusal: np.ndarray | None = None
+    refusal_counts: np.ndarray | None = None
+    refusal_names: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         m, n, length = len(self.observer_ids), len(self.target_ids), self.times.size
@@ -104,6 +112,14 @@ class RunTrace:
         w = self.window_times.size
         if len(self.window_status) != w or self.window_gap.shape != (w,) or self.window_wall_s.shape != (w,):
             raise ValueError(f"RunTrace.window_*: status, gap and wall time need one entry per window ({w})")
+        if self.refusal is not None:
+            r = len(self.refusal_names)
+            counts = None if self.refusal_counts is None else self.refusal_counts.shape
+            if self.refusal.shape != (m, n, length) or counts != (r, length) or r == 0:
+                raise ValueError(
+                    f"RunTrace.refusal: shape {self.refusal.shape} and refusal_counts {counts}, expected {(m, n, length)} "
+                    f"and ({r}, {length}) with reason names"
+                )
 
     @property
     def pos_sigma(self) -> np.ndarray:
@@ -154,10 +170,12 @@ def cumulative_information_trace(result: LoopResult, world: World) -> np.ndarray
     per_step = np.zeros((n, k))
     i_idx, j_idx, k_idx = np.nonzero(result.allocation)
     if i_idx.size:
+        sigma = world.sigma_rad[i_idx]
+        if result.visibility is not None and result.visibility.sigma_scale is not None:
+            sigma = sigma * result.visibility.sigma_scale[i_idx, j_idx, k_idx]
         phi = backward_stm(world.truth_stms[j_idx, k_idx][:, None], world.truth_end_stm[j_idx])[:, 0]
         gain = information_gain(
-            world.observer_states[i_idx, k_idx], world.truth_states[j_idx, k_idx], world.sigma_rad[i_idx],
-            world.exposure_tu,
+            world.observer_states[i_idx, k_idx], world.truth_states[j_idx, k_idx], sigma, world.exposure_tu,
         )
         traces = np.trace(np.swapaxes(phi, -1, -2) @ gain @ phi, axis1=-2, axis2=-1)
         np.add.at(per_step, (j_idx, k_idx), traces)
@@ -171,6 +189,7 @@ def trace_from_loop(world: World, result: LoopResult, policy: str, orbits: tuple
     tgt_ids = np.array([c.id for c in world.targets], dtype=int)
     i_idx, j_idx, k_idx = np.nonzero(result.allocation)
     planner = result.planner
+    vis = result.visibility
     return RunTrace(
         policy=policy,
         t0=world.grid.t0,
@@ -191,4 +210,7 @@ def trace_from_loop(world: World, result: LoopResult, policy: str, orbits: tuple
         window_gap=np.array([np.nan if p.gap is None else p.gap for p in planner], dtype=float),
         window_wall_s=np.array([p.wall_time_s for p in planner], dtype=float),
         orbits=orbits,
+        refusal=None if vis is None else vis.first_reason(),
+        refusal_counts=None if vis is None else vis.reasons.sum(axis=(1, 2)),
+        refusal_names=() if vis is None else REASONS,
     )

@@ -168,13 +168,14 @@ class World:
     def target_ids(self) -> tuple[int, ...]:
         return tuple(s.id for s in self.targets)
 
-    def measurement(self, i: int, j: int, step: int) -> np.ndarray:
+    def measurement(self, i: int, j: int, step: int, sigma_scale: float = 1.0) -> np.ndarray:
         """Measurement ``(6,)`` of observer index ``i`` on target index ``j`` at mission step ``step``:
-        the true direction cosine and rate at t_k' plus noise from R = sigma^2 diag(I, 2/dt^2 I)."""
+        the true direction cosine and rate at t_k' plus noise from R = sigma^2 diag(I, 2/dt^2 I), with
+        sigma = ``sigma_scale`` times the observer's sigma (a faint target's noise growth, issue 8)."""
         z = measure(self.observer_states[i, step], self.truth_states[j, step])
         if not self.noise_on:
             return z
-        std = self.sigma_rad[i] * np.array([1.0, 1.0, 1.0] + [np.sqrt(2.0) / self.exposure_tu] * 3)
+        std = self.sigma_rad[i] * sigma_scale * np.array([1.0, 1.0, 1.0] + [np.sqrt(2.0) / self.exposure_tu] * 3)
         return z + std * self.noise.draw(self.observers[i].id, self.targets[j].id, step)
 
 
