@@ -47,6 +47,23 @@ class UpdateRecord:
     innovation_covariance: np.ndarray
     nis: float
 
+    @classmethod
+    def of(
+        cls, time: float, prior: tuple[np.ndarray, np.ndarray], posterior: tuple[np.ndarray, np.ndarray],
+        innovation: np.ndarray, innovation_covariance: np.ndarray,
+    ) -> UpdateRecord:
+        """A record from (mean, covariance) before and after the update; computes the NIS."""
+        return cls(
+            time=time,
+            prior_mean=prior[0],
+            prior_covariance=prior[1],
+            posterior_mean=posterior[0],
+            posterior_covariance=posterior[1],
+            innovation=innovation,
+            innovation_covariance=innovation_covariance,
+            nis=float(innovation @ np.linalg.solve(innovation_covariance, innovation)),
+        )
+
 
 @runtime_checkable
 class Estimator(Protocol):

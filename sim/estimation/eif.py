@@ -103,15 +103,6 @@ class EifEstimator:
         self._x = self._x + cho_solve(factor, h.T @ r_inv_nu)
         self._info = info_post
         s = h @ prior_cov @ h.T + r
-        record = UpdateRecord(
-            time=self._time,
-            prior_mean=prior_mean,
-            prior_covariance=prior_cov,
-            posterior_mean=self.mean,
-            posterior_covariance=self.covariance,
-            innovation=nu,
-            innovation_covariance=s,
-            nis=float(nu @ np.linalg.solve(s, nu)),
-        )
+        record = UpdateRecord.of(self._time, (prior_mean, prior_cov), (self.mean, self.covariance), nu, s)
         self._history.append(record)
         return record

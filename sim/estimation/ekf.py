@@ -102,15 +102,6 @@ class EkfEstimator:
         self._kf.P = symmetrize(self._kf.P)
         nu = self._kf.y[:, 0].copy()
         s = self._kf.S.copy()
-        record = UpdateRecord(
-            time=self._time,
-            prior_mean=prior_mean,
-            prior_covariance=prior_cov,
-            posterior_mean=self.mean,
-            posterior_covariance=self.covariance,
-            innovation=nu,
-            innovation_covariance=s,
-            nis=float(nu @ np.linalg.solve(s, nu)),
-        )
+        record = UpdateRecord.of(self._time, (prior_mean, prior_cov), (self.mean, self.covariance), nu, s)
         self._history.append(record)
         return record
