@@ -17,6 +17,10 @@ Same constraints as max-trace. HiGHS alone is slow on this MILP beyond small siz
    final bound is the smaller of the column-generation and MIP bounds. The Pyomo path always solves
    the Pyomo model (the heuristics only give it a start).
 
+Large windows without slew conflicts (S * N >= ``_LP_MIN_SIZE``) replace steps 1-2 by the price
+search, the restricted compact LP and its rounding of :mod:`policies.maxmin_lp` (column generation
+converges too slowly there: 23% certified after 60 s at 20 x 200 x 1000, vs 1% in ~45 s).
+
 Without slew conflicts the inner problem is exact; with them it ignores them (a valid, looser bound)
 and the local search keeps every move slew-feasible (swaps are then skipped).
 """
@@ -32,6 +36,7 @@ import numpy as np
 
 from policies.base import PlanningContext, Schedule
 from policies.highs_direct import allocation_from, build_program, quiet_stdout, solve_program, start_vector
+from policies.maxmin_lp import lp_solve
 from policies.maxtrace import check_options, missing_looks, use_pyomo
 from policies.myopic import greedy_allocation, repair_min_looks
 from policies.result import finish, objective_value
@@ -149,6 +154,9 @@ _CG_SHARE = 0.75
 
 _POLISH_SHARE = 0.1
 """Share of the remaining time an intermediate local search may take (the final one takes the rest)."""
+
+_LP_MIN_SIZE = 100_000
+"""Smallest S * N solved by prices and the restricted LP instead of column generation (no slew)."""
 
 _SWAP_POOL = 64
 """Swaps considered per step: the poorest target's weakest slots x the slots where it is strongest."""
@@ -292,6 +300,8 @@ def _heuristic_solve(ctx: PlanningContext, data: SlotData, target_gap: float, de
         until = deadline if final else min(deadline, now + _POLISH_SHARE * (deadline - now))
         search.offer(local_search(data, repaired, conf, until, stop_value=search.bound * (1 - target_gap / 2)))
 
+    if conf is None and data.c.size >= _LP_MIN_SIZE:
+        return _large_solve(ctx, data, search, improve, target_gap, deadline)
     lam = np.full(n, 1.0 / n)
     assign, _ = search.price(lam)
     add(assign)
@@ -330,6 +340,26 @@ def _heuristic_solve(ctx: PlanningContext, data: SlotData, target_gap: float, de
         add(assign)
     if not converged and search.gap() > target_gap and w.size:
         improve(_round(master.columns, w, data), lam_m, final=True)
+    return search
+
+
+def _large_solve(ctx: PlanningContext, data: SlotData, search: _Search, improve, target_gap: float, deadline: float) -> _Search:
+    """Large windows without slew conflicts: prices, restricted LP and rounding (:mod:`policies.maxmin_lp`)."""
+    if ctx.warm_start is not None:
+        warm = to_assignment(ctx.warm_start)
+        warm = np.where((warm >= 0) & data.allowed[np.arange(warm.size), np.maximum(warm, 0)], warm, -1)
+        search.offer(warm)
+
+    def offer(assign: np.ndarray, lam: np.ndarray, bound: float, final: bool) -> float:
+        if bound < search.bound:
+            search.bound, search.best_lam = bound, lam
+        improve(assign, lam, final=final)
+        search.iterations += 1
+        return search.value
+
+    bound, lam = lp_solve(data, deadline, target_gap, offer)
+    if search.gap() > target_gap and time.perf_counter() < deadline and search.incumbent is not None:
+        improve(search.incumbent, lam, final=True)
     return search
 
 

@@ -296,3 +296,23 @@ def test_min_looks_flow_equals_exhaustive(repair: bool) -> None:
         miss, cost = _exhaustive_min_looks(w, allowed, counted, n_min, base, cc)
         got = _min_looks_score(a, w, counted, n_min, base, cc)
         assert got[0] == miss and got[1] == pytest.approx(cost, abs=1e-12)
+
+
+def test_large_window_maxmin_bounds_are_certified(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The price/LP path (used above ~1e5 looks) on tiny instances: objective <= optimum <= bound."""
+    import policies.maxmin as maxmin
+    from policies.maxmin_lp import lagrangian_bound
+
+    monkeypatch.setattr(maxmin, "_LP_MIN_SIZE", 0)
+    rng = np.random.default_rng(23)
+    for case in ("plain", "prior", "mask", "executed", "n_min3"):
+        ctx = _case(case, int(rng.integers(100)))
+        miss, best = exhaustive(ctx, maxmin=True)
+        s = make_policy("predictive-maxmin", backend="direct", mip_rel_gap=0.0, mip_max_vars=0).plan(ctx)
+        assert s.backend == "direct-cg"
+        assert sum(s.relaxed.values()) == miss
+        assert s.objective <= best * (1 + 1e-12) and s.bound >= best * (1 - 1e-12)
+        assert s.gap == pytest.approx((s.bound - s.objective) / s.bound, abs=1e-12)
+        data = slot_data(ctx)  # g(lam) bounds every schedule, those with the fewest missing looks included
+        for lam in rng.dirichlet(np.ones(ctx.shape[1]), 20):
+            assert lagrangian_bound(data, lam) * data.scale >= best * (1 - 1e-12)

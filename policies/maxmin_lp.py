@@ -1,0 +1,205 @@
+"""Max-min on large windows: a price (dual) search, the compact LP restricted to priced looks, rounding.
+
+For target prices ``lam`` on the simplex, ``g(lam) = lam . prior + sum_s max_j lam_j c_sj`` bounds the
+max-min value of every schedule (each slot's look is worth at most its best priced target, and the
+minimum over targets is at most any weighted mean), so each evaluation certifies an upper bound in
+O(S N) vectorised flops. Three phases (no slew conflicts):
+
+1. Prices by tatonnement: each slot splits softly over its targets (softmax of ``lam_j c_sj`` at a
+   temperature of a few percent of its best priced value), and each target's log price moves by the
+   log ratio of its soft information to the geometric mean, so poor targets get dearer. The soft
+   split is a feasible fractional schedule; the best ``g`` seen is the bound.
+2. The compact LP ``max t : t <= prior_j + sum_s c_sj x_sj, sum_j x_sj <= 1, counted looks >= n_min``
+   over the looks the soft split uses (plus each target's best slots), by HiGHS interior point; the
+   LP duals are new prices, looks of positive reduced cost are added, and ``g`` at the duals is a
+   certified bound at every round (exact once no look prices out: the LP bound).
+3. An incumbent: each slot rounded to its largest LP fraction, repaired to the minimum looks, then
+   the local search of :mod:`policies.maxmin`.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import highspy
+import numpy as np
+import scipy.sparse as sp
+
+from policies.highs_direct import quiet_stdout, slack_penalty
+from policies.slots import SlotData
+
+_TEMPERATURE = 0.01
+"""Soft split temperature, relative to the mean of the slots' best priced values."""
+
+_PRICE_SHARE = 0.35
+"""Share of the time budget for the tatonnement (phase 1)."""
+
+_PRICE_ITERATIONS = 400
+"""Most tatonnement iterations."""
+
+
+def lagrangian_bound(data: SlotData, lam: np.ndarray) -> float:
+    """``g(lam)`` (scaled units): a certified upper bound of the max-min value, ``lam`` on the simplex."""
+    v = np.where(data.allowed, data.c * lam[None, :], 0.0)
+    return float(lam @ data.prior + v.max(axis=1).sum())
+
+
+def _soft_split(data: SlotData, lam: np.ndarray) -> tuple[np.ndarray, float]:
+    """Soft fractional schedule ``(S, N)`` for prices ``lam`` and the bound ``g(lam)``."""
+    v = np.where(data.allowed, data.c * lam[None, :], -np.inf)
+    top = v.max(axis=1)
+    busy = np.isfinite(top)
+    top_b = np.where(busy, top, 0.0)
+    tau = _TEMPERATURE * max(float(top_b[busy].mean()) if busy.any() else 0.0, 1e-300)
+    e = np.exp((v - top_b[:, None]) / tau)
+    x = e / np.maximum(e.sum(axis=1, keepdims=True), 1e-300)
+    return x, float(lam @ data.prior + top_b.sum())
+
+
+def price_search(data: SlotData, deadline: float) -> tuple[np.ndarray, float, np.ndarray]:
+    """Phase 1: (best prices ``(N,)``, their bound, the last soft split ``(S, N)``)."""
+    s_count, n = data.c.shape
+    per_target = max(s_count // max(n, 1), 1)
+    kth = np.sort(np.where(data.allowed, data.c, 0.0), axis=0)[-per_target]
+    theta = -np.log(np.maximum(kth, 1e-300))
+    best, best_lam, x = np.inf, np.full(n, 1.0 / n), None
+    for k in range(_PRICE_ITERATIONS):
+        lam = np.exp(theta - theta.max())
+        lam /= lam.sum()
+        x, g = _soft_split(data, lam)
+        if g < best:
+            best, best_lam = g, lam
+        if time.perf_counter() >= deadline:
+            break
+        info = np.maximum(data.prior + (x * data.c).sum(axis=0), 1e-300)
+        log_info = np.log(info)
+        theta -= (log_info - log_info.mean()) / np.sqrt(k + 1.0)
+    return best_lam, best, x
+
+
+class _RestrictedLP:
+    """The compact max-min LP over a set of looks ``(S, N)`` bool, re-solved as looks are added."""
+
+    def __init__(self, data: SlotData) -> None:
+        self.data = data
+        s_count, n = data.c.shape
+        self.cols = np.zeros((s_count, n), bool)
+        self.penalty = slack_penalty(data, maxmin=True)
+
+    def solve(self, deadline: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+        """(x over the looks ``(S, N)``, prices ``(N,)`` >= 0, slot duals ``(S,)``, n_min duals ``(N,)``)."""
+        d = self.data
+        s_count, n = d.c.shape
+        ss, jj = np.nonzero(self.cols)
+        nu = ss.size
+        cnt = d.counted[ss]
+        inf = highspy.kHighsInf
+        # columns: looks x, missing-look slacks (penalised, so the LP is always feasible), t
+        rows = np.concatenate([ss, s_count + jj[cnt], s_count + np.arange(n), s_count + n + jj, s_count + n + np.arange(n)])
+        cols = np.concatenate([np.arange(nu), np.nonzero(cnt)[0], nu + np.arange(n), np.arange(nu), np.full(n, nu + n)])
+        vals = np.concatenate([np.ones(nu), np.ones(int(cnt.sum())), np.ones(n), -d.c[ss, jj], np.ones(n)])
+        n_col, n_row = nu + n + 1, s_count + 2 * n
+        a = sp.csc_matrix((vals, (rows, cols)), shape=(n_row, n_col))
+        lp = highspy.HighsLp()
+        lp.num_col_, lp.num_row_ = n_col, n_row
+        lp.col_cost_ = np.concatenate([np.zeros(nu), np.full(n, self.penalty), [-1.0]])
+        lp.col_lower_ = np.append(np.zeros(nu + n), -inf)
+        lp.col_upper_ = np.concatenate([np.ones(nu), np.full(n, float(d.n_min)), [inf]])
+        lp.row_lower_ = np.concatenate([np.full(s_count, -inf), np.full(n, float(d.n_min)), np.full(n, -inf)])
+        lp.row_upper_ = np.concatenate([np.ones(s_count), np.full(n, inf), d.prior])
+        lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+        lp.a_matrix_.start_ = a.indptr.astype(np.int32)
+        lp.a_matrix_.index_ = a.indices.astype(np.int32)
+        lp.a_matrix_.value_ = a.data
+        lp.a_matrix_.num_col_, lp.a_matrix_.num_row_ = n_col, n_row
+        with quiet_stdout():
+            h = highspy.Highs()
+            h.setOptionValue("output_flag", False)
+            h.setOptionValue("log_to_console", False)
+            h.setOptionValue("solver", "ipm")
+            h.setOptionValue("run_crossover", "off")
+            h.setOptionValue("threads", 1)
+            h.setOptionValue("time_limit", max(deadline - time.perf_counter(), 1e-3))
+            h.passModel(lp)
+            h.resetGlobalScheduler(True)
+            h.run()
+        if h.getInfo().primal_solution_status != 2 or h.getInfo().dual_solution_status != 2:
+            return None
+        sol = h.getSolution()
+        rd = np.array(sol.row_dual)
+        x = np.zeros((s_count, n))
+        x[ss, jj] = np.clip(np.array(sol.col_value)[:nu], 0.0, 1.0)
+        return x, np.maximum(-rd[s_count + n :], 0.0), np.maximum(-rd[:s_count], 0.0), np.maximum(rd[s_count : s_count + n], 0.0)
+
+    def price_out(self, lam: np.ndarray, sigma: np.ndarray, mu: np.ndarray, per_slot: int = 2) -> int:
+        """Add up to ``per_slot`` looks of positive reduced cost per slot; returns how many were added."""
+        d = self.data
+        r = lam[None, :] * d.c + mu[None, :] * d.counted[:, None] - sigma[:, None]
+        tol = 1e-9 * max(float(lam.max(initial=0.0)), 1e-300)
+        viol = (r > tol) & d.allowed & ~self.cols
+        if not viol.any():
+            return 0
+        score = np.where(viol, r, -np.inf)
+        k = min(per_slot, score.shape[1])
+        pick = np.argpartition(-score, k - 1, axis=1)[:, :k]
+        add = np.zeros_like(viol)
+        add[np.arange(viol.shape[0])[:, None], pick] = True
+        add &= viol
+        self.cols |= add
+        return int(add.sum())
+
+
+def round_fractions(data: SlotData, x: np.ndarray, lam: np.ndarray) -> np.ndarray:
+    """Each slot to its largest fraction (ties and empty slots: its best priced target), ``(S,)``."""
+    score = np.where(data.allowed, x + 1e-9 * data.c * lam[None, :] / max(float(lam.max()), 1e-300), -np.inf)
+    out = score.argmax(axis=1)
+    return np.where(data.allowed.any(axis=1), out, -1)
+
+
+def lp_solve(
+    data: SlotData,
+    deadline: float,
+    target_gap: float,
+    offer: Callable[[np.ndarray, np.ndarray, float, bool], float],
+) -> tuple[float, np.ndarray]:
+    """Phases 1-3 until the certified gap is within ``target_gap`` or the deadline.
+
+    ``offer(assign, lam, bound, final)`` improves a rounded schedule (repair + local search), keeps the best
+    and returns the incumbent value (scaled). Returns (best bound, its prices).
+    """
+    t0 = time.perf_counter()
+    lam, bound, x = price_search(data, t0 + _PRICE_SHARE * (deadline - t0))
+    value = offer(round_fractions(data, x, lam), lam, bound, False)
+    if _gap(bound, value) <= target_gap:
+        return bound, lam
+    lp = _RestrictedLP(data)
+    s_count, n = data.c.shape
+    lp.cols = (x > 0.1) & data.allowed
+    per = min(2 * max(data.n_min, 1), s_count)
+    best_slots = np.argpartition(-np.where(data.allowed, data.c, -1.0), per - 1, axis=0)[:per]
+    lp.cols[best_slots, np.arange(n)[None, :]] |= data.allowed[best_slots, np.arange(n)[None, :]]
+    best_lam = lam
+    while time.perf_counter() < deadline:
+        out = lp.solve(deadline)
+        if out is None:
+            break
+        x, lam_lp, sigma, mu = out
+        total = lam_lp.sum()
+        if total > 0:
+            lam_n = lam_lp / total
+            g = lagrangian_bound(data, lam_n)
+            if g < bound:
+                bound, best_lam = g, lam_n
+        added = 0 if _gap(bound, value) <= target_gap else lp.price_out(lam_lp, sigma, mu)
+        final = added == 0
+        value = offer(round_fractions(data, x, best_lam), best_lam, bound, final)
+        if final or _gap(bound, value) <= target_gap:
+            break
+    return bound, best_lam
+
+
+def _gap(bound: float, value: float) -> float:
+    if not np.isfinite(bound) or not np.isfinite(value):
+        return np.inf
+    return max(bound - value, 0.0) / max(abs(bound), 1e-300)
