@@ -197,8 +197,9 @@ def test_a_target_that_is_never_bright_enough_is_relaxed_and_reported(tmp_path, 
     vis = {"limiting_magnitude": 19.0, "targets": {6: {"diameter_m": 0.01}}}
     out = tmp_path / "faint"
     assert main(["run", str(_write(tmp_path, _with(TINY, vis), "faint.yaml")), "--out", str(out)]) == 0
-    err = capsys.readouterr().err
-    assert "n_min could not hold" in err and "planner.csv" in err
+    printed = capsys.readouterr()
+    assert "n_min could not hold" in printed.err and "planner.csv" in printed.err
+    assert "of looks possible on the truth" in printed.out and "faint" in printed.out
     with open(out / "planner.csv") as fh:
         planner = list(csv.DictReader(fh))
     assert planner and all("1:1" in row["relaxed"].split(";") for row in planner)  # target 6 is index 1

@@ -17,7 +17,8 @@ def register(subparsers: Any) -> None:
         description=(
             "Run the closed loop (truth, noisy measurements, per-target filters, re-planning every window) "
             "and write a run folder: config.yaml, manifest.json, metrics.csv, schedule.csv, planner.csv, "
-            "summary.json, timings.json."
+            "summary.json, timings.json (with a `visibility:` model on, also visibility.csv per observer and target "
+            "and visibility-steps.csv per step: why looks were impossible, planned looks dropped on the truth)."
         ),
     )
     parser.add_argument("config", help="run config (YAML), e.g. configs/paper.yaml")
@@ -139,5 +140,14 @@ def handle(args: argparse.Namespace) -> int:
         return 130
     labels = {str(t.id): t.label for t in scenario.world.targets}
     print(_table(result.summary, labels))
+    vis = result.summary.get("visibility")
+    if vis is not None:
+        shares = ", ".join(f"{name} {share:.0%}" for name, share in vis["first_reason_share"].items() if share > 0)
+        dropped = vis["planned_looks_dropped"]
+        print(
+            f"visibility: {vis['allowed_fraction']:.1%} of looks possible on the truth (impossible by first reason: "
+            f"{shares or 'none'}); planned looks dropped on the truth: {dropped['mask']} by the mask, "
+            f"{dropped['slew']} by slewing (see {out / 'visibility.csv'})"
+        )
     print(f"run folder: {out}  (wall {result.timings['total_s']:.1f} s, planning {result.timings['planning_s']:.1f} s)")
     return 0
