@@ -57,6 +57,7 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError, field_validator
 
+from sim.config import format_validation_error, read_yaml
 from sim.errors import UserError
 
 RunFunction = Callable[[dict, int, str, Path], dict]
@@ -101,7 +102,7 @@ class SweepSpec(BaseModel):
     @classmethod
     def _seeds_positive(cls, value: int) -> int:
         if value <= 0:
-            raise ValueError(f"must be a positive number of Monte Carlo seeds (got {value})")
+            raise ValueError(f"must be a positive number of Monte Carlo seeds")
         return value
 
     @field_validator("grid")
@@ -202,16 +203,16 @@ def load_campaign(path: str | Path, output: str | Path | None = None) -> Campaig
     Raises UserError (one line naming the file and field) on any bad input.
     """
     path = Path(path)
-    raw = _read_yaml(path)
+    raw = read_yaml(path)
     if not isinstance(raw, dict):
         raise UserError(f"{path}: a campaign file is a mapping with keys base, sweep, ...")
     try:
         spec = CampaignSpec.model_validate(raw)
     except ValidationError as exc:
-        raise UserError(f"{path}: {_first_error(exc)}") from None
+        raise UserError(format_validation_error(exc, str(path), CampaignSpec)) from None
     if isinstance(spec.base, str):
         base_path = (path.parent / spec.base).resolve()
-        base = _read_yaml(base_path)
+        base = read_yaml(base_path)
         if not isinstance(base, dict):
             raise UserError(f"{path}: base: {base_path} does not hold a run config mapping")
     else:
@@ -330,35 +331,6 @@ def _set_path(tree: dict[str, Any], dotted: str, value: Any) -> None:
         node[int(last)] = value
     else:
         node[last] = value
-
-
-def _read_yaml(path: Path) -> Any:
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise UserError(f"{path}: cannot read ({exc.strerror})") from None
-    try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        line = f" at line {mark.line + 1}" if mark is not None else ""
-        raise UserError(f"{path}: invalid YAML{line}: {getattr(exc, 'problem', exc)}") from None
-
-
-def _first_error(exc: ValidationError) -> str:
-    err = exc.errors()[0]
-    loc = ".".join(str(p) for p in err["loc"]) or "(top level)"
-    msg = err["msg"].removeprefix("Value error, ")
-    if err["type"] == "missing":
-        msg = "missing; a campaign needs base and sweep (policies, seeds)"
-    elif err["type"] == "extra_forbidden":
-        msg = f"unknown key; valid keys are {', '.join(_valid_keys(err['loc']))}"
-    return f"{loc}: {msg}"
-
-
-def _valid_keys(loc: tuple) -> list[str]:
-    model: type[BaseModel] = SweepSpec if loc and loc[0] == "sweep" else CampaignSpec
-    return list(model.model_fields)
 
 
 # ----------------------------------------------------------------------------- the default runner

@@ -277,9 +277,9 @@ def _unwrap(annotation: Any) -> list[Any]:
     return [annotation]
 
 
-def _model_at(loc: tuple[Any, ...]) -> type[BaseModel] | None:
-    """The schema class holding the last key of ``loc`` (for listing valid keys)."""
-    model: type[BaseModel] = RunConfig
+def _model_at(loc: tuple[Any, ...], root: type[BaseModel]) -> type[BaseModel] | None:
+    """The schema class below ``root`` holding the last key of ``loc`` (for listing valid keys)."""
+    model: type[BaseModel] = root
     for part in loc[:-1]:
         if isinstance(part, int) or part not in model.model_fields:
             continue
@@ -297,11 +297,11 @@ def _field_path(loc: tuple[Any, ...]) -> str:
     return out or "(top level)"
 
 
-def _describe(error: dict[str, Any]) -> tuple[str, str]:
+def _describe(error: dict[str, Any], root: type[BaseModel]) -> tuple[str, str]:
     loc = tuple(p for p in error["loc"] if p not in ("function-after",))
     kind = error["type"]
     if kind == "extra_forbidden":
-        model = _model_at(loc)
+        model = _model_at(loc, root)
         valid = ", ".join(model.model_fields) if model is not None else "see the documentation"
         return _field_path(loc), f"unknown key {loc[-1]!r}; valid keys here: {valid}"
     msg = error["msg"]
@@ -314,10 +314,13 @@ def _describe(error: dict[str, Any]) -> tuple[str, str]:
     return _field_path(loc), f"{msg}{suffix}"
 
 
-def format_validation_error(exc: ValidationError, source: str) -> str:
-    """One line naming the file, the field and what is valid (first error, count of the others)."""
+def format_validation_error(exc: ValidationError, source: str, root: type[BaseModel] | None = None) -> str:
+    """One line naming the file, the field and what is valid (first error, count of the others).
+
+    ``root`` is the schema that was validated (default :class:`RunConfig`), for listing valid keys.
+    """
     errors = exc.errors()
-    field_name, message = _describe(errors[0])
+    field_name, message = _describe(errors[0], root or RunConfig)
     more = f" (and {len(errors) - 1} more problem(s))" if len(errors) > 1 else ""
     return f"{source}: {field_name}: {message}{more}"
 
@@ -415,20 +418,25 @@ def config_from_dict(data: Any, source: str = "<config>") -> RunConfig:
     return config
 
 
+def read_yaml(path: Path) -> Any:
+    """The parsed YAML document of ``path``; a UserError naming the file (and line) when unreadable or invalid."""
+    try:
+        text = Path(path).read_text()
+    except OSError as exc:
+        raise UserError(f"{path}: cannot read the file: {exc.strerror or exc}") from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        line = f" at line {mark.line + 1}" if mark is not None else ""
+        raise UserError(f"{path}: not valid YAML{line}: {getattr(exc, 'problem', exc)}") from None
+
+
 def load_config(path: str | Path, overrides: dict[str, Any] | None = None) -> RunConfig:
     """Read and validate a YAML run config, after applying dotted-path ``overrides`` (e.g. ``{"run.seed": 3}``)."""
     path = Path(path)
     source = str(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise UserError(f"{source}: cannot read the config file: {exc.strerror or exc}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        where = getattr(exc, "problem_mark", None)
-        line = f" at line {where.line + 1}" if where is not None else ""
-        raise UserError(f"{source}: not valid YAML{line}: {getattr(exc, 'problem', exc)}") from None
+    data = read_yaml(path)
     if overrides:
         data = apply_overrides(data, overrides, source)
     return config_from_dict(data, source)

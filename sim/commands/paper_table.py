@@ -39,9 +39,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def load_parameters(path: Path):
     """Read and validate a paper-table YAML file; UserError with one line naming file and field."""
-    import yaml
     from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
+    from sim.config import format_validation_error, read_yaml
     from sim.errors import UserError
     from sim.orbits.catalog import load_catalog
     from sim.paper_table import PaperTableParameters
@@ -69,28 +69,13 @@ def load_parameters(path: Path):
             return v
 
     source = str(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise UserError(f"{source}: cannot read the config ({exc.strerror}); pass --config FILE") from None
-    try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise UserError(f"{source}: not valid YAML{where}") from None
+    doc = read_yaml(path)
     if not isinstance(doc, dict):
         raise UserError(f"{source}: expected a mapping of parameters (sigma_arcsec, exposure_s, buffer_s, steps, ...)")
     try:
         cfg = Schema.model_validate(doc)
     except ValidationError as exc:
-        err = exc.errors()[0]
-        field = ".".join(str(p) for p in err["loc"]) or "(top level)"
-        msg = err["msg"]
-        if err["type"] == "extra_forbidden":
-            msg = f"unknown key; valid keys: {', '.join(Schema.model_fields)}"
-        more = f" (and {len(exc.errors()) - 1} more problem(s))" if len(exc.errors()) > 1 else ""
-        raise UserError(f"{source}: {field}: {msg}{more}".replace("\n", " ")) from None
+        raise UserError(format_validation_error(exc, source, Schema)) from None
     catalog = load_catalog()
     for role, ids, rows in (("observers", cfg.observers, catalog.observers), ("targets", cfg.targets, catalog.targets)):
         valid = [r.id for r in rows]
