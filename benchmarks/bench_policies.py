@@ -3,8 +3,9 @@
 Usage: ``.venv/bin/python benchmarks/bench_policies.py [--sizes 3x7x100,10x50x500] [--limit 60]``
 
 Sizes M x N x L (observers x targets x steps): 3x7x100 (paper), 3x7x1000, 10x50x500, 20x200x1000.
-Coefficients are SYNTHETIC (see :func:`synthetic_coefficients`) until the information kernel and
-the orbit catalog are wired in; :func:`bench_coefficients` accepts any real ``(M, N, L)`` tensor.
+Coefficients are SYNTHETIC (see :func:`synthetic_coefficients`) at every size, plus one row of REAL
+coefficients: the paper-table window (3 observers x 7 targets x 100 steps on the catalog orbits,
+``configs/paper-table.yaml``, via :func:`sim.paper_table.build_window`); skip it with ``--no-real``.
 Each max-min run asks for the issue's target gap at its size (1e-3 up to 3x7x1000, 1e-2 above) and
 reports the certified gap it reached. Pyomo runs only where the model has at most ``PYOMO_MAX_VARS``
 look variables (build time ~1 s per 100k variables).
@@ -72,6 +73,39 @@ def bench_coefficients(c: np.ndarray, limit_s: float = 60.0, pyomo: bool = True,
     return rows
 
 
+def real_coefficients() -> np.ndarray:
+    """``c_projected`` ``(3, 7, 100)`` of the paper-table window on the catalog orbits."""
+    import dataclasses
+    from pathlib import Path
+
+    import yaml
+
+    from sim.paper_table import PaperTableParameters, build_window
+
+    raw = yaml.safe_load((Path(__file__).resolve().parents[1] / "configs" / "paper-table.yaml").read_text())
+    names = {f.name for f in dataclasses.fields(PaperTableParameters)}
+    kw = {k: tuple(v) if isinstance(v, list) else v for k, v in raw.items() if k in names}
+    return build_window(PaperTableParameters(**kw)).c_projected
+
+
+def _print_rows(label: str, rows: list[dict]) -> None:
+    by = {}
+    for r in rows:
+        if r["skipped"]:
+            print(f"{label:>14} {r['policy']:>18} {'pyomo':>16} {'skipped (too large for the Pyomo build)':>50}")
+            continue
+        by[(r["policy"], r["backend"].split("-")[0])] = r
+        print(
+            f"{label:>14} {r['policy']:>18} {r['backend']:>16} {r['build_s']:8.3f} {r['heuristic_s']:8.3f} "
+            f"{r['solve_s']:8.3f} {r['total_s']:8.3f} {r['gap']:9.2e} {r['status']:>10} {r['min_looks']:7d}"
+        )
+    for pid in ("predictive-max", "predictive-maxmin"):
+        if (pid, "pyomo") in by and (pid, "direct") in by:
+            py, di = by[pid, "pyomo"], by[pid, "direct"]
+            print(f"{'':>14} {pid:>18} pyomo/direct total time ratio {py['total_s'] / di['total_s']:.1f}")
+    sys.stdout.flush()
+
+
 def _warm_up() -> None:
     """Import Pyomo and HiGHS once so the first timing does not include imports."""
     rng = np.random.default_rng(0)
@@ -83,29 +117,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sizes", default=",".join("x".join(map(str, s)) for s in SIZES))
     parser.add_argument("--limit", type=float, default=60.0, help="time limit per plan, s")
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--no-real", dest="real", action="store_false", help="skip the catalog-orbit row")
     args = parser.parse_args(argv)
     _warm_up()
-    print("synthetic coefficients (log-uniform 1e6..1e13, smooth in time); gap = certified (bound - obj)/|bound|")
-    head = f"{'size':>12} {'policy':>18} {'backend':>16} {'build_s':>8} {'heur_s':>8} {'solve_s':>8} {'total_s':>8} {'gap':>9} {'status':>10} {'minlook':>7}"
+    print("gap = certified (bound - obj)/|bound|; max-min asks for 1e-3 up to 3x7x1000, 1e-2 above")
+    head = f"{'size':>14} {'policy':>18} {'backend':>16} {'build_s':>8} {'heur_s':>8} {'solve_s':>8} {'total_s':>8} {'gap':>9} {'status':>10} {'minlook':>7}"
     print(head)
+    if args.real:
+        _print_rows("3x7x100 real", bench_coefficients(real_coefficients(), limit_s=args.limit))
     for spec in args.sizes.split(","):
         m, n, l_steps = (int(v) for v in spec.split("x"))
         c = synthetic_coefficients(m, n, l_steps, np.random.default_rng(args.seed))
-        rows = bench_coefficients(c, limit_s=args.limit)
-        by = {}
-        for r in rows:
-            if r["skipped"]:
-                print(f"{r['size']:>12} {r['policy']:>18} {'pyomo':>16} {'skipped (too large for the Pyomo build)':>50}")
-                continue
-            by[(r["policy"], r["backend"].split("-")[0])] = r["total_s"]
-            print(
-                f"{r['size']:>12} {r['policy']:>18} {r['backend']:>16} {r['build_s']:8.3f} {r['heuristic_s']:8.3f} "
-                f"{r['solve_s']:8.3f} {r['total_s']:8.3f} {r['gap']:9.2e} {r['status']:>10} {r['min_looks']:7d}"
-            )
-        for pid in ("predictive-max", "predictive-maxmin"):
-            if (pid, "pyomo") in by and (pid, "direct") in by:
-                print(f"{'':>12} {pid:>18} pyomo/direct time ratio {by[pid, 'pyomo'] / by[pid, 'direct']:.2f}")
-        sys.stdout.flush()
+        _print_rows(spec + " syn", bench_coefficients(c, limit_s=args.limit))
     return 0
 
 

@@ -102,7 +102,7 @@ class SweepSpec(BaseModel):
     @classmethod
     def _seeds_positive(cls, value: int) -> int:
         if value <= 0:
-            raise ValueError(f"must be a positive number of Monte Carlo seeds")
+            raise ValueError("must be a positive number of Monte Carlo seeds")
         return value
 
     @field_validator("grid")
