@@ -14,6 +14,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +24,7 @@ from matplotlib.patches import Patch
 from matplotlib.figure import Figure
 
 from sim.constants import LU_KM, MU, tu_to_days
+from sim.runio import save_figure_atomic
 from sim.runtrace import OrbitPath, RunTrace
 
 ORBIT_PANELS: tuple[str, ...] = ("Observers", "L2 targets", "L1 targets", "DRO and Dragonfly targets")
@@ -88,31 +90,52 @@ def plot_orbits(paths: tuple[OrbitPath, ...]) -> Figure:
     return fig
 
 
-def plot_allocation(trace: RunTrace) -> Figure:
-    """One panel per observer: executed looks (target id vs time, days), colour = information (log)."""
-    m = len(trace.observer_ids)
+def allocation_panels(
+    look_time: np.ndarray,
+    look_observer: np.ndarray,
+    look_target: np.ndarray,
+    look_info: np.ndarray,
+    observer_ids: Sequence[int],
+    target_ids: Sequence[int],
+    *,
+    title: str,
+    time_label: str,
+    info_label: str = "information of the look (nondimensional)",
+) -> Figure:
+    """The paper's allocation chart: one panel per observer, each look a square at (time, target id),
+    coloured by its information on a log scale. Looks are ``(K,)`` arrays; ids as in the catalog."""
+    m = len(observer_ids)
     fig = _figure(10.0, 1.2 + 1.6 * m)
     axes = fig.subplots(m, 1, sharex=True, squeeze=False)[:, 0]
-    info = np.asarray(trace.look_info, dtype=float)
-    positive = info[info > 0]
+    info = np.asarray(look_info, dtype=float)
+    positive = info[np.isfinite(info) & (info > 0)]
     lo, hi = (positive.min(), positive.max()) if positive.size else (1.0, 10.0)
     norm = LogNorm(vmin=lo, vmax=max(hi, lo * 10.0))
-    look_days = tu_to_days(trace.times[trace.look_step] - trace.t0)
     scatter = None
-    for ax, obs in zip(axes, trace.observer_ids):
-        mine = (trace.look_observer == obs) & (info > 0)
+    for ax, obs in zip(axes, observer_ids):
+        mine = (np.asarray(look_observer) == obs) & (info > 0)
         scatter = ax.scatter(
-            look_days[mine], trace.look_target[mine], c=info[mine], norm=norm, cmap="viridis", s=10, marker="s"
+            np.asarray(look_time)[mine], np.asarray(look_target)[mine], c=info[mine], norm=norm,
+            cmap="viridis", s=10, marker="s",
         )
-        ax.set_yticks(list(trace.target_ids))
-        ax.set_ylim(min(trace.target_ids) - 0.5, max(trace.target_ids) + 0.5)
+        ax.set_yticks(list(target_ids))
+        ax.set_ylim(min(target_ids) - 0.5, max(target_ids) + 0.5)
         ax.set_ylabel(f"observer {obs}\ntarget id")
         ax.grid(True, axis="y", alpha=0.3)
-    axes[-1].set_xlabel("mission time, days")
-    axes[0].set_title(f"Allocation, policy {trace.policy}")
+    axes[-1].set_xlabel(time_label)
+    axes[0].set_title(title)
     if scatter is not None:
-        fig.colorbar(scatter, ax=list(axes), label="information of the look (nondimensional)")
+        fig.colorbar(scatter, ax=list(axes), label=info_label)
     return fig
+
+
+def plot_allocation(trace: RunTrace) -> Figure:
+    """One panel per observer: executed looks (target id vs time, days), colour = information (log)."""
+    return allocation_panels(
+        tu_to_days(trace.times[trace.look_step] - trace.t0), trace.look_observer, trace.look_target,
+        trace.look_info, trace.observer_ids, trace.target_ids,
+        title=f"Allocation, policy {trace.policy}", time_label="mission time, days",
+    )
 
 
 def plot_uncertainty(trace: RunTrace) -> Figure:
@@ -179,6 +202,6 @@ def write_figures(run_dir: str | Path, trace: RunTrace) -> dict[str, Path]:
     written = {}
     for name, fig in figures.items():
         path = folder / FIGURE_FILES[name].format(policy=trace.policy)
-        fig.savefig(path, dpi=DPI)
+        save_figure_atomic(fig, path, dpi=DPI)
         written[name] = path
     return written

@@ -86,42 +86,26 @@ def load_parameters(path: Path):
 
 
 def allocation_figure(result: Any, policy: str, path: Path) -> None:
-    """Observer x time panels, one marker per chosen look at (t_k, target id), log colour = its information."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    """The paper's allocation chart of one policy: observer x time, log colour = information of the chosen look."""
     import numpy as np
-    from matplotlib.colors import LogNorm
 
+    from sim.figures import allocation_panels
     from sim.runio import save_figure_atomic
 
     out = result.outcome(policy)
     params = result.parameters
     times = result.window.grid.decision_times - params.t0_tu
     chosen = out.schedule.targets()
-    m = chosen.shape[0]
-    positive = out.look_info[np.isfinite(out.look_info) & (out.look_info > 0)]
-    norm = LogNorm(vmin=positive.min(), vmax=positive.max()) if positive.size else None
-    fig, axes = plt.subplots(m, 1, figsize=(9, 1.9 * m + 1.0), sharex=True, squeeze=False)
-    sc = None
-    for i, ax in enumerate(axes[:, 0]):
-        look = chosen[i] >= 0
-        ids = np.array(params.targets)[np.maximum(chosen[i], 0)]
-        sc = ax.scatter(times[look], ids[look], c=out.look_info[i, look], norm=norm, cmap="viridis", s=14, marker="s")
-        ax.set_yticks(list(params.targets))
-        ax.set_ylim(min(params.targets) - 0.6, max(params.targets) + 0.6)
-        ax.set_ylabel(f"observer {params.observers[i]}\ntarget id")
-        ax.grid(alpha=0.3)
-    axes[-1, 0].set_xlabel(f"time since t0 = {params.t0_tu:g} TU [TU] (t_L = {params.t_l_tu - params.t0_tu:.3f} TU)")
+    obs_idx, steps = np.nonzero(chosen >= 0)
     when = "at the measurement time" if policy.startswith("myopic") else "projected to t_L"
-    fig.suptitle(f"{policy}: allocation, colour = tr(information) of the chosen look {when}")
-    if sc is not None and norm is not None:
-        fig.colorbar(sc, ax=axes[:, 0].tolist(), label="tr(I) [nondimensional: LU, TU, rad]")
-    try:
-        save_figure_atomic(fig, path, dpi=110)
-    finally:
-        plt.close(fig)
+    fig = allocation_panels(
+        times[steps], np.asarray(params.observers)[obs_idx], np.asarray(params.targets)[chosen[obs_idx, steps]],
+        out.look_info[obs_idx, steps], params.observers, params.targets,
+        title=f"{policy}: allocation, colour = tr(information) of the chosen look {when}",
+        time_label=f"time since t0 = {params.t0_tu:g} TU, TU (t_L = {params.t_l_tu - params.t0_tu:.3f} TU)",
+        info_label="tr(I), nondimensional (LU, TU, rad)",
+    )
+    save_figure_atomic(fig, path, dpi=110)
 
 
 def _handle(args: argparse.Namespace) -> int:
