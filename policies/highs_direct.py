@@ -203,6 +203,7 @@ def solve_program(
         h.setOptionValue("log_to_console", False)
     h.setOptionValue("time_limit", max(float(time_limit_s), 1e-3))
     h.setOptionValue("mip_rel_gap", float(mip_rel_gap))
+    h.setOptionValue("mip_abs_gap", 0.0)  # the default 1e-6 is loose next to the scaled objective
     h.setOptionValue("threads", int(threads))
     if relax:
         h.setOptionValue("solver", "simplex")

@@ -17,6 +17,13 @@ Same constraints as max-trace. HiGHS alone is slow on this MILP beyond small siz
    final bound is the smaller of the column-generation and MIP bounds. The Pyomo path always solves
    the Pyomo model (the heuristics only give it a start).
 
+Small windows without slew conflicts (S * N < ``_LP_MIN_SIZE``) replace steps 1-2 by one solve of
+the compact LP over every look (dual simplex, ~5 ms at 3 x 7 x 60): its duals give a certified bound
+(:func:`policies.maxmin_lp.dual_bound`, the LP optimum), its vertex (few fractional slots) is rounded,
+repaired and improved, then the warm start; column generation runs only when n_min cannot hold.
+When that certifies ``mip_rel_gap`` no MIP runs (closed loop, paper scenario: ~9 ms per window, was
+~60 ms).
+
 Large windows without slew conflicts (S * N >= ``_LP_MIN_SIZE``) replace steps 1-2 by the price
 search, the restricted compact LP and its rounding of :mod:`policies.maxmin_lp` (column generation
 converges too slowly there: 23% certified after 60 s at 20 x 200 x 1000, vs 1% in ~45 s).
@@ -36,7 +43,7 @@ import numpy as np
 
 from policies.base import PlanningContext, Schedule
 from policies.highs_direct import allocation_from, build_program, quiet_stdout, solve_program, start_vector
-from policies.maxmin_lp import lp_solve
+from policies.maxmin_lp import RestrictedLP, lagrangian_bound, lp_duals_bound, lp_solve, round_fractions
 from policies.maxtrace import check_options, missing_looks, use_pyomo
 from policies.myopic import greedy_allocation, repair_min_looks
 from policies.result import finish, objective_value
@@ -275,7 +282,6 @@ def _heuristic_solve(ctx: PlanningContext, data: SlotData, target_gap: float, de
     n = data.c.shape[1]
     conf = ctx.conflicts()
     search = _Search(data, conf, deadline)
-    master = _Master(n)
     seen: set[bytes] = set()
 
     def add(assign: np.ndarray) -> None:
@@ -302,12 +308,14 @@ def _heuristic_solve(ctx: PlanningContext, data: SlotData, target_gap: float, de
 
     if conf is None and data.c.size >= _LP_MIN_SIZE:
         return _large_solve(ctx, data, search, improve, target_gap, deadline)
+    if conf is None and _small_solve(ctx, data, search, improve, target_gap, deadline):
+        return search
+    master = _Master(n)
     lam = np.full(n, 1.0 / n)
     assign, _ = search.price(lam)
     add(assign)
-    if ctx.warm_start is not None:
-        warm = to_assignment(ctx.warm_start)
-        warm = np.where((warm >= 0) & data.allowed[np.arange(warm.size), np.maximum(warm, 0)], warm, -1)
+    warm = _warm_assignment(ctx, data)
+    if warm is not None:
         improve(warm, lam)
         add(search.incumbent)
     improve(assign, lam)
@@ -343,11 +351,48 @@ def _heuristic_solve(ctx: PlanningContext, data: SlotData, target_gap: float, de
     return search
 
 
+def _warm_assignment(ctx: PlanningContext, data: SlotData) -> np.ndarray | None:
+    """The previous window's schedule as a slot assignment, looks no longer allowed dropped, or None."""
+    if ctx.warm_start is None:
+        return None
+    warm = to_assignment(ctx.warm_start)
+    return np.where((warm >= 0) & data.allowed[np.arange(warm.size), np.maximum(warm, 0)], warm, -1)
+
+
+def _small_solve(ctx: PlanningContext, data: SlotData, search: _Search, improve, target_gap: float, deadline: float) -> bool:
+    """Small windows without slew conflicts: the compact LP over every look (dual simplex, one solve),
+    its duals' certified bound, the vertex rounded (few fractional slots) and improved, then the warm
+    start. Returns False (the caller goes on with column generation) when the LP gives no duals or
+    n_min cannot hold."""
+    lp = RestrictedLP(data, solver="simplex")
+    lp.cols = data.allowed.copy()
+    out = lp.solve(deadline)
+    if out is None:
+        return False
+    x, lam, _, mu = out
+    lam_n = lam / lam.sum() if lam.sum() > 0 else np.full(lam.size, 1.0 / lam.size)
+    search.bound, search.best_lam = lagrangian_bound(data, lam_n), lam_n
+    search.iterations += 1
+
+    def tighten() -> None:  # the dual bound holds for schedules with as many missing looks as the incumbent
+        bound, _ = lp_duals_bound(data, lam, mu, lp.penalty, int(search.missing))
+        search.bound = min(search.bound, bound)
+
+    improve(round_fractions(data, x, lam_n), lam_n, final=True)
+    if search.missing:
+        return False  # n_min cannot hold: the exact pricing of column generation bounds tighter than the LP
+    tighten()
+    warm = _warm_assignment(ctx, data)
+    if search.gap() > target_gap and warm is not None:
+        improve(warm, lam_n, final=True)
+        tighten()
+    return True
+
+
 def _large_solve(ctx: PlanningContext, data: SlotData, search: _Search, improve, target_gap: float, deadline: float) -> _Search:
     """Large windows without slew conflicts: prices, restricted LP and rounding (:mod:`policies.maxmin_lp`)."""
-    if ctx.warm_start is not None:
-        warm = to_assignment(ctx.warm_start)
-        warm = np.where((warm >= 0) & data.allowed[np.arange(warm.size), np.maximum(warm, 0)], warm, -1)
+    warm = _warm_assignment(ctx, data)
+    if warm is not None:
         search.offer(warm)
 
     def offer(assign: np.ndarray, lam: np.ndarray, bound: float, final: bool) -> float:
@@ -355,7 +400,7 @@ def _large_solve(ctx: PlanningContext, data: SlotData, search: _Search, improve,
             search.bound, search.best_lam = bound, lam
         improve(assign, lam, final=final)
         search.iterations += 1
-        return search.value
+        return search.value, int(search.missing)
 
     bound, lam = lp_solve(data, deadline, target_gap, offer)
     if search.gap() > target_gap and time.perf_counter() < deadline and search.incumbent is not None:

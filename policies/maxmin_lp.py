@@ -45,6 +45,21 @@ def lagrangian_bound(data: SlotData, lam: np.ndarray) -> float:
     return float(lam @ data.prior + v.max(axis=1).sum())
 
 
+def dual_bound(data: SlotData, lam: np.ndarray, mu: np.ndarray, penalty: float) -> float:
+    """The compact LP's dual objective at target prices ``lam`` (simplex) and minimum-look prices ``mu >= 0``.
+
+    ``h = lam . prior + sum_s max(0, max_j lam_j c_sj + mu_j [s counted]) - n_min sum_j mu_j
+    + n_min sum_j max(0, mu_j - penalty)`` (scaled units) bounds ``t - penalty * missing`` of every
+    schedule by weak duality, for any such prices: a schedule with ``m`` missing looks has a minimum
+    of at most ``h + penalty * m``. With ``mu = 0`` it is :func:`lagrangian_bound`; at the LP duals,
+    the LP optimum.
+    """
+    v = np.where(data.allowed, data.c * lam[None, :] + mu[None, :] * data.counted[:, None], 0.0)
+    top = np.maximum(v.max(axis=1), 0.0)
+    n_min = float(data.n_min)
+    return float(lam @ data.prior + top.sum() - n_min * mu.sum() + n_min * np.maximum(mu - penalty, 0.0).sum())
+
+
 def _soft_split(data: SlotData, lam: np.ndarray) -> tuple[np.ndarray, float]:
     """Soft fractional schedule ``(S, N)`` for prices ``lam`` and the bound ``g(lam)``."""
     v = np.where(data.allowed, data.c * lam[None, :], -np.inf)
@@ -78,14 +93,19 @@ def price_search(data: SlotData, deadline: float) -> tuple[np.ndarray, float, np
     return best_lam, best, x
 
 
-class _RestrictedLP:
-    """The compact max-min LP over a set of looks ``(S, N)`` bool, re-solved as looks are added."""
+class RestrictedLP:
+    """The compact max-min LP over a set of looks ``cols`` ``(S, N)`` bool, re-solved as looks are added.
 
-    def __init__(self, data: SlotData) -> None:
+    ``solver``: "ipm" (interior point without crossover, for large windows) or "simplex" (dual
+    simplex without presolve, a vertex: few fractional slots; fastest on small windows).
+    """
+
+    def __init__(self, data: SlotData, solver: str = "ipm") -> None:
         self.data = data
         s_count, n = data.c.shape
         self.cols = np.zeros((s_count, n), bool)
         self.penalty = slack_penalty(data, maxmin=True)
+        self.solver = solver
 
     def solve(self, deadline: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
         """(x over the looks ``(S, N)``, prices ``(N,)`` >= 0, slot duals ``(S,)``, n_min duals ``(N,)``)."""
@@ -117,8 +137,11 @@ class _RestrictedLP:
             h = highspy.Highs()
             h.setOptionValue("output_flag", False)
             h.setOptionValue("log_to_console", False)
-            h.setOptionValue("solver", "ipm")
-            h.setOptionValue("run_crossover", "off")
+            h.setOptionValue("solver", self.solver)
+            if self.solver == "ipm":
+                h.setOptionValue("run_crossover", "off")
+            else:
+                h.setOptionValue("presolve", "off")
             h.setOptionValue("threads", 1)
             h.setOptionValue("time_limit", max(deadline - time.perf_counter(), 1e-3))
             h.passModel(lp)
@@ -157,23 +180,35 @@ def round_fractions(data: SlotData, x: np.ndarray, lam: np.ndarray) -> np.ndarra
     return np.where(data.allowed.any(axis=1), out, -1)
 
 
+def lp_duals_bound(data: SlotData, lam: np.ndarray, mu: np.ndarray, penalty: float, missing: int) -> tuple[float, np.ndarray]:
+    """(certified bound (scaled) on the minimum of the schedules with ``missing`` missing looks, target
+    prices on the simplex) from LP duals ``lam``, ``mu`` ``(N,)`` >= 0: the smaller of
+    :func:`lagrangian_bound` and :func:`dual_bound` + ``penalty * missing``; inf when ``lam`` vanishes."""
+    total = float(lam.sum())
+    if not total > 0:
+        return np.inf, np.full(lam.size, 1.0 / lam.size)
+    lam_n = lam / total
+    h = dual_bound(data, lam_n, mu / total, penalty) + penalty * missing
+    return min(lagrangian_bound(data, lam_n), h), lam_n
+
+
 def lp_solve(
     data: SlotData,
     deadline: float,
     target_gap: float,
-    offer: Callable[[np.ndarray, np.ndarray, float, bool], float],
+    offer: Callable[[np.ndarray, np.ndarray, float, bool], tuple[float, int]],
 ) -> tuple[float, np.ndarray]:
     """Phases 1-3 until the certified gap is within ``target_gap`` or the deadline.
 
     ``offer(assign, lam, bound, final)`` improves a rounded schedule (repair + local search), keeps the best
-    and returns the incumbent value (scaled). Returns (best bound, its prices).
+    and returns the incumbent's (value (scaled), missing looks), the fewest possible. Returns (best bound, its prices).
     """
     t0 = time.perf_counter()
     lam, bound, x = price_search(data, t0 + _PRICE_SHARE * (deadline - t0))
-    value = offer(round_fractions(data, x, lam), lam, bound, False)
+    value, missing = offer(round_fractions(data, x, lam), lam, bound, False)
     if _gap(bound, value) <= target_gap:
         return bound, lam
-    lp = _RestrictedLP(data)
+    lp = RestrictedLP(data)
     s_count, n = data.c.shape
     lp.cols = (x > 0.1) & data.allowed
     per = min(2 * max(data.n_min, 1), s_count)
@@ -185,15 +220,12 @@ def lp_solve(
         if out is None:
             break
         x, lam_lp, sigma, mu = out
-        total = lam_lp.sum()
-        if total > 0:
-            lam_n = lam_lp / total
-            g = lagrangian_bound(data, lam_n)
-            if g < bound:
-                bound, best_lam = g, lam_n
+        g, lam_n = lp_duals_bound(data, lam_lp, mu, lp.penalty, missing)
+        if g < bound:
+            bound, best_lam = g, lam_n
         added = 0 if _gap(bound, value) <= target_gap else lp.price_out(lam_lp, sigma, mu)
         final = added == 0
-        value = offer(round_fractions(data, x, best_lam), best_lam, bound, final)
+        value, missing = offer(round_fractions(data, x, best_lam), best_lam, bound, final)
         if final or _gap(bound, value) <= target_gap:
             break
     return bound, best_lam

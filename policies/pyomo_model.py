@@ -172,6 +172,7 @@ def solve(
     opt = SolverFactory("highs")
     opt.config.time_limit = max(float(time_limit_s), 1e-3)
     opt.config.rel_gap = float(mip_rel_gap)
+    opt.config.abs_gap = 0.0  # HiGHS's default 1e-6 is loose next to the scaled objective
     opt.config.threads = int(threads)
     opt.config.load_solutions = False
     opt.config.raise_exception_on_nonoptimal_result = False

@@ -316,3 +316,24 @@ def test_large_window_maxmin_bounds_are_certified(monkeypatch: pytest.MonkeyPatc
         data = slot_data(ctx)  # g(lam) bounds every schedule, those with the fewest missing looks included
         for lam in rng.dirichlet(np.ones(ctx.shape[1]), 20):
             assert lagrangian_bound(data, lam) * data.scale >= best * (1 - 1e-12)
+
+
+def test_small_window_lp_path_bounds_are_certified() -> None:
+    """The compact-LP path of small windows (no MIP): objective <= optimum <= bound; LP dual bounds valid."""
+    from policies.highs_direct import slack_penalty
+    from policies.maxmin_lp import dual_bound
+
+    rng = np.random.default_rng(29)
+    for case in ("plain", "prior", "mask", "executed", "infeasible_n_min"):
+        for seed in range(2):
+            ctx = _case(case, int(rng.integers(1000)))
+            miss, best = exhaustive(ctx, maxmin=True)
+            s = make_policy("predictive-maxmin", backend="direct", mip_rel_gap=0.0, mip_max_vars=0).plan(ctx)
+            assert sum(s.relaxed.values()) == miss
+            assert s.objective <= best * (1 + 1e-12) and s.bound >= best * (1 - 1e-12)
+            data = slot_data(ctx)
+            penalty = slack_penalty(data, maxmin=True)
+            n = ctx.shape[1]
+            for lam in rng.dirichlet(np.ones(n), 10):  # any prices: h + penalty * missing bounds the minimum
+                mu = rng.exponential(1.0, n) * rng.choice([0.0, 1e-3, 1.0, 2 * penalty])
+                assert (dual_bound(data, lam, mu, penalty) + penalty * miss) * data.scale >= best * (1 - 1e-12)
