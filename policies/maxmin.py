@@ -14,8 +14,9 @@ Same constraints as max-trace. HiGHS alone is slow on this MILP beyond small siz
    previous window's schedule (``ctx.warm_start``) is a starting column and incumbent.
 3. When the certified gap is still above ``mip_rel_gap``: the MILP by HiGHS (direct sparse path, or
    the Pyomo model) with the incumbent handed over by ``setSolution`` and the remaining time; the
-   final bound is the smaller of the column-generation and MIP bounds. The Pyomo path always solves
-   the Pyomo model (the heuristics only give it a start).
+   final bound is the smaller of the column-generation and MIP bounds. The Pyomo path builds and
+   solves the Pyomo model only then (backend "pyomo-skipped" when the heuristics certified the gap),
+   within what is left of ``time_limit_s`` (build and hand-over to HiGHS included).
 
 Small windows without slew conflicts (S * N < ``_LP_MIN_SIZE``) replace steps 1-2 by one solve of
 the compact LP over every look (dual simplex, ~5 ms at 3 x 7 x 60): its duals give a certified bound
@@ -449,8 +450,13 @@ class PredictiveMaxMinPolicy:
         bound = search.bound * data.scale
         timed_out = time.perf_counter() >= heur_deadline
         need_mip = search.gap() > self.mip_rel_gap and time.perf_counter() < deadline
-        if pyomo:
+        if pyomo and not search.gap() <= self.mip_rel_gap:
             return self._plan_pyomo(ctx, data, alloc, bound, t0, deadline, timings)
+        if pyomo:  # the heuristics certified the gap: the Pyomo model would only confirm it
+            return finish(
+                ctx, alloc, maxmin=True, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=False,
+                backend="pyomo-skipped", t_start=t0, timings=timings,
+            )
         if not (need_mip and run_mip_at_all):
             return finish(
                 ctx, alloc, maxmin=True, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=timed_out,
@@ -483,7 +489,7 @@ class PredictiveMaxMinPolicy:
         t2 = time.perf_counter()
         res = solve(
             model, ctx.shape, time_limit_s=deadline - t2, mip_rel_gap=self.mip_rel_gap, threads=self.threads, start=start
-        )
+        )  # the limit covers the hand-over to HiGHS too
         timings.update(build_s=t2 - t1, solve_s=res.solve_s)
         alloc = res.allocation
         if alloc is not None and np.isfinite(res.bound):

@@ -133,6 +133,10 @@ def build_model(ctx: PlanningContext, data: SlotData, maxmin: bool, relax: bool 
     return model
 
 
+_READ_BACK_SHARE = 0.2
+"""Time reserved after HiGHS for Pyomo's model check and reading the values, relative to the hand-over."""
+
+
 @dataclass(frozen=True)
 class PyomoResult:
     """Outcome of :func:`solve` in the model's (maximise, scaled) units.
@@ -165,12 +169,13 @@ def solve(
 ) -> PyomoResult:
     """Solve ``model`` with HiGHS through Pyomo (solver output captured, never printed).
 
-    ``start`` ``(M, N, L)`` bool is loaded as initial values of ``u`` and handed to HiGHS as the
+    ``time_limit_s`` covers the whole call: the translation to highspy, the hand-over of ``start``
+    and a reserve for reading the solution back are subtracted from HiGHS's own limit (HiGHS may
+    still overrun its limit a little inside a long root LP). ``start`` ``(M, N, L)`` bool is loaded as initial values of ``u`` and handed to HiGHS as the
     MIP's first incumbent (HiGHS checks its feasibility against the model, user rows included).
     """
     t0 = time.perf_counter()
     opt = SolverFactory("highs")
-    opt.config.time_limit = max(float(time_limit_s), 1e-3)
     opt.config.rel_gap = float(mip_rel_gap)
     opt.config.abs_gap = 0.0  # HiGHS's default 1e-6 is loose next to the scaled objective
     opt.config.threads = int(threads)
@@ -179,6 +184,9 @@ def solve(
     opt.set_instance(model)
     if start is not None:
         _hand_over_start(opt, model, start)
+    hand_over_s = time.perf_counter() - t0
+    # after HiGHS, Pyomo re-checks the model and the values are read back: ~1/8 of the hand-over (measured)
+    opt.config.time_limit = max(float(time_limit_s) - hand_over_s * (1.0 + _READ_BACK_SHARE), 1e-3)
     highs = getattr(opt, "_solver_model", None)
     if highs is not None:
         highs.resetGlobalScheduler(True)

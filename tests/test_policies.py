@@ -337,3 +337,13 @@ def test_small_window_lp_path_bounds_are_certified() -> None:
             for lam in rng.dirichlet(np.ones(n), 10):  # any prices: h + penalty * missing bounds the minimum
                 mu = rng.exponential(1.0, n) * rng.choice([0.0, 1e-3, 1.0, 2 * penalty])
                 assert (dual_bound(data, lam, mu, penalty) + penalty * miss) * data.scale >= best * (1 - 1e-12)
+
+
+def test_pyomo_maxmin_skipped_when_heuristics_certify_and_built_otherwise() -> None:
+    ctx = _ctx(np.random.default_rng(31), 3, 5, 12)
+    loose = make_policy("predictive-maxmin", backend="pyomo", mip_rel_gap=0.5).plan(ctx)
+    assert loose.backend == "pyomo-skipped" and loose.status == "optimal" and loose.gap <= 0.5
+    assert "build_s" not in loose.timings
+    exact = make_policy("predictive-maxmin", backend="pyomo", mip_rel_gap=0.0).plan(ctx)
+    assert exact.backend == "pyomo" and exact.status == "optimal" and exact.timings["build_s"] > 0
+    assert exact.objective >= loose.objective * (1 - 1e-12)
