@@ -11,10 +11,18 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+from importlib import metadata
 
 from sim.errors import UserError
 
 COMMAND_MODULES: tuple[str, ...] = ("sim.commands.orbits", "sim.commands.run", "sim.commands.analyze", "sim.commands.campaign", "sim.commands.compare", "sim.commands.view", "sim.commands.paper_table")
+
+
+def _version() -> str:
+    try:
+        return metadata.version("cislunar-tasking")
+    except metadata.PackageNotFoundError:
+        return "unknown (not installed)"
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -22,6 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="cislunar", description="Predictive sensor tasking for cislunar space domain awareness."
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMAND_MODULES:
         importlib.import_module(name).register(sub)
