@@ -38,6 +38,12 @@ _PRICE_SHARE = 0.35
 _PRICE_ITERATIONS = 400
 """Most tatonnement iterations."""
 
+_INTEGRAL_TOL = 1e-6
+"""LP values within this of 0 or 1 count as integral in :func:`fractional_mip`."""
+
+_MIP_SHARE = 0.1
+"""Share of the remaining time one :func:`fractional_mip` may take."""
+
 
 def lagrangian_bound(data: SlotData, lam: np.ndarray) -> float:
     """``g(lam)`` (scaled units): a certified upper bound of the max-min value, ``lam`` on the simplex."""
@@ -93,6 +99,41 @@ def price_search(data: SlotData, deadline: float) -> tuple[np.ndarray, float, np
     return best_lam, best, x
 
 
+def _compact_program(
+    data: SlotData, ss: np.ndarray, jj: np.ndarray, rows_of: np.ndarray, n_slot_rows: int, base: np.ndarray,
+    need: np.ndarray, penalty: float, integer: bool = False,
+) -> highspy.HighsLp:
+    """``max t - penalty * sum_j m_j : t <= base_j + sum c_sj x_sj, sum_j x_sj <= 1 per slot row,
+    counted looks + m_j >= need_j, 0 <= m_j <= need_j`` over the looks ``(ss, jj)`` (slot ``ss`` in row
+    ``rows_of``), as a HiGHS model (minimise). Columns: looks, missing-look slacks, ``t``; rows: the
+    ``n_slot_rows`` slot rows, the N minimum-look rows, the N information rows."""
+    n = data.c.shape[1]
+    nu = ss.size
+    cnt = data.counted[ss]
+    inf = highspy.kHighsInf
+    rows = np.concatenate([rows_of, n_slot_rows + jj[cnt], n_slot_rows + np.arange(n), n_slot_rows + n + jj, n_slot_rows + n + np.arange(n)])
+    cols = np.concatenate([np.arange(nu), np.nonzero(cnt)[0], nu + np.arange(n), np.arange(nu), np.full(n, nu + n)])
+    vals = np.concatenate([np.ones(nu), np.ones(int(cnt.sum())), np.ones(n), -data.c[ss, jj], np.ones(n)])
+    n_col, n_row = nu + n + 1, n_slot_rows + 2 * n
+    a = sp.csc_matrix((vals, (rows, cols)), shape=(n_row, n_col))
+    need = need.astype(np.float64)
+    lp = highspy.HighsLp()
+    lp.num_col_, lp.num_row_ = n_col, n_row
+    lp.col_cost_ = np.concatenate([np.zeros(nu), np.full(n, penalty), [-1.0]])
+    lp.col_lower_ = np.append(np.zeros(nu + n), -inf)
+    lp.col_upper_ = np.concatenate([np.ones(nu), need, [inf]])
+    lp.row_lower_ = np.concatenate([np.full(n_slot_rows, -inf), need, np.full(n, -inf)])
+    lp.row_upper_ = np.concatenate([np.ones(n_slot_rows), np.full(n, inf), base])
+    if integer:
+        lp.integrality_ = [highspy.HighsVarType.kInteger] * (nu + n) + [highspy.HighsVarType.kContinuous]
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_ = a.indptr.astype(np.int32)
+    lp.a_matrix_.index_ = a.indices.astype(np.int32)
+    lp.a_matrix_.value_ = a.data
+    lp.a_matrix_.num_col_, lp.a_matrix_.num_row_ = n_col, n_row
+    return lp
+
+
 class RestrictedLP:
     """The compact max-min LP over a set of looks ``cols`` ``(S, N)`` bool, re-solved as looks are added.
 
@@ -112,27 +153,7 @@ class RestrictedLP:
         d = self.data
         s_count, n = d.c.shape
         ss, jj = np.nonzero(self.cols)
-        nu = ss.size
-        cnt = d.counted[ss]
-        inf = highspy.kHighsInf
-        # columns: looks x, missing-look slacks (penalised, so the LP is always feasible), t
-        rows = np.concatenate([ss, s_count + jj[cnt], s_count + np.arange(n), s_count + n + jj, s_count + n + np.arange(n)])
-        cols = np.concatenate([np.arange(nu), np.nonzero(cnt)[0], nu + np.arange(n), np.arange(nu), np.full(n, nu + n)])
-        vals = np.concatenate([np.ones(nu), np.ones(int(cnt.sum())), np.ones(n), -d.c[ss, jj], np.ones(n)])
-        n_col, n_row = nu + n + 1, s_count + 2 * n
-        a = sp.csc_matrix((vals, (rows, cols)), shape=(n_row, n_col))
-        lp = highspy.HighsLp()
-        lp.num_col_, lp.num_row_ = n_col, n_row
-        lp.col_cost_ = np.concatenate([np.zeros(nu), np.full(n, self.penalty), [-1.0]])
-        lp.col_lower_ = np.append(np.zeros(nu + n), -inf)
-        lp.col_upper_ = np.concatenate([np.ones(nu), np.full(n, float(d.n_min)), [inf]])
-        lp.row_lower_ = np.concatenate([np.full(s_count, -inf), np.full(n, float(d.n_min)), np.full(n, -inf)])
-        lp.row_upper_ = np.concatenate([np.ones(s_count), np.full(n, inf), d.prior])
-        lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-        lp.a_matrix_.start_ = a.indptr.astype(np.int32)
-        lp.a_matrix_.index_ = a.indices.astype(np.int32)
-        lp.a_matrix_.value_ = a.data
-        lp.a_matrix_.num_col_, lp.a_matrix_.num_row_ = n_col, n_row
+        lp = _compact_program(d, ss, jj, ss, s_count, d.prior, np.full(n, d.n_min), self.penalty)
         with quiet_stdout():
             h = highspy.Highs()
             h.setOptionValue("output_flag", False)
@@ -152,7 +173,7 @@ class RestrictedLP:
         sol = h.getSolution()
         rd = np.array(sol.row_dual)
         x = np.zeros((s_count, n))
-        x[ss, jj] = np.clip(np.array(sol.col_value)[:nu], 0.0, 1.0)
+        x[ss, jj] = np.clip(np.array(sol.col_value)[: ss.size], 0.0, 1.0)
         return x, np.maximum(-rd[s_count + n :], 0.0), np.maximum(-rd[:s_count], 0.0), np.maximum(rd[s_count : s_count + n], 0.0)
 
     def price_out(self, lam: np.ndarray, sigma: np.ndarray, mu: np.ndarray, per_slot: int = 2) -> int:
@@ -178,6 +199,43 @@ def round_fractions(data: SlotData, x: np.ndarray, lam: np.ndarray) -> np.ndarra
     score = np.where(data.allowed, x + 1e-9 * data.c * lam[None, :] / max(float(lam.max()), 1e-300), -np.inf)
     out = score.argmax(axis=1)
     return np.where(data.allowed.any(axis=1), out, -1)
+
+
+def fractional_mip(data: SlotData, x: np.ndarray, lam: np.ndarray, deadline: float, rel_gap: float) -> np.ndarray:
+    """Round an LP solution ``x`` ``(S, N)`` by a small MIP: slots whose LP value is (nearly) integral keep
+    :func:`round_fractions`' target, the others choose among the targets of their LP support, maximising
+    the minimum information (the fixed part's information and counted looks as constants) with the
+    missing looks penalised as in the LP. Returns the assignment ``(S,)``; :func:`round_fractions` when
+    the MIP finds no solution by ``deadline``."""
+    s_count, n = data.c.shape
+    rounded = round_fractions(data, x, lam)
+    free = (x.max(axis=1) < 1.0 - _INTEGRAL_TOL) & (x.sum(axis=1) > _INTEGRAL_TOL)
+    cand = free[:, None] & (x > _INTEGRAL_TOL) & data.allowed
+    if not cand.any() or time.perf_counter() >= deadline:
+        return rounded
+    fixed = np.where(free, -1, rounded)
+    busy = fixed >= 0
+    base = data.prior + np.bincount(fixed[busy], weights=data.c[np.nonzero(busy)[0], fixed[busy]], minlength=n)
+    need = np.maximum(data.n_min - np.bincount(fixed[busy & data.counted], minlength=n), 0)
+    ss, jj = np.nonzero(cand)
+    row_of = np.cumsum(free) - 1
+    lp = _compact_program(data, ss, jj, row_of[ss], int(free.sum()), base, need, slack_penalty(data, maxmin=True), integer=True)
+    with quiet_stdout():
+        h = highspy.Highs()
+        h.setOptionValue("output_flag", False)
+        h.setOptionValue("log_to_console", False)
+        h.setOptionValue("threads", 1)
+        h.setOptionValue("mip_rel_gap", float(rel_gap))
+        h.setOptionValue("time_limit", max(deadline - time.perf_counter(), 1e-3))
+        h.passModel(lp)
+        h.resetGlobalScheduler(True)
+        h.run()
+    if h.getInfo().primal_solution_status != 2:
+        return rounded
+    on = np.array(h.getSolution().col_value)[: ss.size] > 0.5
+    out = fixed.copy()
+    out[ss[on]] = jj[on]
+    return out
 
 
 def lp_duals_bound(data: SlotData, lam: np.ndarray, mu: np.ndarray, penalty: float, missing: int) -> tuple[float, np.ndarray]:
@@ -225,7 +283,8 @@ def lp_solve(
             bound, best_lam = g, lam_n
         added = 0 if _gap(bound, value) <= target_gap else lp.price_out(lam_lp, sigma, mu)
         final = added == 0
-        value, missing = offer(round_fractions(data, x, best_lam), best_lam, bound, final)
+        mip_deadline = time.perf_counter() + _MIP_SHARE * max(deadline - time.perf_counter(), 0.0)
+        value, missing = offer(fractional_mip(data, x, best_lam, mip_deadline, target_gap / 4), best_lam, bound, final)
         if final or _gap(bound, value) <= target_gap:
             break
     return bound, best_lam
