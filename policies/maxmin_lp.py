@@ -10,11 +10,15 @@ O(S N) vectorised flops. Three phases (no slew conflicts):
    log ratio of its soft information to the geometric mean, so poor targets get dearer. The soft
    split is a feasible fractional schedule; the best ``g`` seen is the bound.
 2. The compact LP ``max t : t <= prior_j + sum_s c_sj x_sj, sum_j x_sj <= 1, counted looks >= n_min``
-   over the looks the soft split uses (plus each target's best slots), by HiGHS interior point; the
-   LP duals are new prices, looks of positive reduced cost are added, and ``g`` at the duals is a
-   certified bound at every round (exact once no look prices out: the LP bound).
-3. An incumbent: each slot rounded to its largest LP fraction, repaired to the minimum looks, then
-   the local search of :mod:`policies.maxmin`.
+   over the looks the soft split uses, each slot's ``_START_LOOKS`` best priced targets and each
+   target's best slots, by HiGHS interior point; the LP duals are new prices, looks of positive
+   reduced cost are added, and ``g`` at the duals is a certified bound at every round (exact once no
+   look prices out: the LP bound). With the extra start looks one LP round usually suffices
+   (20 x 200 x 1000: the first LP is within 0.05% of the LP optimum).
+3. An incumbent from every LP solution: slots whose LP value is integral are fixed, and a small MIP
+   (:func:`fractional_mip`, a few thousand binaries, ~0.3 s) assigns the fractional ones; then the
+   repair to the minimum looks and the local search of :mod:`policies.maxmin`. At 20 x 200 x 1000
+   it lands within ~0.5% of the LP bound (largest-fraction rounding: ~1%).
 """
 
 from __future__ import annotations
@@ -37,6 +41,9 @@ _PRICE_SHARE = 0.35
 
 _PRICE_ITERATIONS = 400
 """Most tatonnement iterations."""
+
+_START_LOOKS = 3
+"""Looks per slot (its best priced targets) in the first restricted LP, besides the soft split's."""
 
 _INTEGRAL_TOL = 1e-6
 """LP values within this of 0 or 1 count as integral in :func:`fractional_mip`."""
@@ -194,6 +201,16 @@ class RestrictedLP:
         return int(add.sum())
 
 
+def _top_priced(data: SlotData, lam: np.ndarray, k: int) -> np.ndarray:
+    """Each slot's ``k`` best targets by ``lam_j c_sj`` (allowed looks only), ``(S, N)`` bool."""
+    s_count, n = data.c.shape
+    k = min(k, n)
+    pick = np.argpartition(-np.where(data.allowed, data.c * lam[None, :], -1.0), k - 1, axis=1)[:, :k]
+    out = np.zeros((s_count, n), bool)
+    out[np.arange(s_count)[:, None], pick] = True
+    return out & data.allowed
+
+
 def round_fractions(data: SlotData, x: np.ndarray, lam: np.ndarray) -> np.ndarray:
     """Each slot to its largest fraction (ties and empty slots: its best priced target), ``(S,)``."""
     score = np.where(data.allowed, x + 1e-9 * data.c * lam[None, :] / max(float(lam.max()), 1e-300), -np.inf)
@@ -268,7 +285,7 @@ def lp_solve(
         return bound, lam
     lp = RestrictedLP(data)
     s_count, n = data.c.shape
-    lp.cols = (x > 0.1) & data.allowed
+    lp.cols = ((x > 0.1) | _top_priced(data, lam, _START_LOOKS)) & data.allowed
     per = min(2 * max(data.n_min, 1), s_count)
     best_slots = np.argpartition(-np.where(data.allowed, data.c, -1.0), per - 1, axis=0)[:per]
     lp.cols[best_slots, np.arange(n)[None, :]] |= data.allowed[best_slots, np.arange(n)[None, :]]
