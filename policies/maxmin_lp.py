@@ -73,16 +73,23 @@ def dual_bound(data: SlotData, lam: np.ndarray, mu: np.ndarray, penalty: float) 
     return float(lam @ data.prior + top.sum() - n_min * mu.sum() + n_min * np.maximum(mu - penalty, 0.0).sum())
 
 
-def _soft_split(data: SlotData, lam: np.ndarray) -> tuple[np.ndarray, float]:
-    """Soft fractional schedule ``(S, N)`` for prices ``lam`` and the bound ``g(lam)``."""
-    v = np.where(data.allowed, data.c * lam[None, :], -np.inf)
+def _soft_split(data: SlotData, masked: np.ndarray, c32: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
+    """Soft fractional schedule ``(S, N)`` float32 for prices ``lam`` > 0, the bound ``g(lam)`` and the
+    targets' information under it ``(N,)``. ``masked``: ``c`` with -inf where not allowed ``(S, N)``;
+    ``c32``: ``c`` as float32. The bound is computed in float64; the split in float32."""
+    v = masked * lam[None, :]
     top = v.max(axis=1)
     busy = np.isfinite(top)
     top_b = np.where(busy, top, 0.0)
+    g = float(lam @ data.prior + top_b.sum())
     tau = _TEMPERATURE * max(float(top_b[busy].mean()) if busy.any() else 0.0, 1e-300)
-    e = np.exp((v - top_b[:, None]) / tau)
-    x = e / np.maximum(e.sum(axis=1, keepdims=True), 1e-300)
-    return x, float(lam @ data.prior + top_b.sum())
+    v -= top_b[:, None]
+    v *= 1.0 / tau
+    x = v.astype(np.float32)
+    np.exp(x, out=x)
+    x *= (1.0 / np.maximum(x.sum(axis=1, dtype=np.float64), 1e-300)).astype(np.float32)[:, None]
+    info = data.prior + (x * c32).sum(axis=0, dtype=np.float64)
+    return x, g, info
 
 
 def price_search(data: SlotData, deadline: float) -> tuple[np.ndarray, float, np.ndarray]:
@@ -91,17 +98,18 @@ def price_search(data: SlotData, deadline: float) -> tuple[np.ndarray, float, np
     per_target = max(s_count // max(n, 1), 1)
     kth = np.sort(np.where(data.allowed, data.c, 0.0), axis=0)[-per_target]
     theta = -np.log(np.maximum(kth, 1e-300))
+    masked = np.where(data.allowed, data.c, -np.inf)
+    c32 = data.c.astype(np.float32)
     best, best_lam, x = np.inf, np.full(n, 1.0 / n), None
     for k in range(_PRICE_ITERATIONS):
         lam = np.exp(theta - theta.max())
-        lam /= lam.sum()
-        x, g = _soft_split(data, lam)
+        lam = np.maximum(lam / lam.sum(), 1e-300)  # > 0: -inf * 0 would be nan
+        x, g, info = _soft_split(data, masked, c32, lam)
         if g < best:
             best, best_lam = g, lam
         if time.perf_counter() >= deadline:
             break
-        info = np.maximum(data.prior + (x * data.c).sum(axis=0), 1e-300)
-        log_info = np.log(info)
+        log_info = np.log(np.maximum(info, 1e-300))
         theta -= (log_info - log_info.mean()) / np.sqrt(k + 1.0)
     return best_lam, best, x
 
