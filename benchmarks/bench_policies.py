@@ -1,6 +1,7 @@
 """Plan time and certified gap of the predictive policies, Pyomo path vs direct path.
 
-Usage: ``.venv/bin/python benchmarks/bench_policies.py [--sizes 3x7x100,10x50x500] [--limit 60]``
+Usage: ``.venv/bin/python benchmarks/bench_policies.py [--sizes 3x7x100,10x50x500] [--limit 60]
+[--policies predictive-maxmin] [--no-real]``
 
 Sizes M x N x L (observers x targets x steps): 3x7x100 (paper), 3x7x1000, 10x50x500, 20x200x1000.
 Coefficients are SYNTHETIC (see :func:`synthetic_coefficients`) at every size, plus one row of REAL
@@ -47,13 +48,18 @@ def target_gap(m: int, n: int, l_steps: int) -> float:
     return 1e-3 if n * l_steps <= 7 * 1000 else 1e-2
 
 
-def bench_coefficients(c: np.ndarray, limit_s: float = 60.0, pyomo: bool = True, gap: float | None = None) -> list[dict]:
-    """Plan both predictive policies on coefficients ``c`` ``(M, N, L)`` with each path; rows of results."""
+POLICIES = ("predictive-max", "predictive-maxmin")
+
+
+def bench_coefficients(
+    c: np.ndarray, limit_s: float = 60.0, pyomo: bool = True, gap: float | None = None, policies: tuple[str, ...] = POLICIES
+) -> list[dict]:
+    """Plan the predictive ``policies`` on coefficients ``c`` ``(M, N, L)`` with each path; rows of results."""
     m, n, l_steps = c.shape
     ctx = PlanningContext(times=np.arange(l_steps, dtype=float), c_projected=c)
     gap = target_gap(m, n, l_steps) if gap is None else gap
     rows = []
-    for pid in ("predictive-max", "predictive-maxmin"):
+    for pid in policies:
         for backend in ("pyomo", "direct"):
             if backend == "pyomo" and (not pyomo or c.size > PYOMO_MAX_VARS):
                 rows.append({"size": f"{m}x{n}x{l_steps}", "policy": pid, "backend": backend, "skipped": True})
@@ -117,18 +123,22 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sizes", default=",".join("x".join(map(str, s)) for s in SIZES))
     parser.add_argument("--limit", type=float, default=60.0, help="time limit per plan, s")
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--policies", default=",".join(POLICIES), help="comma-separated subset of " + ",".join(POLICIES))
     parser.add_argument("--no-real", dest="real", action="store_false", help="skip the catalog-orbit row")
     args = parser.parse_args(argv)
+    policies = tuple(p for p in args.policies.split(",") if p)
+    if not policies or set(policies) - set(POLICIES):
+        parser.error(f"--policies: expected a comma-separated subset of {','.join(POLICIES)}, got {args.policies!r}")
     _warm_up()
     print("gap = certified (bound - obj)/|bound|; max-min asks for 1e-3 up to 3x7x1000, 1e-2 above")
     head = f"{'size':>14} {'policy':>18} {'backend':>16} {'build_s':>8} {'heur_s':>8} {'solve_s':>8} {'total_s':>8} {'gap':>9} {'status':>10} {'minlook':>7}"
     print(head)
     if args.real:
-        _print_rows("3x7x100 real", bench_coefficients(real_coefficients(), limit_s=args.limit))
+        _print_rows("3x7x100 real", bench_coefficients(real_coefficients(), limit_s=args.limit, policies=policies))
     for spec in args.sizes.split(","):
         m, n, l_steps = (int(v) for v in spec.split("x"))
         c = synthetic_coefficients(m, n, l_steps, np.random.default_rng(args.seed))
-        _print_rows(spec + " syn", bench_coefficients(c, limit_s=args.limit))
+        _print_rows(spec + " syn", bench_coefficients(c, limit_s=args.limit, policies=policies))
     return 0
 
 
