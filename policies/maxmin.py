@@ -27,7 +27,7 @@ When that certifies ``mip_rel_gap`` no MIP runs (closed loop, paper scenario: ~9
 
 Large windows without slew conflicts (S * N >= ``_LP_MIN_SIZE``) replace steps 1-2 by the price
 search, the restricted compact LP and its rounding of :mod:`policies.maxmin_lp` (column generation
-converges too slowly there: 23% certified after 60 s at 20 x 200 x 1000, vs 1% in ~45 s).
+converges too slowly there: 23% certified after 60 s at 20 x 200 x 1000, vs 0.5% in ~26 s).
 
 Without slew conflicts the inner problem is exact; with them it ignores them (a valid, looser bound)
 and the local search keeps every move slew-feasible (swaps are then skipped).
