@@ -126,3 +126,34 @@ def test_exact_measurements_from_the_truth_leave_the_estimate_on_it():
             est.predict(t)
             est.update(measure(o, x_true), o, SIGMA, EXPOSURE)
             assert np.abs(est.mean - x_true).max() < 1e-11
+
+
+def test_positive_definite_leaves_a_good_covariance_alone_and_repairs_an_indefinite_one() -> None:
+    from sim.estimation.base import EIGENVALUE_FLOOR, inverse_spd, positive_definite
+
+    rng = np.random.default_rng(5)
+    q, _ = np.linalg.qr(rng.normal(size=(6, 6)))
+    good = (q * np.logspace(-11, -17, 6)) @ q.T
+    good = 0.5 * (good + good.T)
+    assert np.array_equal(positive_definite(good), good)
+    bad = (q * np.array([1e-11, 1e-13, 1e-15, 1e-17, 1e-19, -1e-21])) @ q.T
+    with pytest.raises(np.linalg.LinAlgError):
+        np.linalg.cholesky(0.5 * (bad + bad.T))
+    fixed = positive_definite(bad)
+    np.linalg.cholesky(fixed)
+    w = np.linalg.eigvalsh(fixed)
+    assert w.min() >= 0.5 * EIGENVALUE_FLOOR * w.max()
+    np.testing.assert_allclose(fixed, bad, atol=1e-24)
+    np.testing.assert_allclose(inverse_spd(good) @ good, np.eye(6), atol=1e-6)
+
+
+def test_nees_survives_a_numerically_singular_covariance_in_the_stack() -> None:
+    from sim.estimation.base import nees
+
+    rng = np.random.default_rng(6)
+    cov = np.stack([np.eye(6) * 2.0, np.diag([1.0, 1.0, 1.0, 1.0, 1.0, 0.0])])
+    err = rng.normal(size=(2, 6))
+    out = nees(err, cov)
+    assert np.all(np.isfinite(out))
+    assert out[0] == pytest.approx(err[0] @ err[0] / 2.0)
+    assert out[1] == pytest.approx(err[1, :5] @ err[1, :5])

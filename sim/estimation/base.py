@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
+from scipy.linalg import cho_factor, cho_solve
 
 from sim.propagate import propagate_state
 
@@ -150,8 +151,39 @@ def symmetrize(matrix: np.ndarray) -> np.ndarray:
     return 0.5 * (matrix + matrix.T)
 
 
+EIGENVALUE_FLOOR: float = 1e-15
+"""Smallest eigenvalue kept, relative to the largest, when rounding has made a covariance indefinite."""
+
+
+def positive_definite(matrix: np.ndarray) -> np.ndarray:
+    """The symmetrized ``(6, 6)`` matrix, unchanged when Cholesky succeeds; otherwise its eigenvalues floored at
+    :data:`EIGENVALUE_FLOOR` times the largest.
+
+    Thousands of looks at one target make its covariance so ill-conditioned (cond ~1e16 in LU, LU/TU)
+    that rounding in an update can leave an eigenvalue of -1e-21 where the true one is +1e-21: the
+    floor restores positive definiteness without touching a well-conditioned matrix.
+    """
+    sym = symmetrize(matrix)
+    try:
+        np.linalg.cholesky(sym)
+        return sym
+    except np.linalg.LinAlgError:
+        w, v = np.linalg.eigh(sym)
+        w = np.maximum(w, EIGENVALUE_FLOOR * max(float(w[-1]), np.finfo(float).tiny))
+        return symmetrize((v * w) @ v.T)
+
+
+def inverse_spd(matrix: np.ndarray) -> np.ndarray:
+    """Inverse ``(6, 6)`` of a symmetric positive-definite matrix by Cholesky (after :func:`positive_definite`)."""
+    return symmetrize(cho_solve(cho_factor(positive_definite(matrix)), np.eye(matrix.shape[0])))
+
+
 def nees(error: np.ndarray, covariance: np.ndarray) -> np.ndarray:
     """Normalised estimation error squared e^T P^-1 e ``(...)`` for errors ``(..., 6)`` and covariances ``(..., 6, 6)``."""
     error = np.asarray(error, dtype=float)
-    sol = np.linalg.solve(covariance, error[..., None])[..., 0]
+    covariance = np.asarray(covariance, dtype=float)
+    try:
+        sol = np.linalg.solve(covariance, error[..., None])[..., 0]
+    except np.linalg.LinAlgError:  # a numerically singular covariance somewhere in the stack
+        sol = (np.linalg.pinv(covariance, hermitian=True) @ error[..., None])[..., 0]
     return np.sum(error * sol, axis=-1)

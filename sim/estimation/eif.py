@@ -26,17 +26,14 @@ from sim.estimation.base import (
     Propagated,
     UpdateRecord,
     check_time,
+    inverse_spd,
+    positive_definite,
     process_covariance,
     propagate_mean,
     symmetrize,
 )
 from sim.information import symplectic_inverse
 from sim.measurement import information_gain, jacobian, measure, noise_covariance
-
-
-def _inverse_spd(matrix: np.ndarray) -> np.ndarray:
-    """Inverse of a symmetric positive-definite matrix by Cholesky."""
-    return symmetrize(cho_solve(cho_factor(matrix), np.eye(matrix.shape[0])))
 
 
 class EifEstimator:
@@ -52,7 +49,7 @@ class EifEstimator:
         self, mean: np.ndarray, covariance: np.ndarray, time: float, process_noise: ProcessNoise | None = None
     ) -> None:
         self._x = np.asarray(mean, dtype=float).reshape(6).copy()
-        self._info = _inverse_spd(np.asarray(covariance, dtype=float).reshape(6, 6))
+        self._info = inverse_spd(np.asarray(covariance, dtype=float).reshape(6, 6))
         self._time = float(time)
         self._noise = process_noise
         self._history: list[UpdateRecord] = []
@@ -67,7 +64,7 @@ class EifEstimator:
 
     @property
     def covariance(self) -> np.ndarray:
-        return _inverse_spd(self._info)
+        return inverse_spd(self._info)
 
     @property
     def information(self) -> np.ndarray:
@@ -98,7 +95,7 @@ class EifEstimator:
         nu = np.asarray(z, dtype=float).reshape(6) - measure(obs, self._x)
         prior_mean, prior_cov = self.mean, self.covariance
         r_inv_nu = np.linalg.solve(r, nu)
-        info_post = symmetrize(self._info + information_gain(obs, self._x, sigma_rad, exposure_tu))
+        info_post = positive_definite(self._info + information_gain(obs, self._x, sigma_rad, exposure_tu))
         factor = cho_factor(info_post)
         self._x = self._x + cho_solve(factor, h.T @ r_inv_nu)
         self._info = info_post

@@ -17,9 +17,10 @@ from sim.estimation.base import (
     Propagated,
     UpdateRecord,
     check_time,
+    inverse_spd,
+    positive_definite,
     process_covariance,
     propagate_mean,
-    symmetrize,
 )
 from sim.measurement import jacobian, measure, noise_covariance
 
@@ -68,7 +69,7 @@ class EkfEstimator:
 
     @property
     def information(self) -> np.ndarray:
-        return symmetrize(np.linalg.inv(self._kf.P))
+        return inverse_spd(self._kf.P)
 
     @property
     def history(self) -> list[UpdateRecord]:
@@ -85,7 +86,7 @@ class EkfEstimator:
         self._kf.F = stm
         self._kf.Q = np.zeros((6, 6)) if q is None else q
         self._kf.predict()
-        self._kf.P = symmetrize(self._kf.P)
+        self._kf.P = positive_definite(self._kf.P)
         self._time = float(t)
 
     def update(self, z: np.ndarray, observer_state: np.ndarray, sigma_rad: float, exposure_tu: float) -> UpdateRecord:
@@ -99,7 +100,7 @@ class EkfEstimator:
             Hx=lambda x: measure(obs, x[:, 0]).reshape(6, 1),
             R=r,
         )
-        self._kf.P = symmetrize(self._kf.P)
+        self._kf.P = positive_definite(self._kf.P)
         nu = self._kf.y[:, 0].copy()
         s = self._kf.S.copy()
         record = UpdateRecord.of(self._time, (prior_mean, prior_cov), (self.mean, self.covariance), nu, s)
