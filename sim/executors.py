@@ -22,6 +22,7 @@ from sim.errors import UserError
 
 EXECUTORS = ("local", "dask")
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+_QUIET_WORKERS = {"distributed.worker.profile.enabled": False, "distributed.admin.system-monitor.gil.enabled": False}
 
 
 def run_all(runs: Sequence[RunSpec], runner: str, executor: str = "local", workers: int = 1,
@@ -92,13 +93,18 @@ def _dask(runs: Sequence[RunSpec], runner: str, workers: int,
           address: str | None) -> Iterator[RunOutcome]:
     """A dask.distributed client: a LocalCluster of single-threaded workers, or ``address``."""
     try:
+        import dask
         from distributed import Client, LocalCluster, as_completed as dask_completed
     except ImportError:
         raise UserError("--executor dask needs dask.distributed: pip install 'dask[distributed]'") from None
     cluster = None
     if address is None:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.WARNING)
+        # The workers' statistical profiler samples every thread's stack every 10 ms under the GIL
+        # and the GIL monitor every 1 ms: a few percent of a CPU-bound Python run, for a dashboard
+        # this cluster does not serve. An existing scheduler (``address``) keeps its own settings.
+        with dask.config.set(_QUIET_WORKERS):
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=logging.WARNING)
         client = Client(cluster)
     else:
         try:
