@@ -66,6 +66,7 @@ METRICS: tuple[Metric, ...] = (
     Metric("mean_pos_err_km", "mean target position error [km]", False, _mean_target("pos_err_km")),
     Metric("min_custody_fraction", "min custody fraction", True, _overall("min_custody_fraction")),
     Metric("nees_mean", "mean NEES (6 when consistent)", False, _overall("nees_mean")),
+    Metric("nees_median", "median NEES (robust to transient spikes; 6 when consistent)", False, _overall("nees_median")),
     Metric("sum_trace", "sum_j tr(I_j)", True, _overall("sum_trace")),
     Metric("min_trace", "min_j tr(I_j)", True, _overall("min_trace")),
     Metric("max_sigma_max", "max_j sigma_max(I_j)", True, _overall("max_sigma_max")),
