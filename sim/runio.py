@@ -31,7 +31,7 @@ _UMASK: int = os.umask(0)
 os.umask(_UMASK)
 
 PACKAGES: tuple[str, ...] = (
-    "cislunar-tasking", "numpy", "scipy", "heyoka", "filterpy", "pyomo", "highspy", "pydantic", "pyyaml",
+    "cislunar-tasking", "numpy", "scipy", "heyoka", "filterpy", "pyomo", "highspy", "pydantic", "pyyaml", "rerun-sdk", "matplotlib",
 )
 
 
