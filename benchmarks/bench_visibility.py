@@ -11,6 +11,7 @@ Run: .venv/bin/python benchmarks/bench_visibility.py
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -51,38 +52,16 @@ def main() -> None:
     times = np.arange(L) * (600.0 / TU_S)  # 10-minute steps, ~6.9 days
     observers, targets = circles(rng, M, times), circles(rng, N, times)
     buffer_tu = 60.0 / TU_S
+    geometry = VisibilityModel(
+        sun_exclusion_deg=40.0, earth_limb_deg=10.0, moon_limb_deg=5.0, occlusion=True, eclipse=True,
+        max_range_km=400000.0,
+    )
+    photometry = replace(geometry, limiting_magnitude=16.0, noise_ref_magnitude=13.0)
     models = {
         "all off": VisibilityModel(),
-        "geometry (sun, limbs, occlusion, eclipse, range)": VisibilityModel(
-            sun_exclusion_deg=40.0,
-            earth_limb_deg=10.0,
-            moon_limb_deg=5.0,
-            occlusion=True,
-            eclipse=True,
-            max_range_km=400000.0,
-        ),
-        "geometry + magnitude 16 + noise": VisibilityModel(
-            sun_exclusion_deg=40.0,
-            earth_limb_deg=10.0,
-            moon_limb_deg=5.0,
-            occlusion=True,
-            eclipse=True,
-            max_range_km=400000.0,
-            limiting_magnitude=16.0,
-            noise_ref_magnitude=13.0,
-        ),
-        "all on (+ slew 1 deg/s, settle 10 s)": VisibilityModel(
-            sun_exclusion_deg=40.0,
-            earth_limb_deg=10.0,
-            moon_limb_deg=5.0,
-            occlusion=True,
-            eclipse=True,
-            max_range_km=400000.0,
-            limiting_magnitude=16.0,
-            noise_ref_magnitude=13.0,
-            slew_rate_deg_s=1.0,
-            settle_s=10.0,
-        ),
+        "geometry (sun, limbs, occlusion, eclipse, range)": geometry,
+        "geometry + magnitude 16 + noise": photometry,
+        "all on (+ slew 1 deg/s, settle 10 s)": replace(photometry, slew_rate_deg_s=1.0, settle_s=10.0),
     }
     print(f"feasibility kernel, M={M} observers x N={N} targets x L={L} steps ({M * N * L:.1e} looks), "
           f"{L * 600.0 / TU_S / DAY_TU:.1f} days, best of {REPEATS}")
