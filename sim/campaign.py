@@ -55,9 +55,9 @@ from typing import Annotated, Any, TextIO
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, Strict, field_validator
 
-from sim.config import format_validation_error, read_yaml
+from sim.config import load_yaml_model, read_yaml
 from sim.errors import UserError
 
 RunFunction = Callable[[dict, int, str, Path], dict]
@@ -203,13 +203,7 @@ def load_campaign(path: str | Path, output: str | Path | None = None) -> Campaig
     Raises UserError (one line naming the file and field) on any bad input.
     """
     path = Path(path)
-    raw = read_yaml(path)
-    if not isinstance(raw, dict):
-        raise UserError(f"{path}: a campaign file is a mapping with keys base, sweep, ...")
-    try:
-        spec = CampaignSpec.model_validate(raw)
-    except ValidationError as exc:
-        raise UserError(format_validation_error(exc, str(path), CampaignSpec)) from None
+    spec = load_yaml_model(path, CampaignSpec, "campaign keys (name, base, seed, overrides, sweep, ...)")
     if isinstance(spec.base, str):
         base_path = (path.parent / spec.base).resolve()
         base = read_yaml(base_path)

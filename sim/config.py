@@ -30,7 +30,7 @@ import math
 import types
 import typing
 from pathlib import Path
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Any, Literal, TypeVar, Union
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
@@ -345,20 +345,17 @@ def _check_references(config: RunConfig, source: str) -> None:
                     f"{source}: scenario.{role}s[{idx}].id: unknown {role} id {ref.id}; valid catalog ids: "
                     f"{', '.join(map(str, valid))} (or give an explicit `state` and `family`)"
                 )
-    target_ids = [ref.id for ref in config.scenario.targets]
-    for tgt_id in config.visibility.targets:
-        if tgt_id not in target_ids:
-            raise UserError(
-                f"{source}: visibility.targets.{tgt_id}: no target with id {tgt_id} in the scenario; "
-                f"valid: {', '.join(map(str, target_ids))}"
-            )
-    observer_ids = [ref.id for ref in config.scenario.observers]
-    for obs_id in config.sensor.observers:
-        if obs_id not in observer_ids:
-            raise UserError(
-                f"{source}: sensor.observers.{obs_id}: no observer with id {obs_id} in the scenario; "
-                f"valid: {', '.join(map(str, observer_ids))}"
-            )
+    for where, role, ids, refs in (
+        ("visibility.targets", "target", config.visibility.targets, config.scenario.targets),
+        ("sensor.observers", "observer", config.sensor.observers, config.scenario.observers),
+    ):
+        present = [ref.id for ref in refs]
+        for key in ids:
+            if key not in present:
+                raise UserError(
+                    f"{source}: {where}.{key}: no {role} with id {key} in the scenario; "
+                    f"valid: {', '.join(map(str, present))}"
+                )
     if config.planner.policy not in policy_ids():
         raise UserError(
             f"{source}: planner.policy: unknown policy id {config.planner.policy!r}; valid: {', '.join(policy_ids())}"
@@ -430,6 +427,23 @@ def read_yaml(path: Path) -> Any:
         mark = getattr(exc, "problem_mark", None)
         line = f" at line {mark.line + 1}" if mark is not None else ""
         raise UserError(f"{path}: not valid YAML{line}: {getattr(exc, 'problem', exc)}") from None
+
+
+ModelT = TypeVar("ModelT", bound=BaseModel)
+
+
+def load_yaml_model(path: Path, schema: type[ModelT], expected: str) -> ModelT:
+    """Read ``path`` and validate it against ``schema``; ``expected`` says what a valid file is a mapping of.
+
+    Every problem is a UserError of one line naming the file and the field.
+    """
+    doc = read_yaml(path)
+    if not isinstance(doc, dict):
+        raise UserError(f"{path}: expected a mapping of {expected}")
+    try:
+        return schema.model_validate(doc)
+    except ValidationError as exc:
+        raise UserError(format_validation_error(exc, str(path), schema)) from None
 
 
 def load_config(path: str | Path, overrides: dict[str, Any] | None = None) -> RunConfig:

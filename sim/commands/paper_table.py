@@ -39,9 +39,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def load_parameters(path: Path):
     """Read and validate a paper-table YAML file; UserError with one line naming file and field."""
-    from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+    from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-    from sim.config import format_validation_error, read_yaml
+    from sim.config import load_yaml_model
     from sim.errors import UserError
     from sim.orbits.catalog import load_catalog
     from sim.paper_table import PaperTableParameters
@@ -69,13 +69,7 @@ def load_parameters(path: Path):
             return v
 
     source = str(path)
-    doc = read_yaml(path)
-    if not isinstance(doc, dict):
-        raise UserError(f"{source}: expected a mapping of parameters (sigma_arcsec, exposure_s, buffer_s, steps, ...)")
-    try:
-        cfg = Schema.model_validate(doc)
-    except ValidationError as exc:
-        raise UserError(format_validation_error(exc, source, Schema)) from None
+    cfg = load_yaml_model(path, Schema, "parameters (sigma_arcsec, exposure_s, buffer_s, steps, ...)")
     catalog = load_catalog()
     for role, ids, rows in (("observers", cfg.observers, catalog.observers), ("targets", cfg.targets, catalog.targets)):
         valid = [r.id for r in rows]
