@@ -562,6 +562,7 @@ def run_campaign(campaign: Campaign, executor: str = "local", workers: int = 1,
     """
     from sim import executors
 
+    executors.require(executor)
     stream = stream if stream is not None else sys.stderr
     root = campaign.root
     root.mkdir(parents=True, exist_ok=True)

@@ -41,6 +41,25 @@ def run_all(runs: Sequence[RunSpec], runner: str, executor: str = "local", worke
     raise UserError(f"--executor: unknown {executor!r}; valid: {', '.join(EXECUTORS)}")
 
 
+def require(executor: str) -> None:
+    """Fail early, before any file is written, when ``executor`` is unknown or not installed."""
+    if executor not in EXECUTORS:
+        raise UserError(f"--executor: unknown {executor!r}; valid: {', '.join(EXECUTORS)}")
+    if executor == "dask":
+        _import_dask()
+
+
+def _import_dask():
+    """The dask and distributed modules, or a one-line error naming the extra that provides them."""
+    try:
+        import dask
+        import distributed
+    except ImportError:
+        raise UserError("--executor dask needs the dask extra: pip install -e '.[dask]' "
+                        "(or pip install 'dask[distributed]')") from None
+    return dask, distributed
+
+
 def _local(runs: Sequence[RunSpec], runner: str, workers: int) -> Iterator[RunOutcome]:
     """A ``spawn`` process pool of ``min(workers, len(runs))`` processes.
 
@@ -92,23 +111,19 @@ def _ignore_sigint() -> None:
 def _dask(runs: Sequence[RunSpec], runner: str, workers: int,
           address: str | None) -> Iterator[RunOutcome]:
     """A dask.distributed client: a LocalCluster of single-threaded workers, or ``address``."""
-    try:
-        import dask
-        from distributed import Client, LocalCluster, as_completed as dask_completed
-    except ImportError:
-        raise UserError("--executor dask needs dask.distributed: pip install 'dask[distributed]'") from None
+    dask, distributed = _import_dask()
     cluster = None
     if address is None:
         # The workers' statistical profiler samples every thread's stack every 10 ms under the GIL
         # and the GIL monitor every 1 ms: a few percent of a CPU-bound Python run, for a dashboard
         # this cluster does not serve. An existing scheduler (``address``) keeps its own settings.
         with dask.config.set(_QUIET_WORKERS):
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+            cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                    dashboard_address=None, silence_logs=logging.WARNING)
-        client = Client(cluster)
+        client = distributed.Client(cluster)
     else:
         try:
-            client = Client(address, timeout=10)
+            client = distributed.Client(address, timeout=10)
         except OSError as exc:
             raise UserError(f"--address: cannot reach a dask scheduler at {address} ({exc})") from None
     token = uuid.uuid4().hex[:8]
@@ -116,7 +131,7 @@ def _dask(runs: Sequence[RunSpec], runner: str, workers: int,
         futures = [client.submit(execute_task, runner, run, key=f"run-{run.run_id}-{token}")
                    for run in runs]
         by_key = {future.key: run for future, run in zip(futures, runs, strict=True)}
-        for future in dask_completed(futures):
+        for future in distributed.as_completed(futures):
             yield _outcome(future, by_key[future.key])
     finally:
         client.close()

@@ -115,7 +115,7 @@ def blueprint(trace: RunTrace) -> rrb.Blueprint:
             ),
             column_shares=[3, 2],
         ),
-        rrb.TimePanel(expanded=True),
+        rrb.TimePanel(state="expanded", timeline=TIMELINE),
         collapse_panels=False,
     )
 

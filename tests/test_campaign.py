@@ -165,10 +165,24 @@ def test_local_and_dask_give_identical_summaries(tmp_path: Path) -> None:
     assert remote.done == 12 and summaries(tmp_path / "remote") == summaries(tmp_path / "local")
 
 
-def test_real_cli_registers_both_commands() -> None:
-    out = subprocess.run([sys.executable, "-m", "sim.cli", "--help"], cwd=ROOT, capture_output=True,
+def test_dask_executor_without_the_extra_names_it(tmp_path: Path) -> None:
+    """Without dask installed (imports blocked), ``--executor dask`` exits 2 with one line naming the extra."""
+    path = write_campaign(tmp_path, {"policies": ["myopic"], "seeds": 1})
+    blocked = "import sys; sys.modules['dask'] = None; sys.modules['distributed'] = None; " + CLI
+    cmd = [sys.executable, "-c", blocked, "campaign", str(path), "--executor", "dask", "--out", str(tmp_path / "o")]
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "pip install -e '.[dask]'" in lines[0], proc.stderr
+
+
+@pytest.mark.parametrize(("command", "own_option"), [("campaign", "--executor"), ("compare", "--baseline")])
+def test_real_cli_registers_the_command(command: str, own_option: str) -> None:
+    """The subcommand itself parses (argparse exits 2 on an unknown one) and shows its own option."""
+    out = subprocess.run([sys.executable, "-m", "sim.cli", command, "--help"], cwd=ROOT, capture_output=True,
                          text=True, timeout=60)
-    assert out.returncode == 0 and "campaign" in out.stdout and "compare" in out.stdout
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.startswith(f"usage: cislunar {command}") and own_option in out.stdout
 
 
 def test_killed_campaign_resumes_without_redoing_runs(tmp_path: Path) -> None:

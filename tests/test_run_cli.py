@@ -121,14 +121,14 @@ def test_bad_input_in_a_real_process_prints_no_traceback(tmp_path):
 
 def test_ctrl_c_leaves_readable_files_and_says_where(tmp_path):
     data = yaml.safe_load(yaml.safe_dump(TINY))
-    data["run"]["duration_days"] = 20.0
+    data["run"]["duration_days"] = 100.0  # ~40 s of loop on an idle machine: the signal lands inside it
     data["planner"].update(policy="round-robin", window_steps=10, execute_steps=2)
     out = tmp_path / "long"
     proc = _cli("run", str(_config(tmp_path, data)), "--out", str(out), cwd=tmp_path)
     deadline = time.time() + 120
     while not (out / "manifest.json").exists() and time.time() < deadline:
         time.sleep(0.1)
-    time.sleep(3.0)  # inside the loop (world setup takes well under a second)
+    time.sleep(2.0)  # inside the loop (world setup takes well under a second)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
