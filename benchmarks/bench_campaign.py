@@ -43,7 +43,7 @@ def spin_run(config: dict, seed: int, policy: str, out_dir: Path) -> dict:
 
 
 def build(args: argparse.Namespace, out: Path):
-    from sim.campaign import CampaignSpec, Campaign, expand
+    from sim.campaign.spec import Campaign, CampaignSpec, expand
     import yaml
 
     policies = ["myopic", "predictive-max", "predictive-maxmin"]
@@ -73,7 +73,7 @@ def main() -> None:
     args = parser.parse_args()
     os.environ["PYTHONPATH"] = os.pathsep.join([str(ROOT), str(HERE), os.environ.get("PYTHONPATH", "")])
 
-    from sim.campaign import run_campaign
+    from sim.campaign.driver import run_campaign
 
     load_before = os.getloadavg()[0]
     configs = [("local", 1), ("local", 2), ("dask", 2)]

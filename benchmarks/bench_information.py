@@ -22,10 +22,10 @@ import tracemalloc  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from sim.constants import ARCSEC_RAD, s_to_tu  # noqa: E402
-from sim.information import coefficient_tensor, decision_grid, window_information  # noqa: E402
+from sim.kernels.constants import ARCSEC_RAD, s_to_tu  # noqa: E402
+from sim.kernels.information import coefficient_tensor, decision_grid, window_information  # noqa: E402
 from sim.orbits.catalog import load_catalog  # noqa: E402
-from sim.propagate import propagate_many  # noqa: E402
+from sim.kernels.propagate import propagate_many  # noqa: E402
 
 SIGMA = ARCSEC_RAD
 DT = s_to_tu(600.0)

@@ -6,7 +6,7 @@ Usage: ``.venv/bin/python benchmarks/bench_policies.py [--sizes 3x7x100,10x50x50
 Sizes M x N x L (observers x targets x steps): 3x7x100 (paper), 3x7x1000, 10x50x500, 20x200x1000.
 Coefficients are SYNTHETIC (see :func:`synthetic_coefficients`) at every size, plus one row of REAL
 coefficients: the paper-table window (3 observers x 7 targets x 100 steps on the catalog orbits,
-``configs/paper-table.yaml``, via :func:`sim.paper_table.build_window`); skip it with ``--no-real``.
+``configs/paper-table.yaml``, via :func:`sim.paper.table.build_window`); skip it with ``--no-real``.
 Each max-min run asks for the issue's target gap at its size (1e-3 up to 3x7x1000, 1e-2 above) and
 reports the certified gap it reached. Pyomo runs only where the model has at most ``PYOMO_MAX_VARS``
 look variables (build time ~1 s per 100k variables).
@@ -86,7 +86,7 @@ def real_coefficients() -> np.ndarray:
 
     import yaml
 
-    from sim.paper_table import PaperTableParameters, build_window
+    from sim.paper.table import PaperTableParameters, build_window
 
     raw = yaml.safe_load((Path(__file__).resolve().parents[1] / "configs" / "paper-table.yaml").read_text())
     names = {f.name for f in dataclasses.fields(PaperTableParameters)}

@@ -1,6 +1,6 @@
 """Wall time: propagate the 10 catalog orbits with STMs over one period each.
 
-Compares the project's propagator (``sim.propagate.propagate``, heyoka Taylor integrator
+Compares the project's propagator (``sim.kernels.propagate.propagate``, heyoka Taylor integrator
 with variational equations) with plain ``scipy.integrate.solve_ivp`` (DOP853, a pure-Python
 right-hand side of the 42-state variational system, rtol = atol = 1e-12), and prints the
 ratio. The one-off heyoka warm-up (compile or load from its disk cache) is timed apart.
@@ -16,9 +16,9 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from sim.constants import MU
+from sim.kernels.constants import MU
 from sim.orbits.catalog import load_catalog
-from sim.propagate import propagate
+from sim.kernels.propagate import propagate
 
 TOL = 1e-12
 REPEATS = 3
@@ -92,7 +92,7 @@ def main() -> None:
     )
     print(f"10 catalog orbits, one period each, with 6x6 STMs, tolerance {TOL:g} (best of {REPEATS})")
     print(f"{'path':<48} {'wall s':>9} {'per orbit ms':>13}")
-    print(f"{'project: sim.propagate (heyoka Taylor + var. eqs)':<48} {project:>9.4f} {1e3 * project / 10:>13.2f}")
+    print(f"{'project: sim.kernels.propagate (heyoka Taylor + var. eqs)':<48} {project:>9.4f} {1e3 * project / 10:>13.2f}")
     print(f"{'plain: solve_ivp DOP853, pure-Python RHS':<48} {plain:>9.4f} {1e3 * plain / 10:>13.2f}")
     print(f"ratio plain / project: {plain / project:.1f}x")
     print(f"heyoka warm-up (compile or disk-cache load, once per process): {warmup:.3f} s")

@@ -17,7 +17,7 @@ import argparse
 import time
 
 from sim.api import load_config, run
-from sim.visibility import REASONS
+from sim.kernels.visibility import REASONS
 
 POLICIES: tuple[str, ...] = ("myopic", "predictive-max", "predictive-maxmin")
 CONFIGS: dict[str, str] = {"paper": "configs/paper.yaml", "realistic": "configs/paper-realistic.yaml"}

@@ -22,9 +22,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from trace_fakes import synthetic_trace  # noqa: E402
 
 from sim.api import load_config, run  # noqa: E402
-from sim.figures import write_figures  # noqa: E402
-from sim.recording import write_recording  # noqa: E402
-from sim.visuals import run_trace  # noqa: E402
+from sim.records.figures import write_figures  # noqa: E402
+from sim.records.recording import write_recording  # noqa: E402
+from sim.records.visuals import run_trace  # noqa: E402
 
 
 def main() -> None:

@@ -15,8 +15,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from sim.constants import DAY_TU, MU, TU_S
-from sim.visibility import REASONS, VisibilityModel, feasibility
+from sim.kernels.constants import DAY_TU, MU, TU_S
+from sim.kernels.visibility import REASONS, VisibilityModel, feasibility
 
 M, N, L = 10, 200, 1000
 REPEATS = 3

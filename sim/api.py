@@ -9,7 +9,7 @@
     result.write("runs/my-run")                    # the same folder `cislunar run` writes
 
 Units: the config is physical (km, m/s, s, arcsec, days); :func:`build_scenario` converts it to
-nondimensional CR3BP units once; summaries and CSVs are physical again (see :mod:`sim.metrics`).
+nondimensional CR3BP units once; summaries and CSVs are physical again (see :mod:`sim.records.metrics`).
 """
 
 from __future__ import annotations
@@ -23,30 +23,33 @@ from typing import Any
 import numpy as np
 
 from policies.base import Policy, make_policy
-from sim.config import RunConfig, apply_overrides, config_from_dict, config_to_yaml, load_config, policy_options
-from sim.constants import ARCSEC_RAD, LU_KM, TU_S, VU_KMS, km_to_lu, mps_to_vu, s_to_tu
-from sim.estimation import Estimator, ProcessNoise, make_estimator
-from sim.loop import LoopResult, LoopSettings, Recorder, run_loop
-from sim.metrics import (
-    PLANNER_COLUMNS,
-    SCHEDULE_COLUMNS,
-    STEP_COLUMNS,
-    VISIBILITY_PAIR_COLUMNS,
-    VISIBILITY_STEP_COLUMNS,
-    planner_rows,
-    schedule_rows,
-    step_rows,
-    summarize,
-    visibility_pair_rows,
-    visibility_step_rows,
+from sim.config.schema import (
+    RunConfig,
+    load_config,
+    policy_options,
 )
+from sim.estimation import Estimator, make_estimator
+from sim.kernels.constants import (
+    ARCSEC_RAD,
+    LU_KM,
+    TU_S,
+    VU_KMS,
+    km_to_lu,
+    mps_to_vu,
+    s_to_tu,
+)
+from sim.kernels.process_noise import ProcessNoise
+from sim.loop.closed_loop import LoopResult, LoopSettings, Recorder, run_loop
+from sim.loop.feasibility import Realism, is_active, magnitude_offsets
+from sim.loop.world import Spacecraft, World, build_world, mission_grid
 from sim.orbits.catalog import load_catalog
-from sim.realism import Realism, is_active, magnitude_offsets
-from sim.runio import manifest, prepare_run_dir, write_csv_atomic, write_json_atomic, write_text_atomic
-from sim.visuals import write_run_visuals
-from sim.world import Spacecraft, World, build_world, mission_grid
+from sim.records.metrics import summarize
+from sim.records.run_writer import write_run_folder
+from sim.records.runfolder import (
+    prepare_run_dir,
+)
 
-__all__ = ["RunResult", "Scenario", "build_scenario", "execute_run", "load_config", "run"]
+__all__ = ["RunResult", "Scenario", "build_scenario", "load_config", "run"]
 
 
 @dataclass(frozen=True)
@@ -54,7 +57,7 @@ class Scenario:
     """A configured run in nondimensional units, ready to execute.
 
     Attributes:
-        config: the validated :class:`~sim.config.RunConfig`.
+        config: the validated :class:`~sim.config.schema.RunConfig`.
         world: truth, observers and measurement noise.
         settings: receding-horizon settings.
         initial_covariance: ``(6, 6)`` the filters' initial covariance (= that of the truth's error).
@@ -165,45 +168,11 @@ class RunResult:
         return self.loop.interrupted
 
     def write(self, folder: str | Path, *, force: bool = False, config_source: str | None = None) -> Path:
-        """Write the run folder (see :mod:`sim.runio`); refuses a non-empty folder unless ``force``."""
+        """Write the run folder (see :mod:`sim.records.run_writer`); refuses a non-empty folder unless ``force``."""
         out = prepare_run_dir(Path(folder), force)
-        write_run_files(out, self, config_source)
+        write_run_folder(out, self.scenario.config, self.loop, self.scenario.world, self.summary, self.timings,
+                         config_source)
         return out
-
-
-def write_header(out: Path, config: RunConfig, config_source: str | None, status: str) -> None:
-    """The resolved config and the manifest (written first, so an interrupted run is identifiable)."""
-    write_text_atomic(out / "config.yaml", config_to_yaml(config))
-    write_json_atomic(
-        out / "manifest.json",
-        manifest(seed=config.run.seed, policy=config.planner.policy, config_source=config_source, status=status),
-    )
-
-
-def write_run_files(out: Path, result: RunResult, config_source: str | None) -> None:
-    """Every file of the run folder, each atomically (``visibility.csv`` per observer and target and
-    ``visibility-steps.csv`` per step when the run had a feasibility model)."""
-    scen = result.scenario
-    status = "interrupted" if result.interrupted else "complete"
-    write_header(out, scen.config, config_source, status)
-    threshold = scen.config.run.custody_threshold_km
-    write_csv_atomic(out / "metrics.csv", step_rows(result.loop, scen.world, threshold), STEP_COLUMNS)
-    write_csv_atomic(out / "schedule.csv", schedule_rows(result.loop, scen.world), SCHEDULE_COLUMNS)
-    write_csv_atomic(out / "planner.csv", planner_rows(result.loop), PLANNER_COLUMNS)
-    if result.loop.visibility is not None:
-        write_csv_atomic(out / "visibility.csv", visibility_pair_rows(result.loop, scen.world), VISIBILITY_PAIR_COLUMNS)
-        write_csv_atomic(
-            out / "visibility-steps.csv", visibility_step_rows(result.loop, scen.world), VISIBILITY_STEP_COLUMNS
-        )
-    run_cfg = scen.config.run
-    result.timings.update(
-        write_run_visuals(
-            out, scen.world, result.loop, scen.config.planner.policy,
-            recording=run_cfg.recording, figures=run_cfg.figures,
-        )
-    )
-    write_json_atomic(out / "timings.json", result.timings)
-    write_json_atomic(out / "summary.json", result.summary)
 
 
 def run(
@@ -232,13 +201,3 @@ def run(
     timings["total_s"] += world_s
     return RunResult(scenario, loop, summary, timings)
 
-
-def execute_run(config: dict[str, Any], seed: int, policy: str, out_dir: str | Path) -> dict[str, Any]:
-    """Campaign runner: run the raw config mapping with ``seed`` and ``policy`` into ``out_dir``; returns the summary."""
-    data = apply_overrides(config, {"run.seed": int(seed), "planner.policy": policy})
-    cfg = config_from_dict(data, source=f"campaign run ({policy}, seed {seed})")
-    result = run(cfg)
-    if result.interrupted:
-        raise KeyboardInterrupt
-    write_run_files(Path(out_dir), result, None)
-    return result.summary

@@ -8,8 +8,8 @@ from functools import lru_cache
 import numpy as np
 import pytest
 
-from sim.analysis.deformation import deformation_series
-from sim.analysis.deformation_report import (
+from sim.paper.deformation import deformation_series
+from sim.paper.deformation_report import (
     FIGURE_FILES,
     DeformationSetup,
     build_figures,
@@ -18,7 +18,7 @@ from sim.analysis.deformation_report import (
     write_report,
 )
 from sim.cli import main
-from sim.constants import ARCSEC_RAD
+from sim.kernels.constants import ARCSEC_RAD
 
 OBSERVERS = np.array([[1.1808, 0.0, -0.0551, 0.0, -0.1577, 0.0], [0.8, 0.0, 0.0, 0.0, 0.52, 0.0]])
 TARGET = np.array([1.1208, 0.0, 0.0185, 0.0, 0.1804, 0.0])

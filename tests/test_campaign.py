@@ -16,7 +16,8 @@ import pytest
 import yaml
 
 from sim import cli
-from sim.campaign import load_campaign, run_campaign
+from sim.campaign.driver import run_campaign
+from sim.campaign.spec import load_campaign
 
 TESTS = Path(__file__).resolve().parent
 ROOT = TESTS.parent
@@ -230,8 +231,8 @@ def test_killed_campaign_resumes_without_redoing_runs(tmp_path: Path) -> None:
 
 def test_tiny_real_campaign_is_executor_independent_and_replayable(tmp_path: Path) -> None:
     """Two cheap policies x 2 seeds of a short paper scenario: local == Dask, and a run replays alone."""
-    from sim.api import execute_run
-    from sim.compare import compare
+    from sim.campaign.worker import execute_run
+    from sim.campaign.compare import compare
 
     doc = {"name": "tiny", "base": str(ROOT / "configs" / "paper.yaml"), "seed": 11,
            "overrides": {"run.duration_days": 0.0625, "planner.window_steps": 10,

@@ -12,8 +12,10 @@ import pytest
 from scipy import stats
 
 from sim import cli
-from sim.campaign import CampaignSpec, commit_outcome, execute_task, expand
-from sim.compare import compare, interval, load_runs, worst_sigma_series
+from sim.campaign.spec import CampaignSpec, expand
+from sim.campaign.store import commit_outcome
+from sim.campaign.worker import execute_task
+from sim.campaign.compare import compare, interval, load_runs, worst_sigma_series
 
 RUNNER = "campaign_fakes:fake_run"
 

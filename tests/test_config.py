@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from sim.config import apply_overrides, config_from_dict, config_to_yaml, load_config, policy_options
+from sim.config.schema import apply_overrides, config_from_dict, config_to_yaml, load_config, policy_options
 from sim.errors import UserError
 
 REPO = Path(__file__).resolve().parents[1]

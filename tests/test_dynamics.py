@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sim.constants import MU
-from sim.dynamics import (
+from sim.kernels.constants import MU
+from sim.kernels.dynamics import (
     eom,
     eom_with_stm,
     flow_jacobian,

@@ -5,11 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sim.constants import ARCSEC_RAD, km_to_lu, mps_to_vu, s_to_tu
-from sim.estimation import EifEstimator, EkfEstimator, ProcessNoise, make_estimator, nees
-from sim.measurement import jacobian, measure, noise_covariance
+from sim.kernels.constants import ARCSEC_RAD, km_to_lu, mps_to_vu, s_to_tu
+from sim.estimation import EifEstimator, EkfEstimator, make_estimator, nees
+from sim.kernels.process_noise import ProcessNoise
+from sim.kernels.measurement import jacobian, measure, noise_covariance
 from sim.orbits.catalog import load_catalog
-from sim.propagate import propagate, propagate_state
+from sim.kernels.propagate import propagate, propagate_state
 
 SIGMA = 2.0 * ARCSEC_RAD
 EXPOSURE = s_to_tu(300.0)

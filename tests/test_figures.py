@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 from trace_fakes import synthetic_trace
 
-from sim.constants import LU_KM, MU
-from sim.figures import ORBIT_PANELS, orbit_panel, plot_allocation, plot_orbits, plot_uncertainty, write_figures
+from sim.kernels.constants import LU_KM, MU
+from sim.records.figures import ORBIT_PANELS, orbit_panel, plot_allocation, plot_orbits, plot_uncertainty, write_figures
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 

@@ -1,4 +1,4 @@
-"""Tests of sim.information: grid, symplectic inverse, backward STMs, coefficients, Theorem 1."""
+"""Tests of sim.kernels.information: grid, symplectic inverse, backward STMs, coefficients, Theorem 1."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ from functools import lru_cache
 import numpy as np
 import pytest
 
-from sim.constants import TU_S
-from sim.information import (
+from sim.kernels.constants import TU_S
+from sim.kernels.information import (
     SYMPLECTIC_FORM,
     backward_stm,
     coefficient_tensor,
@@ -19,8 +19,8 @@ from sim.information import (
     theorem1,
     window_information,
 )
-from sim.measurement import information_gain
-from sim.propagate import propagate, propagate_many
+from sim.kernels.measurement import information_gain
+from sim.kernels.propagate import propagate, propagate_many
 
 SIGMA = 1.0 * np.pi / (180.0 * 3600.0)
 DT = 600.0 / TU_S

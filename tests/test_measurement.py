@@ -1,12 +1,12 @@
-"""Tests of sim.measurement: finite differences, null space, exact eigen-structure, paper forms."""
+"""Tests of sim.kernels.measurement: finite differences, null space, exact eigen-structure, paper forms."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from sim.constants import TU_S
-from sim.measurement import (
+from sim.kernels.constants import TU_S
+from sim.kernels.measurement import (
     information_eigenvalues,
     information_gain,
     information_trace,

@@ -9,14 +9,14 @@ import numpy as np
 import pytest
 
 from sim.cli import main
-from sim.constants import MU, SYNODIC_MONTH_TU
-from sim.dynamics import jacobi_constant
+from sim.kernels.constants import MU, SYNODIC_MONTH_TU
+from sim.kernels.dynamics import jacobi_constant
 from sim.orbits import families
 from sim.orbits.catalog import CATALOG_SPEC, CatalogSpec, build_catalog, compare_catalogs, load_catalog
 from sim.orbits.continuation import continue_family
 from sim.orbits.correction import CorrectionError, FullState, SymmetricPlanar, SymmetricSpatial, correct
 from sim.orbits.properties import synodic_resonance
-from sim.propagate import propagate, propagate_state
+from sim.kernels.propagate import propagate, propagate_state
 
 CATALOG = load_catalog()
 SPEC_IDS = [f"{s.role}{s.id}" for s in CATALOG_SPEC]

@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sim.dynamics import jacobi_constant
+from sim.kernels.dynamics import jacobi_constant
 from sim.orbits.catalog import OrbitRecord, load_catalog
-from sim.propagate import propagate, propagate_many, propagate_state
+from sim.kernels.propagate import propagate, propagate_many, propagate_state
 
 CATALOG = load_catalog()
 RECORDS = CATALOG.records

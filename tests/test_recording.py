@@ -14,9 +14,9 @@ from trace_fakes import synthetic_trace
 
 from sim.cli import main
 from sim.commands import view as view_cmd
-from sim.constants import LU_KM
-from sim.recording import SIGMA_SCALE, covariance_ellipsoids, entity_paths, write_recording
-from sim.runtrace import RunTrace
+from sim.kernels.constants import LU_KM
+from sim.records.recording import SIGMA_SCALE, covariance_ellipsoids, entity_paths, write_recording
+from sim.records.runtrace import RunTrace
 
 CHUNK = re.compile(r"^Chunk\(\S+\) with (\d+) rows \([^)]*\) - (\S+) - data columns")
 BLUEPRINT_ROOTS = ("/container/", "/view/", "/viewport", "/time_panel", "/blueprint_panel", "/selection_panel", "/top_panel")
@@ -124,7 +124,7 @@ def test_display_detection() -> None:
 
 def test_recording_of_a_real_tiny_run(tmp_path: Path) -> None:
     from sim.api import load_config, run
-    from sim.visuals import RECORDING_FILE, run_trace, write_run_visuals
+    from sim.records.visuals import RECORDING_FILE, run_trace, write_run_visuals
 
     config = load_config(
         "configs/paper.yaml",

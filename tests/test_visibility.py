@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-import sim.visibility as vis
-from sim.constants import EARTH_RADIUS_KM, LU_KM, MOON_RADIUS_KM, MU, SYNODIC_MONTH_TU, TU_S
+import sim.kernels.visibility as vis
+from sim.kernels.constants import EARTH_RADIUS_KM, LU_KM, MOON_RADIUS_KM, MU, SYNODIC_MONTH_TU, TU_S
 from sim.errors import UserError
-from sim.visibility import (
+from sim.kernels.visibility import (
     AU_LU,
     REASONS,
     SUN_MAGNITUDE,

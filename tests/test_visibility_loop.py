@@ -12,12 +12,12 @@ import pytest
 import yaml
 from test_recording import recorded_rows
 
-import sim.realism
+import sim.loop.feasibility
 from sim.api import build_scenario, run
 from sim.cli import main
-from sim.config import config_from_dict
-from sim.realism import Previous
-from sim.visibility import REASONS, VisibilityModel
+from sim.config.schema import config_from_dict
+from sim.loop.feasibility import Previous
+from sim.kernels.visibility import REASONS, VisibilityModel
 
 TINY = {
     "scenario": {"observers": [1, 3], "targets": [2, 6]},
@@ -60,7 +60,7 @@ def test_all_off_is_bit_for_bit_the_run_without_the_model_and_skips_the_kernel(t
     def kernel_called(*args, **kwargs):
         raise AssertionError("the feasibility kernel ran although every constraint is off")
 
-    monkeypatch.setattr(sim.realism, "feasibility", kernel_called)
+    monkeypatch.setattr(sim.loop.feasibility, "feasibility", kernel_called)
     absent, off = tmp_path / "absent", tmp_path / "off"
     assert main(["run", str(_write(tmp_path, TINY, "absent.yaml")), "--out", str(absent)]) == 0
     assert main(["run", str(_write(tmp_path, _with(TINY, ALL_OFF), "off.yaml")), "--out", str(off)]) == 0
@@ -150,8 +150,8 @@ def test_realistic_run_folder_reports_why_looks_were_impossible(realistic_run, t
     assert (folder / "visibility.png").stat().st_size > 10_000
     home = tmp_path / "home"
     home.mkdir()
-    from sim.recording import entity_paths
-    from sim.visuals import run_trace
+    from sim.records.recording import entity_paths
+    from sim.records.visuals import run_trace
 
     trace = run_trace(world, result.loop, "predictive-max")
     rows = recorded_rows(folder / "recording.rrd", home)
@@ -211,9 +211,9 @@ def test_a_target_that_is_never_bright_enough_is_relaxed_and_reported(tmp_path, 
 
 def test_magnitude_offsets_follow_size_and_albedo():
     model = VisibilityModel(target_diameter_m=2.0, target_albedo=0.2)
-    offsets = sim.realism.magnitude_offsets(np.array([2.0, 20.0, 2.0]), np.array([0.2, 0.2, 0.02]), model)
+    offsets = sim.loop.feasibility.magnitude_offsets(np.array([2.0, 20.0, 2.0]), np.array([0.2, 0.2, 0.02]), model)
     np.testing.assert_allclose(offsets, [0.0, -5.0, 2.5], atol=1e-12)
-    assert sim.realism.magnitude_offsets(np.array([2.0]), np.array([0.2]), model) is None
+    assert sim.loop.feasibility.magnitude_offsets(np.array([2.0]), np.array([0.2]), model) is None
 
 
 @pytest.mark.parametrize(

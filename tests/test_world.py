@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sim.constants import ARCSEC_RAD, km_to_lu, mps_to_vu, s_to_tu
-from sim.estimation import ProcessNoise
-from sim.measurement import measure
+from sim.kernels.constants import ARCSEC_RAD, km_to_lu, mps_to_vu, s_to_tu
+from sim.kernels.process_noise import ProcessNoise
+from sim.kernels.measurement import measure
 from sim.orbits.catalog import load_catalog
-from sim.propagate import propagate
-from sim.world import NOISE_CHUNK, NoiseSource, Spacecraft, build_world, initial_errors, mission_grid
+from sim.kernels.propagate import propagate
+from sim.loop.world import NOISE_CHUNK, NoiseSource, Spacecraft, build_world, initial_errors, mission_grid
 
 P0 = np.diag([km_to_lu(10.0) ** 2] * 3 + [mps_to_vu(10.0) ** 2] * 3)
 DT, EPS = s_to_tu(300.0), s_to_tu(60.0)

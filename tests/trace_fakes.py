@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.constants import LU_KM, TU_S
+from sim.kernels.constants import LU_KM, TU_S
 from sim.orbits.catalog import load_catalog
-from sim.propagate import propagate
-from sim.runtrace import RunTrace, orbit_paths
+from sim.kernels.propagate import propagate
+from sim.records.runtrace import RunTrace, orbit_paths
 
 
 def synthetic_trace(

@@ -38,8 +38,8 @@ def run_deformation(args: argparse.Namespace) -> int:
     """Build the setup from the catalog, write the figures and summary, print the summary."""
     import numpy as np
 
-    from sim.analysis.deformation_report import DeformationSetup, write_report
-    from sim.constants import ARCSEC_RAD, s_to_tu
+    from sim.paper.deformation_report import DeformationSetup, write_report
+    from sim.kernels.constants import ARCSEC_RAD, s_to_tu
     from sim.orbits.catalog import load_catalog
 
     for name in ("horizon_tu", "exposure_s", "sigma_arcsec", "sample_sigma"):

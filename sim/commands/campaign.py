@@ -29,7 +29,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _handle(args: argparse.Namespace) -> int:
-    from sim.campaign import load_campaign, run_campaign
+    from sim.campaign.driver import run_campaign
+    from sim.campaign.spec import load_campaign
 
     campaign = load_campaign(args.config, output=args.out)
     workers = args.workers if args.workers is not None else _available_cpus()

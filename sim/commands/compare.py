@@ -24,7 +24,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _handle(args: argparse.Namespace) -> int:
-    from sim.compare import compare
+    from sim.campaign.compare import compare
 
     report = compare(Path(args.campaign), baseline=args.baseline,
                      out=Path(args.out) if args.out else None, figures=not args.no_figures)

@@ -1,7 +1,7 @@
 """``cislunar paper-table [--config FILE] [--json] [--out DIR]``: the paper's open-loop policy comparison.
 
 Reads the scenario parameters (physical units) from a YAML file (default ``configs/paper-table.yaml``),
-runs :func:`sim.paper_table.run_paper_table`, and writes ``table.md``, ``table.csv``, ``result.json``
+runs :func:`sim.paper.table.run_paper_table`, and writes ``table.md``, ``table.csv``, ``result.json``
 and one allocation figure per policy (``allocation-<policy>.png``) under ``--out`` (default
 ``runs/paper-table``), each written atomically. Without ``--json`` the Markdown table goes to stdout;
 with it, exactly one JSON document (solver output is kept off stdout at the file-descriptor level).
@@ -41,10 +41,10 @@ def load_parameters(path: Path):
     """Read and validate a paper-table YAML file; UserError with one line naming file and field."""
     from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-    from sim.config import load_yaml_model
+    from sim.config.schema import load_yaml_model
     from sim.errors import UserError
     from sim.orbits.catalog import load_catalog
-    from sim.paper_table import PaperTableParameters
+    from sim.paper.table import PaperTableParameters
 
     class Schema(BaseModel):
         model_config = ConfigDict(extra="forbid", frozen=True)
@@ -83,8 +83,8 @@ def allocation_figure(result: Any, policy: str, path: Path) -> None:
     """The paper's allocation chart of one policy: observer x time, log colour = information of the chosen look."""
     import numpy as np
 
-    from sim.figures import allocation_panels
-    from sim.runio import save_figure_atomic
+    from sim.records.figures import allocation_panels
+    from sim.records.runfolder import save_figure_atomic
 
     out = result.outcome(policy)
     params = result.parameters
@@ -105,8 +105,8 @@ def allocation_figure(result: Any, policy: str, path: Path) -> None:
 def _handle(args: argparse.Namespace) -> int:
     from policies.highs_direct import quiet_stdout
     from sim.errors import UserError
-    from sim.paper_table import POLICIES, csv_text, markdown_table, run_paper_table
-    from sim.runio import write_json_atomic, write_text_atomic
+    from sim.paper.table import POLICIES, csv_text, markdown_table, run_paper_table
+    from sim.records.runfolder import write_json_atomic, write_text_atomic
 
     params = load_parameters(Path(args.config))
     out_dir = Path(args.out)

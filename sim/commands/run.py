@@ -46,7 +46,7 @@ class _Progress:
     def window(self, record: Any, world: Any) -> None:
         import numpy as np
 
-        from sim.constants import LU_KM, tu_to_days
+        from sim.kernels.constants import LU_KM, tu_to_days
 
         done = record.index + 1
         filled = int(30 * done / self.total)
@@ -84,10 +84,11 @@ def _table(summary: dict[str, Any], labels: dict[str, str]) -> str:
 
 def handle(args: argparse.Namespace) -> int:
     """Load, run, write; Ctrl-C writes what was completed and says where."""
-    from sim.api import build_scenario, run, write_header, write_run_files
-    from sim.config import load_config
-    from sim.loop import window_count
-    from sim.runio import prepare_run_dir
+    from sim.api import build_scenario, run
+    from sim.config.schema import load_config
+    from sim.loop.closed_loop import window_count
+    from sim.records.run_writer import write_header
+    from sim.records.runfolder import prepare_run_dir
 
     overrides: dict[str, Any] = {}
     if args.seed is not None:
@@ -115,7 +116,7 @@ def handle(args: argparse.Namespace) -> int:
         if progress is not None:
             progress.close()
             progress = None
-        write_run_files(out, result, str(args.config))
+        result.write(out, force=True, config_source=str(args.config))
     except KeyboardInterrupt:
         if progress is not None:
             progress.close()

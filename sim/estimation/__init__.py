@@ -10,9 +10,10 @@ from typing import Literal
 
 import numpy as np
 
-from sim.estimation.base import Estimator, ProcessNoise, UpdateRecord, nees, process_covariance
+from sim.estimation.base import Estimator, UpdateRecord, nees
 from sim.estimation.eif import EifEstimator
 from sim.estimation.ekf import EkfEstimator
+from sim.kernels.process_noise import ProcessNoise
 
 EstimatorKind = Literal["ekf", "eif"]
 ESTIMATOR_KINDS: tuple[str, ...] = ("ekf", "eif")
@@ -39,10 +40,8 @@ __all__ = [
     "EkfEstimator",
     "Estimator",
     "EstimatorKind",
-    "ProcessNoise",
     "UpdateRecord",
     "make_estimator",
     "nees",
-    "process_covariance",
 ]
 

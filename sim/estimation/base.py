@@ -1,4 +1,4 @@
-"""Estimator protocol, update records, and the process-noise model shared by the EKF and the EIF.
+"""Estimator protocol, update records and the numerical helpers shared by the EKF and the EIF.
 
 One estimator tracks one target: mean ``(6,)`` (LU, LU/TU) at ``time`` (TU) with covariance
 ``(6, 6)``. ``predict(t)`` moves it to a later time with the CR3BP flow (the mean propagated with its
@@ -7,9 +7,7 @@ measurement ``z = [y, ydot]`` ``(6,)`` taken by an observer whose state is known
 returns and keeps an :class:`UpdateRecord` (prior, posterior, innovation), the material for NEES
 and NIS diagnostics.
 
-Process noise: white acceleration noise of power spectral density ``q`` (LU^2/TU^3) on each axis,
-discretised over an interval ``dt`` without the dynamics (the usual small-interval model):
-``Q(dt) = q [[dt^3/3 I, dt^2/2 I], [dt^2/2 I, dt I]]``.
+Process noise (:mod:`sim.kernels.process_noise`) enters each prediction as ``Q(dt)``.
 """
 
 from __future__ import annotations
@@ -20,7 +18,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
-from sim.propagate import propagate_state
+from sim.kernels.propagate import propagate_state
 
 Propagated = tuple[np.ndarray, np.ndarray]
 """A mean propagated to the prediction time and its STM Phi(t, estimator time): ``(6,)``, ``(6, 6)``."""
@@ -102,30 +100,6 @@ class Estimator(Protocol):
     def update(self, z: np.ndarray, observer_state: np.ndarray, sigma_rad: float, exposure_tu: float) -> UpdateRecord:
         """Fold in one measurement ``z`` ``(6,)`` of an observer at ``observer_state`` ``(6,)``."""
         ...
-
-
-@dataclass(frozen=True)
-class ProcessNoise:
-    """White acceleration noise, power spectral density ``accel_psd`` (LU^2/TU^3) per axis."""
-
-    accel_psd: float
-
-    def __post_init__(self) -> None:
-        if not (np.isfinite(self.accel_psd) and self.accel_psd >= 0.0):
-            raise ValueError(f"accel_psd must be finite and >= 0 (LU^2/TU^3), got {self.accel_psd}")
-
-    def covariance(self, dt: float) -> np.ndarray:
-        """Discrete process-noise covariance Q(dt) ``(6, 6)`` over an interval ``dt`` >= 0 (TU)."""
-        q = self.accel_psd
-        eye = np.eye(3)
-        return q * np.block([[dt**3 / 3.0 * eye, dt**2 / 2.0 * eye], [dt**2 / 2.0 * eye, dt * eye]])
-
-
-def process_covariance(noise: ProcessNoise | None, dt: float) -> np.ndarray | None:
-    """Q(dt) ``(6, 6)``, or None when there is no process noise (or ``dt`` is 0)."""
-    if noise is None or noise.accel_psd == 0.0 or dt == 0.0:
-        return None
-    return noise.covariance(dt)
 
 
 def propagate_mean(mean: np.ndarray, t: float, t0: float, propagated: Propagated | None) -> Propagated:

@@ -3,7 +3,7 @@
 State: the mean x ``(6,)`` and the information matrix Lambda = P^-1 ``(6, 6)``.
 
 Prediction (paper eqs. eif-prediction-noiseless and the Woodbury form): with the backward STM
-Phi(t_prev, t) = Phi(t, t_prev)^-1 (exact symplectic inverse, :func:`sim.information.symplectic_inverse`),
+Phi(t_prev, t) = Phi(t, t_prev)^-1 (exact symplectic inverse, :func:`sim.kernels.information.symplectic_inverse`),
 M = Phi(t_prev, t)^T Lambda Phi(t_prev, t); without process noise Lambda^- = M, with it
 Lambda^- = (M^-1 + Q)^-1 = (I + M Q)^-1 M (the Woodbury result M - M (Q^-1 + M)^-1 M without Q^-1,
 which is ill-conditioned in nondimensional units).
@@ -22,18 +22,22 @@ import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
 from sim.estimation.base import (
-    ProcessNoise,
     Propagated,
     UpdateRecord,
     check_time,
     inverse_spd,
     positive_definite,
-    process_covariance,
     propagate_mean,
     symmetrize,
 )
-from sim.information import symplectic_inverse
-from sim.measurement import information_gain, jacobian, measure, noise_covariance
+from sim.kernels.information import symplectic_inverse
+from sim.kernels.measurement import (
+    information_gain,
+    jacobian,
+    measure,
+    noise_covariance,
+)
+from sim.kernels.process_noise import ProcessNoise, process_covariance
 
 
 class EifEstimator:

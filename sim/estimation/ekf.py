@@ -13,16 +13,15 @@ import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
 from sim.estimation.base import (
-    ProcessNoise,
     Propagated,
     UpdateRecord,
     check_time,
     inverse_spd,
     positive_definite,
-    process_covariance,
     propagate_mean,
 )
-from sim.measurement import jacobian, measure, noise_covariance
+from sim.kernels.measurement import jacobian, measure, noise_covariance
+from sim.kernels.process_noise import ProcessNoise, process_covariance
 
 
 class _CR3BPExtendedKalmanFilter(ExtendedKalmanFilter):

@@ -23,10 +23,10 @@ from typing import Any
 
 import numpy as np
 
-from sim.constants import MU, SYNODIC_MONTH_DAYS, SYNODIC_MONTH_TU, tu_to_days
+from sim.kernels.constants import MU, SYNODIC_MONTH_DAYS, SYNODIC_MONTH_TU, tu_to_days
 from sim.orbits import families
 from sim.orbits.properties import PeriodicOrbit, orbit_label
-from sim.propagate import propagate_state
+from sim.kernels.propagate import propagate_state
 
 ROLES: tuple[str, ...] = ("observer", "target")
 

@@ -24,9 +24,9 @@ from typing import Protocol
 
 import numpy as np
 
-from sim.constants import MU
-from sim.dynamics import eom
-from sim.propagate import PropagationError, propagate_state
+from sim.kernels.constants import MU
+from sim.kernels.dynamics import eom
+from sim.kernels.propagate import PropagationError, propagate_state
 
 
 class CorrectionError(RuntimeError):

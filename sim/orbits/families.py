@@ -29,7 +29,7 @@ from functools import lru_cache
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from sim.constants import MU
+from sim.kernels.constants import MU
 from sim.orbits.continuation import FamilyCurve, continue_family
 from sim.orbits.correction import (
     CorrectionError,
@@ -40,7 +40,7 @@ from sim.orbits.correction import (
     correct,
 )
 from sim.orbits.properties import PeriodicOrbit, make_orbit, orbit_label
-from sim.propagate import propagate, propagate_state
+from sim.kernels.propagate import propagate, propagate_state
 
 FAMILIES: tuple[str, ...] = ("halo", "dro", "dragonfly")
 LIBRATION_POINTS: tuple[str, ...] = ("L1", "L2")

@@ -6,9 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.constants import MU, SYNODIC_MONTH_TU, tu_to_days
-from sim.dynamics import jacobi_constant
-from sim.propagate import propagate_state
+from sim.kernels.constants import MU, SYNODIC_MONTH_TU, tu_to_days
+from sim.kernels.dynamics import jacobi_constant
+from sim.kernels.propagate import propagate_state
 
 RESONANCE_MAX_Q: int = 5
 """Largest q tried for the synodic resonance p:q."""

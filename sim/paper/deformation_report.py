@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from sim.analysis.deformation import (
+from sim.paper.deformation import (
     DeformationSeries,
     InformationSeries,
     SampleCloud,
@@ -20,9 +20,9 @@ from sim.analysis.deformation import (
     information_series,
     sample_cloud,
 )
-from sim.analysis.figures import plot_deformation, plot_information_bounds, plot_sample_cloud
-from sim.propagate import propagate_state
-from sim.runio import save_figure_atomic, write_json_atomic
+from sim.paper.figures import plot_deformation, plot_information_bounds, plot_sample_cloud
+from sim.kernels.propagate import propagate_state
+from sim.records.runfolder import save_figure_atomic, write_json_atomic
 
 FIGURE_FILES: dict[str, str] = {
     "deformation": "deformation-sigma-max.png",

@@ -14,9 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.information import theorem1, window_information
-from sim.measurement import information_gain
-from sim.propagate import propagate
+from sim.kernels.information import theorem1, window_information
+from sim.kernels.measurement import information_gain
+from sim.kernels.propagate import propagate
 
 
 @dataclass(frozen=True)

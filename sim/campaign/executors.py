@@ -1,7 +1,7 @@
 """Where campaign runs execute: a local process pool or dask.distributed.
 
-Both yield one :class:`~sim.campaign.RunOutcome` per run, in completion order. The worker function
-is :func:`sim.campaign.execute_task`, which never raises; an exception from the executor itself (a
+Both yield one :class:`~sim.campaign.driver.RunOutcome` per run, in completion order. The worker function
+is :func:`sim.campaign.driver.execute_task`, which never raises; an exception from the executor itself (a
 worker process that died) becomes a failed outcome for that run. Code here starts processes: call
 it from the program's main (the ``cislunar`` entry point), never at import time.
 """
@@ -17,7 +17,8 @@ from collections.abc import Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
 
-from sim.campaign import RunOutcome, RunSpec, execute_task, failed_outcome
+from sim.campaign.spec import RunOutcome, RunSpec
+from sim.campaign.worker import execute_task, failed_outcome
 from sim.errors import UserError
 
 EXECUTORS = ("local", "dask")

@@ -1,7 +1,7 @@
 """What a run leaves to look at: the arrays that the recording and the figures draw.
 
 :class:`RunTrace` is the narrow interface between the closed loop and its viewers
-(:mod:`sim.recording`, :mod:`sim.figures`): sampled states, estimates and covariances on the
+(:mod:`sim.records.recording`, :mod:`sim.records.figures`): sampled states, estimates and covariances on the
 run's sample grid, the executed looks, the planner's per-window records, and the orbits as
 polylines. Everything is nondimensional (LU, TU) as in the kernels; the viewers convert to km
 and seconds. :func:`orbit_paths` samples one period of catalog orbits for the static orbit drawings;
@@ -15,15 +15,15 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from sim.information import backward_stm
-from sim.measurement import information_gain
+from sim.kernels.information import backward_stm
+from sim.kernels.measurement import information_gain
 from sim.orbits.catalog import Catalog, OrbitRecord
-from sim.propagate import propagate
-from sim.visibility import REASONS
-from sim.world import Spacecraft, World
+from sim.kernels.propagate import propagate
+from sim.kernels.visibility import REASONS
+from sim.loop.world import Spacecraft, World
 
 if TYPE_CHECKING:
-    from sim.loop import LoopResult
+    from sim.loop.closed_loop import LoopResult
 
 
 @dataclass(frozen=True)
@@ -65,7 +65,7 @@ class RunTrace:
         refusal: ``(M, N, L)`` int8 why looks were impossible on the truth: 0 allowed, else 1 + the index of
             the first refusing reason in ``refusal_names``; None when the run had no feasibility model.
         refusal_counts: ``(R, L)`` int, (observer, target) pairs each reason refused (reasons overlap), or None.
-        refusal_names: the reason names (:data:`sim.visibility.REASONS`), empty without a model.
+        refusal_names: the reason names (:data:`sim.kernels.visibility.REASONS`), empty without a model.
     """
 
     policy: str

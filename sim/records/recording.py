@@ -1,6 +1,6 @@
 """The rerun recording of a run (the only module that imports rerun).
 
-:func:`write_recording` logs a finished :class:`~sim.runtrace.RunTrace` in bulk (one
+:func:`write_recording` logs a finished :class:`~sim.records.runtrace.RunTrace` in bulk (one
 ``send_columns`` call per entity) into an offline ``.rrd`` file with a default blueprint: a 3-D
 view of the Earth-Moon rotating frame beside the time-series panels. Lengths in km (barycentric
 rotating frame), time on the ``mission_time`` timeline as a duration in seconds since the start.
@@ -31,8 +31,8 @@ import rerun as rr
 import rerun.blueprint as rrb
 from scipy.spatial.transform import Rotation
 
-from sim.constants import EARTH_RADIUS_KM, LU_KM, MOON_RADIUS_KM, MU, TU_S
-from sim.runtrace import RunTrace
+from sim.kernels.constants import EARTH_RADIUS_KM, LU_KM, MOON_RADIUS_KM, MU, TU_S
+from sim.records.runtrace import RunTrace
 
 TIMELINE: str = "mission_time"
 APP_ID: str = "cislunar-tasking"

@@ -16,7 +16,7 @@ A run config has six sections (physical units, converted to nondimensional once,
   optimising policies).
 - ``run``: ``seed``, ``duration_days`` or ``duration_tu``, ``output_dir``, ``custody_threshold_km``.
 - ``visibility``: the observation-feasibility model (Sun exclusion, Earth/Moon limbs and occlusion,
-  eclipse, range, target brightness, slewing; see :mod:`sim.visibility`), every constraint off by
+  eclipse, range, target brightness, slewing; see :mod:`sim.kernels.visibility`), every constraint off by
   default; per-target ``diameter_m`` / ``albedo`` overrides by target id.
 
 Unknown keys are errors. Every error raised here is a :class:`~sim.errors.UserError` whose message
@@ -35,7 +35,7 @@ from typing import Annotated, Any, Literal, TypeVar, Union
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from sim.constants import TU_S, days_to_tu
+from sim.kernels.constants import TU_S, days_to_tu
 from sim.errors import UserError
 
 
@@ -169,7 +169,7 @@ class TargetOptics(_Section):
 class Visibility(_Section):
     """Observation feasibility (issue 8); every constraint off (null / false) by default.
 
-    Converted once into :class:`sim.visibility.VisibilityModel` (:meth:`model`); with everything off
+    Converted once into :class:`sim.kernels.visibility.VisibilityModel` (:meth:`model`); with everything off
     the loop never calls the kernel and results equal those of a config without this section.
     """
 
@@ -204,8 +204,8 @@ class Visibility(_Section):
     )
 
     def model(self) -> Any:
-        """The kernel's :class:`sim.visibility.VisibilityModel` (default target optics)."""
-        from sim.visibility import VisibilityModel
+        """The kernel's :class:`sim.kernels.visibility.VisibilityModel` (default target optics)."""
+        from sim.kernels.visibility import VisibilityModel
 
         fields = self.model_dump(exclude={"targets"})
         return VisibilityModel(**fields)

@@ -17,7 +17,7 @@ and :func:`visibility_step_rows` / :func:`visibility_pair_rows` / the summary's 
 say why looks were impossible on the truth: per step, how many (observer, target) pairs each reason
 refused (reasons overlap, so the counts may sum to more than the refused pairs) and how many planned
 looks were dropped; per pair, the share of steps each reason refused. ``first_reason_share`` gives
-each refused look to its first reason in :data:`sim.visibility.REASONS` order (the shares sum to 1).
+each refused look to its first reason in :data:`sim.kernels.visibility.REASONS` order (the shares sum to 1).
 """
 
 from __future__ import annotations
@@ -26,13 +26,13 @@ from typing import Any
 
 import numpy as np
 
-from sim.constants import LU_KM, VU_KMS, tu_to_days
+from sim.kernels.constants import LU_KM, VU_KMS, tu_to_days
 from sim.estimation.base import nees
-from sim.information import backward_stm
-from sim.loop import LoopResult
-from sim.measurement import information_gain
-from sim.visibility import REASONS
-from sim.world import World
+from sim.kernels.information import backward_stm
+from sim.loop.closed_loop import LoopResult
+from sim.kernels.measurement import information_gain
+from sim.kernels.visibility import REASONS
+from sim.loop.world import World
 
 STEP_COLUMNS: tuple[str, ...] = (
     "step", "time_tu", "time_days", "target", "looks", "looks_total", "pos_sigma_km", "vel_sigma_mps",

@@ -21,9 +21,13 @@ from typing import Literal
 
 import numpy as np
 
-from sim.constants import MU
-from sim.measurement import information_gain, information_trace, weighted_information_trace
-from sim.propagate import Backend, propagate_many
+from sim.kernels.constants import MU
+from sim.kernels.measurement import (
+    information_gain,
+    information_trace,
+    weighted_information_trace,
+)
+from sim.kernels.propagate import Backend, propagate_many
 
 StmMethod = Literal["symplectic", "solve"]
 

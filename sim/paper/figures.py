@@ -7,7 +7,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Ellipse
 
-from sim.analysis.deformation import DeformationSeries, InformationSeries, SampleCloud
+from sim.paper.deformation import DeformationSeries, InformationSeries, SampleCloud
 
 
 def _figure(width: float, height: float) -> Figure:

@@ -1,6 +1,6 @@
 """The feasibility model in the closed loop: what the planner may task, what the sensors can execute.
 
-:class:`Realism` wraps a :class:`~sim.visibility.VisibilityModel` with per-target optics and the
+:class:`Realism` wraps a :class:`~sim.kernels.visibility.VisibilityModel` with per-target optics and the
 steering buffer, and evaluates one window twice:
 
 - :meth:`Realism.plan_view` along the *estimated* target trajectories (what the planner knows): the
@@ -28,7 +28,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.visibility import REASONS, Feasibility, VisibilityModel, feasibility, noise_scale
+from sim.kernels.visibility import (
+    REASONS,
+    Feasibility,
+    VisibilityModel,
+    feasibility,
+    noise_scale,
+)
 
 _FAINT = REASONS.index("faint")
 
@@ -38,7 +44,7 @@ class VisibilityRecord:
     """Refusals over the K' executed mission steps of a run.
 
     Attributes:
-        reasons: ``(R, M, N, K')`` bool, True where reason r (:data:`sim.visibility.REASONS`) refuses the
+        reasons: ``(R, M, N, K')`` bool, True where reason r (:data:`sim.kernels.visibility.REASONS`) refuses the
             look on the truth.
         planned_allowed: ``(M, N, K')`` bool, the mask the planner saw (estimates, cross-window slew included).
         dropped_mask: ``(M, N, K')`` bool, planned looks the truth refused (not executed).
@@ -104,7 +110,7 @@ class Realism:
         return self.model.slew_rate_deg_s is not None
 
     def evaluate(self, observer_states: np.ndarray, target_states: np.ndarray, times: np.ndarray) -> Feasibility:
-        """The kernel's :func:`~sim.visibility.feasibility` with per-target optics and zero-flux looks refused."""
+        """The kernel's :func:`~sim.kernels.visibility.feasibility` with per-target optics and zero-flux looks refused."""
         feas = feasibility(self.model, observer_states, target_states, times, self.buffer_tu)
         model = self.model
         if self.magnitude_offset is None and model.noise_ref_magnitude is None:

@@ -23,8 +23,8 @@ from typing import Any
 import numpy as np
 
 from policies.base import PlanningContext, Schedule, make_policy
-from sim.constants import ARCSEC_RAD, TU_S
-from sim.information import WindowInformation, window_information
+from sim.kernels.constants import ARCSEC_RAD, TU_S
+from sim.kernels.information import WindowInformation, window_information
 from sim.orbits.catalog import Catalog, load_catalog
 
 POLICIES: tuple[str, ...] = ("myopic", "myopic-repaired", "predictive-max", "predictive-maxmin")

@@ -25,9 +25,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sim.estimation.base import ProcessNoise
-from sim.measurement import measure
-from sim.propagate import propagate, propagate_state
+from sim.kernels.measurement import measure
+from sim.kernels.process_noise import ProcessNoise
+from sim.kernels.propagate import propagate, propagate_state
 
 INITIAL_ERROR: int = 1
 MEASUREMENT_NOISE: int = 2

@@ -23,9 +23,9 @@ from matplotlib.colors import BoundaryNorm, ListedColormap, LogNorm
 from matplotlib.patches import Patch
 from matplotlib.figure import Figure
 
-from sim.constants import LU_KM, MU, tu_to_days
-from sim.runio import save_figure_atomic
-from sim.runtrace import OrbitPath, RunTrace
+from sim.kernels.constants import LU_KM, MU, tu_to_days
+from sim.records.runfolder import save_figure_atomic
+from sim.records.runtrace import OrbitPath, RunTrace
 
 ORBIT_PANELS: tuple[str, ...] = ("Observers", "L2 targets", "L1 targets", "DRO and Dragonfly targets")
 FIGURE_FILES: dict[str, str] = {

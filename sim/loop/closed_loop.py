@@ -6,7 +6,7 @@ Per window starting at mission step s (L = min(W, K - s) steps, E' = min(E, L) e
    measurement times t_k' and the evaluation time t_eval (window end t_{s+L}, or the mission end),
    one integration with STMs per target.
 2. Coefficients along the forecasts: c_projected[i, j, k] = tr(I_ij(t_eval, t_k')) and the myopic
-   c_measurement (:func:`sim.information.coefficient_tensor`); each target's current information
+   c_measurement (:func:`sim.kernels.information.coefficient_tensor`); each target's current information
    projected to t_eval, tr(Phi(t_e, t_eval)^T Lambda Phi(t_e, t_eval)), is the max-min prior.
 3. The policy plans on a :class:`~policies.base.PlanningContext` with ``executed_steps=E'`` (so n_min
    binds on the steps actually executed) and the previous schedule shifted as warm start.
@@ -17,9 +17,9 @@ Per window starting at mission step s (L = min(W, K - s) steps, E' = min(E, L) e
    target (mean and covariance after that step's updates, or predicted).
 
 Recorders (:class:`Recorder`) see the world once and every window (issue 7's recording plugs in
-here). With a feasibility model (:class:`~sim.realism.Realism`, issue 8) the policy plans on the
+here). With a feasibility model (:class:`~sim.loop.feasibility.Realism`, issue 8) the policy plans on the
 mask and slew conflicts evaluated along the forecasts (faint targets' coefficients use the scaled
-noise), and the executed looks are those the model allows on the *truth* (see :mod:`sim.realism`);
+noise), and the executed looks are those the model allows on the *truth* (see :mod:`sim.loop.feasibility`);
 why looks were impossible is kept in :attr:`LoopResult.visibility`. Without one the kernel is never
 called. Ctrl-C stops the loop at the end of the last completed
 window: the result is returned with ``interrupted=True`` and holds every completed step.
@@ -30,17 +30,18 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal, Protocol
+from typing import Literal, Protocol
 
 import numpy as np
 
 from policies.base import PlanningContext, Policy, Schedule
-from sim.estimation.base import Estimator, ProcessNoise, process_covariance
-from sim.information import coefficient_tensor, symplectic_inverse
-from sim.propagate import propagate
-from sim.realism import Previous, Realism, VisibilityRecord
-from sim.visibility import REASONS
-from sim.world import World
+from sim.estimation.base import Estimator
+from sim.kernels.information import coefficient_tensor, symplectic_inverse
+from sim.kernels.process_noise import ProcessNoise, process_covariance
+from sim.kernels.propagate import propagate
+from sim.kernels.visibility import REASONS
+from sim.loop.feasibility import Previous, Realism, VisibilityRecord
+from sim.loop.world import World
 
 Evaluation = Literal["window_end", "mission_end"]
 
@@ -398,12 +399,3 @@ def run_loop(
         visibility=vis_record,
     )
 
-
-def execute_run(config: dict[str, Any], seed: int, policy: str, out_dir: Any) -> dict[str, Any]:
-    """Campaign runner (issue 6): run ``config`` (a raw mapping) with ``seed`` and ``policy`` into ``out_dir``.
-
-    Returns the summary. See :func:`sim.api.execute_run`.
-    """
-    from sim.api import execute_run as api_execute_run
-
-    return api_execute_run(config, seed, policy, out_dir)

@@ -19,8 +19,8 @@ from typing import Literal
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from sim.constants import MU
-from sim.dynamics import eom, eom_with_stm
+from sim.kernels.constants import MU
+from sim.kernels.dynamics import eom, eom_with_stm
 
 Backend = Literal["heyoka", "scipy"]
 

@@ -10,13 +10,13 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from sim.figures import write_figures
+from sim.records.figures import write_figures
 from sim.orbits.catalog import load_catalog
-from sim.runtrace import RunTrace, trace_from_loop, world_orbit_paths
-from sim.world import World
+from sim.records.runtrace import RunTrace, trace_from_loop, world_orbit_paths
+from sim.loop.world import World
 
 if TYPE_CHECKING:
-    from sim.loop import LoopResult
+    from sim.loop.closed_loop import LoopResult
 
 RECORDING_FILE: str = "recording.rrd"
 
@@ -37,7 +37,7 @@ def write_run_visuals(
     trace = run_trace(world, loop, policy)
     build_s = time.perf_counter() - tic
     if recording:
-        from sim.recording import write_recording
+        from sim.records.recording import write_recording
 
         tic = time.perf_counter()
         write_recording(Path(out) / RECORDING_FILE, trace)

@@ -67,8 +67,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.constants import EARTH_RADIUS_KM, LU_KM, MOON_RADIUS_KM, MU, SYNODIC_MONTH_TU, TU_S
 from sim.errors import UserError
+from sim.kernels.constants import (
+    EARTH_RADIUS_KM,
+    LU_KM,
+    MOON_RADIUS_KM,
+    MU,
+    SYNODIC_MONTH_TU,
+    TU_S,
+)
 
 AU_KM: float = 149597870.7
 """Astronomical unit, km."""

@@ -1,0 +1,1 @@
+"""Run configuration: the pydantic schema (physical units, one line per bad field) and YAML loading."""
