@@ -39,8 +39,10 @@ from sim.kernels.constants import (
     s_to_tu,
 )
 from sim.kernels.process_noise import ProcessNoise
-from sim.loop.closed_loop import LoopResult, LoopSettings, Recorder, run_loop
-from sim.loop.feasibility import Realism, is_active, magnitude_offsets
+from sim.loop.closed_loop import ClosedLoop, LoopSettings, Planner, Recorder
+from sim.loop.feasibility import AllowEverything, FeasibilityModel, Realism, is_active, magnitude_offsets
+from sim.loop.filter_bank import FilterBank
+from sim.loop.result import LoopResult
 from sim.loop.world import Spacecraft, World, build_world, mission_grid
 from sim.orbits.catalog import load_catalog
 from sim.records.metrics import summarize
@@ -63,7 +65,8 @@ class Scenario:
         initial_covariance: ``(6, 6)`` the filters' initial covariance (= that of the truth's error).
         process_noise: the white acceleration noise of truth and filters, or None.
         build_s: wall-clock seconds spent building it (mostly integrating the world).
-        realism: the observation-feasibility model, or None when the config's ``visibility`` is all off.
+        feasibility: what can be observed (:class:`~sim.loop.feasibility.Realism` when the config's
+            ``visibility`` turns anything on, else every look is allowed).
     """
 
     config: RunConfig
@@ -72,7 +75,7 @@ class Scenario:
     initial_covariance: np.ndarray
     process_noise: ProcessNoise | None
     build_s: float = 0.0
-    realism: Realism | None = None
+    feasibility: FeasibilityModel = AllowEverything()
 
     def estimators(self) -> list[Estimator]:
         """Fresh filters, one per target, at the nominal states and the start time."""
@@ -142,14 +145,14 @@ def build_scenario(config: RunConfig) -> Scenario:
         evaluation=config.planner.evaluation,
         n_min=sensor.n_min,
     )
-    return Scenario(config, world, settings, p0, noise, time.perf_counter() - tic, build_realism(config, grid.buffer_tu))
+    return Scenario(config, world, settings, p0, noise, time.perf_counter() - tic, build_feasibility(config, grid.buffer_tu))
 
 
-def build_realism(config: RunConfig, buffer_tu: float) -> Realism | None:
-    """The config's feasibility model with per-target optics, or None when every constraint is off."""
+def build_feasibility(config: RunConfig, buffer_tu: float) -> FeasibilityModel:
+    """The config's feasibility model with per-target optics; every look allowed when every constraint is off."""
     model = config.visibility.model()
     if not is_active(model):
-        return None
+        return AllowEverything()
     diameters, albedos = config.visibility.optics([ref.id for ref in config.scenario.targets])
     return Realism(model, buffer_tu, magnitude_offsets(np.array(diameters), np.array(albedos), model))
 
@@ -180,8 +183,7 @@ def run(
     *,
     recorders: Sequence[Recorder] = (),
 ) -> RunResult:
-    """Run the closed loop on a :class:`Scenario` (or a config, or a config file path), with its
-    feasibility model (``scenario.realism``) when the config turns one on.
+    """Run the closed loop on a :class:`Scenario` (or a config, or a config file path).
 
     Ctrl-C ends the loop after the last completed window; the result then has ``interrupted`` set.
     """
@@ -190,10 +192,14 @@ def run(
     if isinstance(scenario, RunConfig):
         scenario = build_scenario(scenario)
     world_s = scenario.build_s
-    loop = run_loop(
-        scenario.world, scenario.estimators(), scenario.policy(), scenario.settings,
-        process_noise=scenario.process_noise, recorders=recorders, visibility=scenario.realism,
-    )
+    loop = ClosedLoop(
+        world=scenario.world,
+        filters=FilterBank(scenario.estimators(), scenario.process_noise),
+        planner=Planner(scenario.policy(), scenario.settings.n_min),
+        settings=scenario.settings,
+        feasibility=scenario.feasibility,
+        recorders=recorders,
+    ).run()
     summary = summarize(loop, scenario.world, scenario.config.run.custody_threshold_km)
     timings = dict(loop.timings)
     timings["world_s"] = world_s

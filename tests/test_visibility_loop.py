@@ -16,7 +16,7 @@ import sim.loop.feasibility
 from sim.api import build_scenario, run
 from sim.cli import main
 from sim.config.schema import config_from_dict
-from sim.loop.feasibility import Previous
+from sim.loop.feasibility import Previous, Realism
 from sim.kernels.visibility import REASONS, VisibilityModel
 
 TINY = {
@@ -79,7 +79,7 @@ def test_all_off_is_bit_for_bit_the_run_without_the_model_and_skips_the_kernel(t
 def test_non_binding_constraints_run_the_kernel_and_change_nothing(tmp_path):
     data = _with(TINY, {"sun_exclusion_deg": 0.0, "max_range_km": 1.0e9, "limiting_magnitude": 99.0})
     scen = build_scenario(config_from_dict(data))
-    assert scen.realism is not None
+    assert isinstance(scen.feasibility, Realism)
     with_model = run(scen)
     without = run(config_from_dict(TINY))
     assert with_model.loop.visibility is not None and with_model.loop.visibility.allowed.all()
@@ -104,7 +104,7 @@ def test_executed_looks_satisfy_the_truth_mask_and_the_slew_constraint(realistic
     result, folder = realistic_run
     scen = result.scenario
     world = scen.world
-    truth = scen.realism.evaluate(world.observer_states, world.truth_states, world.grid.measurement_times)
+    truth = scen.feasibility.evaluate(world.observer_states, world.truth_states, world.grid.measurement_times)
     assert 0.2 < truth.allowed.mean() < 0.9  # the model binds, but not everywhere
     obs_row = {o.id: i for i, o in enumerate(world.observers)}
     tgt_row = {t.id: j for j, t in enumerate(world.targets)}
@@ -163,7 +163,7 @@ def test_realistic_run_folder_reports_why_looks_were_impossible(realistic_run, t
 
 def test_the_truth_drops_planned_looks_it_forbids():
     scen = build_scenario(config_from_dict(_with(SMALL, REALISTIC)))
-    world, real = scen.world, scen.realism
+    world, real = scen.world, scen.feasibility
     steps = np.arange(40, 60)
     m, n = len(world.observers), len(world.targets)
     planned = np.zeros((m, n, steps.size), dtype=bool)

@@ -1,6 +1,7 @@
 """The feasibility model in the closed loop: what the planner may task, what the sensors can execute.
 
-:class:`Realism` wraps a :class:`~sim.kernels.visibility.VisibilityModel` with per-target optics and the
+The loop takes any :class:`FeasibilityModel`; :class:`AllowEverything` (the default) allows every look
+and never calls the visibility kernel. :class:`Realism` wraps a :class:`~sim.kernels.visibility.VisibilityModel` with per-target optics and the
 steering buffer, and evaluates one window twice:
 
 - :meth:`Realism.plan_view` along the *estimated* target trajectories (what the planner knows): the
@@ -24,7 +25,9 @@ follow its corrected magnitude.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
@@ -72,10 +75,10 @@ class VisibilityRecord:
 
 @dataclass(frozen=True)
 class PlanView:
-    """One window as the planner sees it: allowed ``(M, N, L)``, slew conflicts ``(M, L-1, N, N)`` or
-    None, noise multiplier ``(M, N, L)`` or None."""
+    """One window as the planner sees it: allowed ``(M, N, L)`` or None (everything), slew conflicts
+    ``(M, L-1, N, N)`` or None, noise multiplier ``(M, N, L)`` or None."""
 
-    allowed: np.ndarray
+    allowed: np.ndarray | None
     slew_conflicts: np.ndarray | None
     sigma_scale: np.ndarray | None
 
@@ -92,6 +95,54 @@ class Execution:
     sigma_scale: np.ndarray | None
 
 
+class FeasibilityModel(Protocol):
+    """What can be observed: a view of each window for the planner, the executed looks on the truth."""
+
+    @property
+    def active(self) -> bool:
+        """The model constrains anything (the loop then times it and the run reports its refusals)."""
+        ...
+
+    def plan_view(
+        self, times: np.ndarray, observers: np.ndarray, estimates: np.ndarray, previous: Previous | None
+    ) -> PlanView:
+        """The window on the estimates: times ``(L,)``, observers ``(M, L, 6)``, estimates ``(N, L, 6)``."""
+        ...
+
+    def realise(
+        self, planned: np.ndarray, view: PlanView, times: np.ndarray, observers: np.ndarray, truth: np.ndarray,
+        previous: Previous | None,
+    ) -> Execution:
+        """The planned looks ``(M, N, E)`` that happen on the truth ``(N, E, 6)`` at ``times`` ``(E,)``."""
+        ...
+
+    def record(self, views: Sequence[PlanView], executions: Sequence[Execution]) -> VisibilityRecord | None:
+        """The run's refusals from its windows' views and executions, or None when nothing was constrained."""
+        ...
+
+
+@dataclass(frozen=True)
+class AllowEverything:
+    """Every look is possible and executes as planned (the paper's assumption)."""
+
+    active: bool = False
+
+    def plan_view(
+        self, times: np.ndarray, observers: np.ndarray, estimates: np.ndarray, previous: Previous | None
+    ) -> PlanView:
+        return PlanView(None, None, None)
+
+    def realise(
+        self, planned: np.ndarray, view: PlanView, times: np.ndarray, observers: np.ndarray, truth: np.ndarray,
+        previous: Previous | None,
+    ) -> Execution:
+        none = np.zeros_like(planned)
+        return Execution(planned, np.zeros((len(REASONS), *planned.shape), dtype=bool), none, none, None)
+
+    def record(self, views: Sequence[PlanView], executions: Sequence[Execution]) -> VisibilityRecord | None:
+        return None
+
+
 @dataclass(frozen=True, eq=False)
 class Realism:
     """The feasibility model of a run.
@@ -103,6 +154,8 @@ class Realism:
     model: VisibilityModel
     buffer_tu: float
     magnitude_offset: np.ndarray | None = None
+
+    active: bool = True
 
     @property
     def slew(self) -> bool:
@@ -185,6 +238,35 @@ class Realism:
                 dropped_slew[:, :, k] = blocked
         scale = None if feas.sigma_scale is None else feas.sigma_scale[:, :, off:]
         return Execution(executed, feas.reasons[:, :, :, off:], dropped_mask, dropped_slew, scale)
+
+    def realise(
+        self, planned: np.ndarray, view: PlanView, times: np.ndarray, observers: np.ndarray, truth: np.ndarray,
+        previous: Previous | None,
+    ) -> Execution:
+        """:meth:`execute` of the planned looks the planner's view allowed."""
+        assert view.allowed is not None
+        return self.execute(planned & view.allowed[:, :, : planned.shape[2]], times, observers, truth, previous)
+
+    def record(self, views: Sequence[PlanView], executions: Sequence[Execution]) -> VisibilityRecord:
+        """The windows' refusals joined over the executed steps."""
+        m, n = (executions[0].executed.shape[:2]) if executions else (0, 0)
+        spans = [e.executed.shape[2] for e in executions]
+
+        def join(parts: list[np.ndarray], empty: tuple[int, ...]) -> np.ndarray:
+            return np.concatenate(parts, axis=-1) if parts else np.zeros(empty, dtype=bool)
+
+        scale = None
+        if self.model.noise_ref_magnitude is not None:
+            scale = join([np.ones(e.executed.shape) if e.sigma_scale is None else e.sigma_scale for e in executions],
+                         (m, n, 0)).astype(float)
+        planned_allowed = [v.allowed[:, :, :span] for v, span in zip(views, spans, strict=True)]  # type: ignore[index]
+        return VisibilityRecord(
+            join([e.reasons for e in executions], (len(REASONS), m, n, 0)),
+            join(planned_allowed, (m, n, 0)),
+            join([e.dropped_mask for e in executions], (m, n, 0)),
+            join([e.dropped_slew for e in executions], (m, n, 0)),
+            scale,
+        )
 
 
 @dataclass(frozen=True)

@@ -29,7 +29,7 @@ import numpy as np
 from sim.kernels.constants import LU_KM, VU_KMS, tu_to_days
 from sim.estimation.base import nees
 from sim.kernels.information import backward_stm
-from sim.loop.closed_loop import LoopResult
+from sim.loop.result import LoopResult
 from sim.kernels.measurement import information_gain
 from sim.kernels.visibility import REASONS
 from sim.loop.world import World

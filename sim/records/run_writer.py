@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from sim.config.schema import RunConfig, config_to_yaml
-from sim.loop.closed_loop import LoopResult
+from sim.loop.result import LoopResult
 from sim.loop.world import World
 from sim.records.metrics import (
     PLANNER_COLUMNS,

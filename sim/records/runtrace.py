@@ -23,7 +23,7 @@ from sim.kernels.visibility import REASONS
 from sim.loop.world import Spacecraft, World
 
 if TYPE_CHECKING:
-    from sim.loop.closed_loop import LoopResult
+    from sim.loop.result import LoopResult
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ from sim.records.runtrace import RunTrace, trace_from_loop, world_orbit_paths
 from sim.loop.world import World
 
 if TYPE_CHECKING:
-    from sim.loop.closed_loop import LoopResult
+    from sim.loop.result import LoopResult
 
 RECORDING_FILE: str = "recording.rrd"
 
