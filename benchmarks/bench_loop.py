@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 from sim.api import build_scenario, run
-from sim.config.schema import load_config
+from sim.api import load_config
 
 REPO = Path(__file__).resolve().parents[1]
 POLICIES = ("myopic", "round-robin", "predictive-max", "predictive-maxmin")

@@ -22,12 +22,11 @@ from typing import Any
 
 import numpy as np
 
-from policies.base import Policy, make_policy
-from sim.config.schema import (
-    RunConfig,
-    load_config,
-    policy_options,
-)
+from policies.base import Policy, make_policy, policy_ids
+from policies.base import policy_options as valid_options
+from sim.config import loading
+from sim.config.schema import RunConfig
+from sim.errors import UserError
 from sim.estimation import Estimator, make_estimator
 from sim.kernels.constants import (
     ARCSEC_RAD,
@@ -51,7 +50,7 @@ from sim.records.runfolder import (
     prepare_run_dir,
 )
 
-__all__ = ["RunResult", "Scenario", "build_scenario", "load_config", "run"]
+__all__ = ["RunResult", "Scenario", "build_scenario", "check_references", "config_from_dict", "load_config", "planner_options", "run"]
 
 
 @dataclass(frozen=True)
@@ -86,17 +85,70 @@ class Scenario:
 
     def policy(self) -> Policy:
         """A fresh policy instance of the configured id and options."""
-        return make_policy(self.config.planner.policy, **_policy_options(self.config))
+        return make_policy(self.config.planner.policy, **_seeded_options(self.config))
 
 
-def _policy_options(config: RunConfig) -> dict[str, Any]:
+def _seeded_options(config: RunConfig) -> dict[str, Any]:
     """Policy options; a seeded policy (random) defaults to the run seed."""
-    from policies.base import policy_options as valid_options
-
-    options = policy_options(config)
+    options = planner_options(config)
     if "seed" in valid_options(config.planner.policy) and "seed" not in options:
         options["seed"] = config.run.seed
     return options
+
+
+def check_references(config: RunConfig, source: str) -> None:
+    """The config's catalog ids and its policy id and options exist; raises UserError naming the field."""
+    catalog = load_catalog()
+    for role, refs, rows in (
+        ("observer", config.scenario.observers, catalog.observers),
+        ("target", config.scenario.targets, catalog.targets),
+    ):
+        valid = [r.id for r in rows]
+        for idx, ref in enumerate(refs):
+            if ref.state is None and ref.id not in valid:
+                raise UserError(
+                    f"{source}: scenario.{role}s[{idx}].id: unknown {role} id {ref.id}; valid catalog ids: "
+                    f"{', '.join(map(str, valid))} (or give an explicit `state` and `family`)"
+                )
+    if config.planner.policy not in policy_ids():
+        raise UserError(
+            f"{source}: planner.policy: unknown policy id {config.planner.policy!r}; valid: {', '.join(policy_ids())}"
+        )
+    try:
+        make_policy(config.planner.policy, **planner_options(config))
+    except UserError as exc:
+        raise UserError(f"{source}: planner.options: {exc}") from None
+
+
+def planner_options(config: RunConfig) -> dict[str, Any]:
+    """The chosen policy's options: ``planner.options`` plus the solver limits when the policy takes them.
+
+    Options that belong to another registered policy (e.g. ``backend`` of the predictive ones) are
+    dropped for a policy without them, so one config serves every policy (``--policy``, campaigns);
+    an option no policy knows is kept, and :func:`policies.base.make_policy` rejects it.
+    """
+    valid = valid_options(config.planner.policy)
+    elsewhere = {name for pid in policy_ids() if pid != config.planner.policy for name in valid_options(pid)}
+    options = {k: v for k, v in config.planner.options.items() if k in valid or k not in elsewhere}
+    for name, value in (("time_limit_s", config.planner.time_limit_s), ("mip_rel_gap", config.planner.mip_rel_gap)):
+        if name in valid and name not in options:
+            options[name] = value
+    return options
+
+
+def config_from_dict(data: Any, source: str = "<config>") -> RunConfig:
+    """Validate a raw mapping into a :class:`RunConfig` whose catalog and policy ids exist; raises UserError."""
+    config = loading.config_from_dict(data, source)
+    check_references(config, source)
+    return config
+
+
+def load_config(path: str | Path, overrides: dict[str, Any] | None = None) -> RunConfig:
+    """Read a YAML run config, apply dotted-path ``overrides`` (e.g. ``{"run.seed": 3}``) and validate it
+    (schema, then catalog and policy ids); raises UserError."""
+    config = loading.load_config(path, overrides)
+    check_references(config, str(path))
+    return config
 
 
 def initial_covariance(config: RunConfig) -> np.ndarray:

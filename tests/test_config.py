@@ -7,7 +7,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from sim.config.schema import apply_overrides, config_from_dict, config_to_yaml, load_config, policy_options
+from sim.api import config_from_dict, load_config, planner_options
+from sim.config.loading import apply_overrides, config_to_yaml
 from sim.errors import UserError
 
 REPO = Path(__file__).resolve().parents[1]
@@ -102,10 +103,10 @@ def test_dotted_overrides(tmp_path):
 
 def test_solver_limits_reach_only_policies_that_take_them(tmp_path):
     cfg = load_config(_write(tmp_path, BASE))
-    assert policy_options(cfg) == {}
+    assert planner_options(cfg) == {}
     data = yaml.safe_load(yaml.safe_dump(BASE))
     data["planner"].update(policy="predictive-max", time_limit_s=3.0)
-    opts = policy_options(load_config(_write(tmp_path, data)))
+    opts = planner_options(load_config(_write(tmp_path, data)))
     assert opts["time_limit_s"] == 3.0
 
 
@@ -118,9 +119,9 @@ def test_paper_config_loads():
 def test_options_of_other_policies_are_dropped_but_typos_are_not(tmp_path):
     data = yaml.safe_load(yaml.safe_dump(BASE))
     data["planner"].update(policy="myopic", options={"backend": "direct"})
-    assert policy_options(load_config(_write(tmp_path, data))) == {}
+    assert planner_options(load_config(_write(tmp_path, data))) == {}
     data["planner"].update(policy="predictive-max")
-    assert policy_options(load_config(_write(tmp_path, data)))["backend"] == "direct"
+    assert planner_options(load_config(_write(tmp_path, data)))["backend"] == "direct"
     data["planner"].update(policy="myopic", options={"backend": "direct", "bakend": "x"})
     with pytest.raises(UserError, match="planner.options: .*unknown option"):
         load_config(_write(tmp_path, data))

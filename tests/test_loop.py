@@ -11,7 +11,7 @@ import pytest
 from scipy.stats import chi2
 
 from sim.api import build_scenario, run
-from sim.config.schema import config_from_dict, load_config
+from sim.api import config_from_dict, load_config
 from sim.loop.closed_loop import window_count
 from sim.records.metrics import schedule_rows, step_arrays
 

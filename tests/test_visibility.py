@@ -10,7 +10,6 @@ from scipy.integrate import quad
 
 import sim.kernels.visibility as vis
 from sim.kernels.constants import EARTH_RADIUS_KM, LU_KM, MOON_RADIUS_KM, MU, SYNODIC_MONTH_TU, TU_S
-from sim.errors import UserError
 from sim.kernels.visibility import (
     AU_LU,
     REASONS,
@@ -400,5 +399,5 @@ def test_shapes_and_errors():
         {"settle_s": -1.0},
         {"limiting_magnitude": float("nan")},
     ):
-        with pytest.raises(UserError, match=f"visibility.{next(iter(bad))}"):
+        with pytest.raises(ValueError, match=f"visibility.{next(iter(bad))}"):
             VisibilityModel(**bad)

@@ -15,7 +15,7 @@ from test_recording import recorded_rows
 import sim.loop.feasibility
 from sim.api import build_scenario, run
 from sim.cli import main
-from sim.config.schema import config_from_dict
+from sim.api import config_from_dict
 from sim.loop.feasibility import Previous, Realism
 from sim.kernels.visibility import REASONS, VisibilityModel
 

@@ -34,14 +34,14 @@ import hashlib
 import itertools
 import json
 import re
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, Strict, field_validator
-from sim.config.schema import load_yaml_model, read_yaml
+from sim.config.loading import check_schema_path, dotted_paths, load_yaml_model, read_yaml, set_path
 from sim.errors import UserError
 
 RUN_CONFIG_FILE = "run-config.yaml"
@@ -192,7 +192,7 @@ def expand(spec: CampaignSpec, base: dict[str, Any], where: str = "campaign") ->
         _check_paths(base, list(paths), spec.runner, f"{where}: {kind}")
     common = copy.deepcopy(base)
     for dotted, value in spec.overrides.items():
-        _set_path(common, dotted, value)
+        set_path(common, dotted, value)
     seeds = _run_seeds(spec.seed, spec.sweep.seeds)
     axes = [_grid_axis(dotted, values) for dotted, values in spec.sweep.grid.items()]
     runs: list[RunSpec] = []
@@ -200,7 +200,7 @@ def expand(spec: CampaignSpec, base: dict[str, Any], where: str = "campaign") ->
         for point in itertools.product(*axes) if axes else [()]:
             config = copy.deepcopy(common)
             for dotted, _, value in point:
-                _set_path(config, dotted, copy.deepcopy(value))
+                set_path(config, dotted, copy.deepcopy(value))
             grid = {dotted: label for dotted, label, _ in point}
             label = "_".join(f"{dotted}={label}" for dotted, label, _ in point)
             for index, seed in enumerate(seeds):
@@ -213,14 +213,12 @@ def expand(spec: CampaignSpec, base: dict[str, Any], where: str = "campaign") ->
 
 def _check_paths(base: dict[str, Any], paths: list[str], runner: str, where: str) -> None:
     """Each dotted path must exist in the base config or, with the default runner, in the schema."""
-    known = set(_dotted_paths(base))
+    known = set(dotted_paths(base))
     for dotted in paths:
         if dotted in known:
             continue
         if runner == DEFAULT_RUNNER:
-            from sim.config import schema as run_config
-
-            run_config.apply_overrides(base, {dotted: None}, source=where)
+            check_schema_path(dotted, where)
             continue
         raise UserError(f"{where}: unknown config path {dotted!r}; valid paths include "
                         f"{_path_hint(dotted, known)}")
@@ -255,19 +253,6 @@ def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9.+-]+", "-", text).strip("-") or "x"
 
 
-def _dotted_paths(tree: Any, prefix: str = "") -> Iterator[str]:
-    if isinstance(tree, dict):
-        for key, value in tree.items():
-            path = f"{prefix}{key}"
-            yield path
-            yield from _dotted_paths(value, path + ".")
-    elif isinstance(tree, list):
-        for index, value in enumerate(tree):
-            path = f"{prefix}{index}"
-            yield path
-            yield from _dotted_paths(value, path + ".")
-
-
 def _path_hint(dotted: str, known: set[str]) -> str:
     head = dotted.rsplit(".", 1)[0] + "." if "." in dotted else ""
     near = sorted(p for p in known if p.startswith(head) and p.count(".") == dotted.count("."))
@@ -275,33 +260,19 @@ def _path_hint(dotted: str, known: set[str]) -> str:
     return ", ".join(near[:8]) + (", ..." if len(near) > 8 else "")
 
 
-def _set_path(tree: dict[str, Any], dotted: str, value: Any) -> None:
-    """Set ``tree[a][b][c] = value`` for ``a.b.c`` (integer segments index lists)."""
-    *parents, last = dotted.split(".")
-    node: Any = tree
-    for key in parents:
-        if isinstance(node, list):
-            node = node[int(key)]
-        else:
-            node = node.setdefault(key, {})
-    if isinstance(node, list):
-        node[int(last)] = value
-    else:
-        node[last] = value
-
-
 def _validate_with_schema(runs: Iterable[RunSpec], where: str) -> None:
     """Validate each (policy, grid point) config with the run-config schema before any run starts."""
-    from sim.config import schema as run_config
+    from sim.api import config_from_dict
+    from sim.config.loading import apply_overrides
 
     seen: set[tuple[str, str]] = set()
     for run in runs:
         if (run.policy, run.grid_label) in seen:
             continue
         seen.add((run.policy, run.grid_label))
-        config = run_config.apply_overrides(run.config, {"planner.policy": run.policy, "run.seed": run.seed},
+        config = apply_overrides(run.config, {"planner.policy": run.policy, "run.seed": run.seed},
                                             source=where)
-        run_config.config_from_dict(config, source=f"{where} [{run.run_id}]")
+        config_from_dict(config, source=f"{where} [{run.run_id}]")
 
 
 @dataclass(frozen=True)

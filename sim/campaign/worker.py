@@ -23,10 +23,10 @@ def execute_run(config: dict[str, Any], seed: int, policy: str, out_dir: Path) -
     """The default run function: the raw config mapping with ``seed`` and ``policy``, one closed-loop
     run written into ``out_dir``; returns its summary."""
     from sim import api
-    from sim.config.schema import apply_overrides, config_from_dict
+    from sim.config.loading import apply_overrides
 
     data = apply_overrides(config, {"run.seed": int(seed), "planner.policy": policy})
-    cfg = config_from_dict(data, source=f"campaign run ({policy}, seed {seed})")
+    cfg = api.config_from_dict(data, source=f"campaign run ({policy}, seed {seed})")
     result = api.run(cfg)
     if result.interrupted:
         raise KeyboardInterrupt

@@ -41,7 +41,7 @@ def load_parameters(path: Path):
     """Read and validate a paper-table YAML file; UserError with one line naming file and field."""
     from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-    from sim.config.schema import load_yaml_model
+    from sim.config.loading import load_yaml_model
     from sim.errors import UserError
     from sim.orbits.catalog import load_catalog
     from sim.paper.table import PaperTableParameters

@@ -84,8 +84,7 @@ def _table(summary: dict[str, Any], labels: dict[str, str]) -> str:
 
 def handle(args: argparse.Namespace) -> int:
     """Load, run, write; Ctrl-C writes what was completed and says where."""
-    from sim.api import build_scenario, run
-    from sim.config.schema import load_config
+    from sim.api import build_scenario, load_config, run
     from sim.loop.closed_loop import window_count
     from sim.records.run_writer import write_header
     from sim.records.runfolder import prepare_run_dir

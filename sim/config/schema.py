@@ -1,4 +1,4 @@
-"""Run configuration: pydantic v2 schemas, YAML loading, and one-line errors.
+"""Run configuration: the pydantic v2 schema of a run config (YAML reading and errors: :mod:`sim.config.loading`).
 
 A run config has six sections (physical units, converted to nondimensional once, in
 :mod:`sim.api`):
@@ -19,21 +19,15 @@ A run config has six sections (physical units, converted to nondimensional once,
   eclipse, range, target brightness, slewing; see :mod:`sim.kernels.visibility`), every constraint off by
   default; per-target ``diameter_m`` / ``albedo`` overrides by target id.
 
-Unknown keys are errors. Every error raised here is a :class:`~sim.errors.UserError` whose message
-is one line: ``FILE: FIELD: what is wrong; what is valid``.
+Unknown keys are errors; each field declares its type, default, range and unit once, here.
 """
 
 from __future__ import annotations
 
-import copy
 import math
-import types
-import typing
-from pathlib import Path
-from typing import Annotated, Any, Literal, TypeVar, Union
+from typing import Annotated, Any, Literal
 
-import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from sim.kernels.constants import TU_S, days_to_tu
 from sim.errors import UserError
@@ -261,90 +255,16 @@ class RunConfig(_Section):
         return self.sensor.exposure_s + self.sensor.buffer_s
 
 
-# ---------------------------------------------------------------- error messages
+# ---------------------------------------------------------------- consistency within one config
 
 
-def _unwrap(annotation: Any) -> list[Any]:
-    """The classes an annotation may hold (through Optional, list, dict, Annotated)."""
-    origin = typing.get_origin(annotation)
-    if origin is Annotated:
-        return _unwrap(typing.get_args(annotation)[0])
-    if origin in (Union, types.UnionType, list, dict):
-        out: list[Any] = []
-        for arg in typing.get_args(annotation):
-            out.extend(_unwrap(arg))
-        return out
-    return [annotation]
+def check_consistency(config: RunConfig, source: str) -> None:
+    """Checks across sections: per-id overrides name ids of the scenario, the mission holds one
+    planning window, a full initial covariance is symmetric positive definite. Raises UserError.
 
-
-def _model_at(loc: tuple[Any, ...], root: type[BaseModel]) -> type[BaseModel] | None:
-    """The schema class below ``root`` holding the last key of ``loc`` (for listing valid keys)."""
-    model: type[BaseModel] = root
-    for part in loc[:-1]:
-        if isinstance(part, int) or part not in model.model_fields:
-            continue
-        candidates = [c for c in _unwrap(model.model_fields[part].annotation) if isinstance(c, type) and issubclass(c, BaseModel)]
-        if not candidates:
-            return None
-        model = candidates[0]
-    return model
-
-
-def _field_path(loc: tuple[Any, ...]) -> str:
-    out = ""
-    for part in loc:
-        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
-    return out or "(top level)"
-
-
-def _describe(error: dict[str, Any], root: type[BaseModel]) -> tuple[str, str]:
-    loc = tuple(p for p in error["loc"] if p not in ("function-after",))
-    kind = error["type"]
-    if kind == "extra_forbidden":
-        model = _model_at(loc, root)
-        valid = ", ".join(model.model_fields) if model is not None else "see the documentation"
-        return _field_path(loc), f"unknown key {loc[-1]!r}; valid keys here: {valid}"
-    msg = error["msg"]
-    if msg.startswith("Value error, "):
-        msg = msg[len("Value error, ") :]
-    if kind == "missing":
-        return _field_path(loc), "required field is missing"
-    got = error.get("input")
-    suffix = "" if isinstance(got, (dict, list)) or got is None else f" (got {got!r})"
-    return _field_path(loc), f"{msg}{suffix}"
-
-
-def format_validation_error(exc: ValidationError, source: str, root: type[BaseModel] | None = None) -> str:
-    """One line naming the file, the field and what is valid (first error, count of the others).
-
-    ``root`` is the schema that was validated (default :class:`RunConfig`), for listing valid keys.
+    Catalog ids and policy ids are checked where the catalog and the policy registry are composed
+    (:func:`sim.api.check_references`); the schema knows neither.
     """
-    errors = exc.errors()
-    field_name, message = _describe(errors[0], root or RunConfig)
-    more = f" (and {len(errors) - 1} more problem(s))" if len(errors) > 1 else ""
-    return f"{source}: {field_name}: {message}{more}"
-
-
-# ---------------------------------------------------------------- loading and checks
-
-
-def _check_references(config: RunConfig, source: str) -> None:
-    """Catalog ids, sensor overrides, policy id and options, and duration against one window."""
-    from sim.orbits.catalog import load_catalog
-    from policies.base import make_policy, policy_ids
-
-    catalog = load_catalog()
-    for role, refs, rows in (
-        ("observer", config.scenario.observers, catalog.observers),
-        ("target", config.scenario.targets, catalog.targets),
-    ):
-        valid = [r.id for r in rows]
-        for idx, ref in enumerate(refs):
-            if ref.state is None and ref.id not in valid:
-                raise UserError(
-                    f"{source}: scenario.{role}s[{idx}].id: unknown {role} id {ref.id}; valid catalog ids: "
-                    f"{', '.join(map(str, valid))} (or give an explicit `state` and `family`)"
-                )
     for where, role, ids, refs in (
         ("visibility.targets", "target", config.visibility.targets, config.scenario.targets),
         ("sensor.observers", "observer", config.sensor.observers, config.scenario.observers),
@@ -356,14 +276,6 @@ def _check_references(config: RunConfig, source: str) -> None:
                     f"{source}: {where}.{key}: no {role} with id {key} in the scenario; "
                     f"valid: {', '.join(map(str, present))}"
                 )
-    if config.planner.policy not in policy_ids():
-        raise UserError(
-            f"{source}: planner.policy: unknown policy id {config.planner.policy!r}; valid: {', '.join(policy_ids())}"
-        )
-    try:
-        make_policy(config.planner.policy, **policy_options(config))
-    except UserError as exc:
-        raise UserError(f"{source}: planner.options: {exc}") from None
     window_s = config.planner.window_steps * config.step_s
     duration_s = config.run.duration * TU_S
     if duration_s < window_s:
@@ -382,115 +294,3 @@ def _check_references(config: RunConfig, source: str) -> None:
             raise UserError(
                 f"{source}: estimator.initial.covariance: must be symmetric positive definite (km, m/s units)"
             )
-
-
-def policy_options(config: RunConfig) -> dict[str, Any]:
-    """The chosen policy's options: ``planner.options`` plus the solver limits when the policy takes them.
-
-    Options that belong to another registered policy (e.g. ``backend`` of the predictive ones) are
-    dropped for a policy without them, so one config serves every policy (``--policy``, campaigns);
-    an option no policy knows is kept, and :func:`policies.base.make_policy` rejects it.
-    """
-    from policies.base import policy_ids
-    from policies.base import policy_options as valid_options
-
-    valid = valid_options(config.planner.policy)
-    elsewhere = {name for pid in policy_ids() if pid != config.planner.policy for name in valid_options(pid)}
-    options = {k: v for k, v in config.planner.options.items() if k in valid or k not in elsewhere}
-    for name, value in (("time_limit_s", config.planner.time_limit_s), ("mip_rel_gap", config.planner.mip_rel_gap)):
-        if name in valid and name not in options:
-            options[name] = value
-    return options
-
-
-def config_from_dict(data: Any, source: str = "<config>") -> RunConfig:
-    """Validate a mapping (as read from YAML) into a :class:`RunConfig`; raises UserError."""
-    if not isinstance(data, dict):
-        raise UserError(f"{source}: (top level): expected a mapping with keys {', '.join(RunConfig.model_fields)}")
-    try:
-        config = RunConfig.model_validate(data)
-    except ValidationError as exc:
-        raise UserError(format_validation_error(exc, source)) from None
-    _check_references(config, source)
-    return config
-
-
-def read_yaml(path: Path) -> Any:
-    """The parsed YAML document of ``path``; a UserError naming the file (and line) when unreadable or invalid."""
-    try:
-        text = Path(path).read_text()
-    except OSError as exc:
-        raise UserError(f"{path}: cannot read the file: {exc.strerror or exc}") from None
-    try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        line = f" at line {mark.line + 1}" if mark is not None else ""
-        raise UserError(f"{path}: not valid YAML{line}: {getattr(exc, 'problem', exc)}") from None
-
-
-ModelT = TypeVar("ModelT", bound=BaseModel)
-
-
-def load_yaml_model(path: Path, schema: type[ModelT], expected: str) -> ModelT:
-    """Read ``path`` and validate it against ``schema``; ``expected`` says what a valid file is a mapping of.
-
-    Every problem is a UserError of one line naming the file and the field.
-    """
-    doc = read_yaml(path)
-    if not isinstance(doc, dict):
-        raise UserError(f"{path}: expected a mapping of {expected}")
-    try:
-        return schema.model_validate(doc)
-    except ValidationError as exc:
-        raise UserError(format_validation_error(exc, str(path), schema)) from None
-
-
-def load_config(path: str | Path, overrides: dict[str, Any] | None = None) -> RunConfig:
-    """Read and validate a YAML run config, after applying dotted-path ``overrides`` (e.g. ``{"run.seed": 3}``)."""
-    path = Path(path)
-    source = str(path)
-    data = read_yaml(path)
-    if overrides:
-        data = apply_overrides(data, overrides, source)
-    return config_from_dict(data, source)
-
-
-def apply_overrides(data: Any, overrides: dict[str, Any], source: str = "<config>") -> dict[str, Any]:
-    """A copy of the raw mapping ``data`` with each dotted path set (paths checked against the schema)."""
-    if not isinstance(data, dict):
-        raise UserError(f"{source}: (top level): expected a mapping with keys {', '.join(RunConfig.model_fields)}")
-    out = copy.deepcopy(data)
-    for dotted, value in overrides.items():
-        parts = dotted.split(".")
-        model: type[BaseModel] | None = RunConfig
-        node = out
-        for depth, part in enumerate(parts):
-            if model is not None:
-                if part not in model.model_fields:
-                    raise UserError(
-                        f"{source}: {dotted}: unknown field {part!r}; valid here: {', '.join(model.model_fields)}"
-                    )
-                classes = [
-                    c
-                    for c in _unwrap(model.model_fields[part].annotation)
-                    if isinstance(c, type) and issubclass(c, BaseModel)
-                ]
-                next_model = classes[0] if classes else None
-            else:
-                next_model = None
-            if depth == len(parts) - 1:
-                node[part] = value
-            else:
-                child = node.get(part)
-                if not isinstance(child, dict):
-                    child = {}
-                    node[part] = child
-                node = child
-                model = next_model
-    return out
-
-
-def config_to_yaml(config: RunConfig) -> str:
-    """The resolved config as YAML (every default written out)."""
-    return yaml.safe_dump(config.model_dump(mode="json"), sort_keys=False)

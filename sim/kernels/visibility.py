@@ -67,7 +67,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.errors import UserError
 from sim.kernels.constants import (
     EARTH_RADIUS_KM,
     LU_KM,
@@ -139,29 +138,29 @@ class VisibilityModel:
 
     def __post_init__(self) -> None:
         if self.sun_exclusion_deg is not None and not 0.0 <= self.sun_exclusion_deg <= 180.0:
-            raise UserError(f"visibility.sun_exclusion_deg={self.sun_exclusion_deg}: use a value in [0, 180] deg")
+            raise ValueError(f"visibility.sun_exclusion_deg={self.sun_exclusion_deg}: use a value in [0, 180] deg")
         for name in ("earth_limb_deg", "moon_limb_deg"):
             value = getattr(self, name)
             if value is not None and not -90.0 <= value <= 180.0:
-                raise UserError(f"visibility.{name}={value}: use a value in [-90, 180] deg")
+                raise ValueError(f"visibility.{name}={value}: use a value in [-90, 180] deg")
         if self.max_range_km is not None and not self.max_range_km > 0.0:
-            raise UserError(f"visibility.max_range_km={self.max_range_km}: use a positive range in km")
+            raise ValueError(f"visibility.max_range_km={self.max_range_km}: use a positive range in km")
         if not self.target_diameter_m > 0.0:
-            raise UserError(f"visibility.target_diameter_m={self.target_diameter_m}: use a positive size in m")
+            raise ValueError(f"visibility.target_diameter_m={self.target_diameter_m}: use a positive size in m")
         if not 0.0 < self.target_albedo <= 1.0:
-            raise UserError(f"visibility.target_albedo={self.target_albedo}: use a value in (0, 1]")
+            raise ValueError(f"visibility.target_albedo={self.target_albedo}: use a value in (0, 1]")
         if not self.noise_background_ratio >= 0.0:
-            raise UserError(
+            raise ValueError(
                 f"visibility.noise_background_ratio={self.noise_background_ratio}: use a value >= 0"
             )
         if self.slew_rate_deg_s is not None and not self.slew_rate_deg_s > 0.0:
-            raise UserError(f"visibility.slew_rate_deg_s={self.slew_rate_deg_s}: use a positive rate in deg/s")
+            raise ValueError(f"visibility.slew_rate_deg_s={self.slew_rate_deg_s}: use a positive rate in deg/s")
         if not self.settle_s >= 0.0:
-            raise UserError(f"visibility.settle_s={self.settle_s}: use a time >= 0 s")
+            raise ValueError(f"visibility.settle_s={self.settle_s}: use a time >= 0 s")
         for name in ("limiting_magnitude", "noise_ref_magnitude", "sun_angle0_deg"):
             value = getattr(self, name)
             if value is not None and not math.isfinite(value):
-                raise UserError(f"visibility.{name}={value}: use a finite number")
+                raise ValueError(f"visibility.{name}={value}: use a finite number")
 
     @property
     def any_mask_constraint(self) -> bool:

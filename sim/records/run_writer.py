@@ -9,7 +9,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from sim.config.schema import RunConfig, config_to_yaml
+from sim.config.loading import config_to_yaml
+from sim.config.schema import RunConfig
 from sim.loop.result import LoopResult
 from sim.loop.world import World
 from sim.records.metrics import (
