@@ -153,6 +153,11 @@ def counted_looks(allocation: np.ndarray, ctx: PlanningContext) -> np.ndarray:
     return allocation[:, :, : ctx.counted_steps()].sum(axis=(0, 2))
 
 
+def missing_looks(allocation: np.ndarray, ctx: PlanningContext) -> int:
+    """Total missing counted looks of a schedule."""
+    return int(np.maximum(ctx.n_min - counted_looks(allocation, ctx), 0).sum())
+
+
 def deficits(allocation: np.ndarray, ctx: PlanningContext) -> dict[int, int]:
     """Targets whose counted looks fall short of ``n_min``, mapped to the number of missing looks."""
     short = ctx.n_min - counted_looks(allocation, ctx)

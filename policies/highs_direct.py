@@ -1,12 +1,14 @@
 """The predictive programs as sparse matrices handed to HiGHS (highspy) directly, without Pyomo.
 
-Columns: ``u`` for every allowed (i, j, k) (binary), then the slacks ``s_j`` of the minimum-look
-rows (integer, ``0 <= s_j <= n_min``), then, for max-min, the epigraph variable ``t``. Rows, in
-order: one look per slot (``sum_j u_ijk <= 1``), minimum counted looks (``sum u + s_j >= n_min``),
-aggregated slew rows (``u_ijk + sum_{j2 in conflict(i,k,j)} u_ij2(k+1) <= 1``), and, for max-min,
-``t - sum_{i,k} c_ijk u_ijk <= prior_j``. Coefficients are the scaled ones of :mod:`policies.slots`.
-HiGHS minimises ``-objective + penalty * sum_j s_j``; ``penalty`` exceeds any attainable change of the
-objective, so the fewest missing looks come first.
+The objective comes as a :class:`~policies.objectives.LinearForm` (weights ``w``, and for an
+epigraph form the floor coefficients ``f`` and offsets ``b``). Columns: ``u`` for every allowed
+(i, j, k) (binary), then the slacks ``s_j`` of the minimum-look rows (integer, ``0 <= s_j <= n_min``),
+then, for an epigraph form, the variable ``t``. Rows, in order: one look per slot
+(``sum_j u_ijk <= 1``), minimum counted looks (``sum u + s_j >= n_min``), aggregated slew rows
+(``u_ijk + sum_{j2 in conflict(i,k,j)} u_ij2(k+1) <= 1``), and, for an epigraph form,
+``t - sum_{i,k} f_ijk u_ijk <= b_j``. Coefficients are in the scaled units of :mod:`policies.slots`.
+HiGHS minimises ``-(w . u + t) + penalty * sum_j s_j``; ``penalty`` exceeds any attainable change of
+the objective, so the fewest missing looks come first.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from policies.base import PlanningContext
+from policies.objectives import LinearForm
 from policies.slots import SlotData
 
 
@@ -50,9 +53,9 @@ class SparseProgram:
         a: constraint matrix ``(n_row, n_col)`` CSC.
         row_lower, row_upper: ``(n_row,)``.
         u_index: (i, j, k) of each ``u`` column, ``(3, n_u)`` int.
-        n_u: number of ``u`` columns; slacks are columns ``n_u .. n_u + N - 1``; ``t`` (max-min) last.
+        n_u: number of ``u`` columns; slacks are columns ``n_u .. n_u + N - 1``; ``t`` (epigraph) last.
         penalty: slack cost (scaled units).
-        maxmin: True for the max-min program.
+        form: the objective's linear form the program states.
     """
 
     cost: np.ndarray
@@ -65,25 +68,17 @@ class SparseProgram:
     u_index: np.ndarray
     n_u: int
     penalty: float
-    maxmin: bool
+    form: LinearForm
 
 
-def slack_penalty(data: SlotData, maxmin: bool) -> float:
-    """Cost of one missing look (scaled): more than any change of the objective a look can buy."""
-    m, n, l_steps = data.shape
-    spread = float(data.prior.max(initial=0.0) - data.prior.min(initial=0.0)) if maxmin else 0.0
-    return float(m * l_steps) + spread + 1.0
-
-
-def build_program(ctx: PlanningContext, data: SlotData, maxmin: bool) -> SparseProgram:
-    """Assemble the sparse program of ``ctx`` (max-trace when ``maxmin`` is False)."""
+def build_program(ctx: PlanningContext, form: LinearForm) -> SparseProgram:
+    """Assemble the sparse program of ``ctx`` maximising ``form`` (scaled as the slot data of ``ctx``)."""
     m, n, l_steps = ctx.shape
     ii, jj, kk = np.nonzero(ctx.allowed)
     n_u = ii.size
     slot = ii * l_steps + kk
-    coef = data.c[slot, jj]
-    penalty = slack_penalty(data, maxmin)
-    n_col = n_u + n + (1 if maxmin else 0)
+    penalty = form.penalty(ctx.shape)
+    n_col = n_u + n + (1 if form.epigraph else 0)
     rows, cols, vals, lo, hi = [], [], [], [], []
     r0 = 0
     # one look per slot
@@ -121,29 +116,29 @@ def build_program(ctx: PlanningContext, data: SlotData, maxmin: bool) -> SparseP
         lo.append(np.full(heads.size, -np.inf))
         hi.append(np.ones(heads.size))
         r0 += heads.size
-    # max-min epigraph
-    if maxmin:
+    # epigraph: t below every target's floor
+    if form.epigraph:
         rows += [r0 + jj, r0 + np.arange(n)]
         cols += [np.arange(n_u), np.full(n, n_col - 1)]
-        vals += [-coef, np.ones(n)]
+        vals += [-form.floor[slot, jj], np.ones(n)]
         lo.append(np.full(n, -np.inf))
-        hi.append(data.prior.copy())
+        hi.append(np.array(form.floor_offset, dtype=np.float64))
         r0 += n
     a = sp.csc_matrix(
         (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(r0, n_col)
     )
-    cost = np.concatenate([np.zeros(n_u) if maxmin else -coef, np.full(n, penalty)])
+    cost = np.concatenate([np.zeros(n_u) if form.weights is None else -form.weights[slot, jj], np.full(n, penalty)])
     lower = np.zeros(n_col)
     upper = np.concatenate([np.ones(n_u), np.full(n, float(ctx.n_min))])
     integrality = np.ones(n_col, np.int32)
-    if maxmin:
+    if form.epigraph:
         cost = np.append(cost, -1.0)
         lower[-1] = -highspy.kHighsInf
         upper = np.append(upper, highspy.kHighsInf)
         integrality[-1] = 0
     return SparseProgram(
         cost, lower, upper, integrality, a, np.concatenate(lo), np.concatenate(hi),
-        np.stack([ii, jj, kk]), n_u, penalty, maxmin,
+        np.stack([ii, jj, kk]), n_u, penalty, form,
     )
 
 
@@ -156,9 +151,8 @@ def start_vector(program: SparseProgram, allocation: np.ndarray, data: SlotData)
     looks = np.bincount(jj[counted], weights=u[counted], minlength=n)
     slack = np.maximum(data.n_min - looks, 0.0)
     x = np.concatenate([u, slack])
-    if program.maxmin:
-        info = data.prior + np.bincount(jj, weights=u * data.c[ii * l_steps + kk, jj], minlength=n)
-        x = np.append(x, info.min())
+    if program.form.epigraph:
+        x = np.append(x, program.form.floor_value(u, ii * l_steps + kk, jj))
     return x
 
 

@@ -38,17 +38,19 @@ from __future__ import annotations
 import dataclasses
 import time
 from dataclasses import dataclass
+from typing import ClassVar
 
 import highspy
 import numpy as np
 
-from policies.base import PlanningContext, Schedule
+from policies.base import PlanningContext, Schedule, missing_looks
 from policies.highs_direct import allocation_from, build_program, quiet_stdout, solve_program, start_vector
 from policies.maxmin_lp import RestrictedLP, lagrangian_bound, lp_duals_bound, lp_solve, round_fractions
-from policies.maxtrace import check_options, missing_looks, use_pyomo
 from policies.myopic import greedy_allocation, repair_min_looks
-from policies.result import finish, objective_value
+from policies.objectives import MAX_MIN, Objective
+from policies.result import finish
 from policies.slots import SlotData, assign_with_minimum_looks, assignment_value, slot_data, to_allocation, to_assignment
+from policies.solver_options import check_options, use_pyomo
 
 
 def _info(data: SlotData, assign: np.ndarray) -> np.ndarray:
@@ -261,7 +263,7 @@ def _neighbourhood_mip(ctx: PlanningContext, frac: np.ndarray, incumbent: np.nda
     used |= to_allocation(incumbent, ctx.shape)
     sub = dataclasses.replace(ctx, allowed=ctx.allowed & used, warm_start=None)
     sub_data = slot_data(sub)
-    program = build_program(sub, sub_data, maxmin=True)
+    program = build_program(sub, MAX_MIN.linear_form(sub_data))
     res = solve_program(
         program, time_limit_s=deadline - time.perf_counter(), mip_rel_gap=gap, threads=1,
         start=start_vector(program, to_allocation(inc.reshape(-1), ctx.shape), sub_data),
@@ -396,7 +398,7 @@ def _large_solve(ctx: PlanningContext, data: SlotData, search: _Search, improve,
     if warm is not None:
         search.offer(warm)
 
-    def offer(assign: np.ndarray, lam: np.ndarray, bound: float, final: bool) -> float:
+    def offer(assign: np.ndarray, lam: np.ndarray, bound: float, final: bool) -> tuple[float, int]:
         if bound < search.bound:
             search.bound, search.best_lam = bound, lam
         improve(assign, lam, final=final)
@@ -429,6 +431,7 @@ class PredictiveMaxMinPolicy:
     threads: int = 1
     pyomo_max_vars: int = 20_000
     mip_max_vars: int = 100_000
+    objective: ClassVar[Objective] = MAX_MIN
 
     def __post_init__(self) -> None:
         check_options(self.backend, self.time_limit_s, self.mip_rel_gap, self.threads, self.pyomo_max_vars)
@@ -454,15 +457,15 @@ class PredictiveMaxMinPolicy:
             return self._plan_pyomo(ctx, data, alloc, bound, t0, deadline, timings)
         if pyomo:  # the heuristics certified the gap: the Pyomo model would only confirm it
             return finish(
-                ctx, alloc, maxmin=True, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=False,
+                ctx, alloc, objective=self.objective, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=False,
                 backend="pyomo-skipped", t_start=t0, timings=timings,
             )
         if not (need_mip and run_mip_at_all):
             return finish(
-                ctx, alloc, maxmin=True, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=timed_out,
+                ctx, alloc, objective=self.objective, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=timed_out,
                 backend="direct-cg", t_start=t0, timings=timings,
             )
-        program = build_program(ctx, data, maxmin=True)
+        program = build_program(ctx, self.objective.linear_form(data))
         t2 = time.perf_counter()
         start = None if alloc is None else start_vector(program, alloc, data)
         res = solve_program(
@@ -477,7 +480,7 @@ class PredictiveMaxMinPolicy:
         if alloc is not None and np.isfinite(res.bound):
             bound = min(bound, (-res.bound + program.penalty * missing_looks(alloc, ctx)) * data.scale)
         return finish(
-            ctx, alloc, maxmin=True, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=res.time_limit_hit,
+            ctx, alloc, objective=self.objective, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=res.time_limit_hit,
             backend="direct-cg+highs", t_start=t0, timings=timings,
         )
 
@@ -485,7 +488,7 @@ class PredictiveMaxMinPolicy:
         from policies.pyomo_model import build_model, solve
 
         t1 = time.perf_counter()
-        model = build_model(ctx, data, maxmin=True)
+        model = build_model(ctx, data, self.objective.linear_form(data), name="predictive-maxmin")
         t2 = time.perf_counter()
         res = solve(
             model, ctx.shape, time_limit_s=deadline - t2, mip_rel_gap=self.mip_rel_gap, threads=self.threads, start=start
@@ -495,7 +498,7 @@ class PredictiveMaxMinPolicy:
         if alloc is not None and np.isfinite(res.bound):
             bound = min(bound, (res.bound + float(model.penalty.value) * missing_looks(alloc, ctx)) * data.scale)
         return finish(
-            ctx, alloc, maxmin=True, bound=bound, mip_rel_gap=self.mip_rel_gap,
+            ctx, alloc, objective=self.objective, bound=bound, mip_rel_gap=self.mip_rel_gap,
             timed_out=res.termination == "maxTimeLimit", backend="pyomo", t_start=t0, timings=timings,
         )
 
@@ -503,4 +506,4 @@ class PredictiveMaxMinPolicy:
 def _better(ctx: PlanningContext, a: np.ndarray, b: np.ndarray) -> bool:
     """Whether schedule ``a`` beats ``b``: fewer missing looks, then a larger minimum."""
     ma, mb = missing_looks(a, ctx), missing_looks(b, ctx)
-    return ma < mb or (ma == mb and objective_value(a, ctx, True) > objective_value(b, ctx, True))
+    return ma < mb or (ma == mb and MAX_MIN.value(a, ctx) > MAX_MIN.value(b, ctx))

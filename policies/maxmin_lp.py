@@ -30,7 +30,8 @@ import highspy
 import numpy as np
 import scipy.sparse as sp
 
-from policies.highs_direct import quiet_stdout, slack_penalty
+from policies.highs_direct import quiet_stdout
+from policies.objectives import MAX_MIN
 from policies.slots import SlotData
 
 _TEMPERATURE = 0.01
@@ -160,7 +161,7 @@ class RestrictedLP:
         self.data = data
         s_count, n = data.c.shape
         self.cols = np.zeros((s_count, n), bool)
-        self.penalty = slack_penalty(data, maxmin=True)
+        self.penalty = MAX_MIN.linear_form(data).penalty(data.shape)
         self.solver = solver
 
     def solve(self, deadline: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
@@ -244,7 +245,7 @@ def fractional_mip(data: SlotData, x: np.ndarray, lam: np.ndarray, deadline: flo
     need = np.maximum(data.n_min - np.bincount(fixed[busy & data.counted], minlength=n), 0)
     ss, jj = np.nonzero(cand)
     row_of = np.cumsum(free) - 1
-    lp = _compact_program(data, ss, jj, row_of[ss], int(free.sum()), base, need, slack_penalty(data, maxmin=True), integer=True)
+    lp = _compact_program(data, ss, jj, row_of[ss], int(free.sum()), base, need, MAX_MIN.linear_form(data).penalty(data.shape), integer=True)
     with quiet_stdout():
         h = highspy.Highs()
         h.setOptionValue("output_flag", False)

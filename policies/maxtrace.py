@@ -12,42 +12,16 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
-from policies.base import PlanningContext, Schedule
+from policies.base import PlanningContext, Schedule, missing_looks
 from policies.highs_direct import allocation_from, build_program, solve_program
+from policies.objectives import MAX_TRACE, Objective
 from policies.result import finish
 from policies.slots import assign_with_minimum_looks, slot_data, to_allocation
-
-BACKENDS = ("auto", "pyomo", "direct")
-
-
-def check_options(backend: str, time_limit_s: float, mip_rel_gap: float, threads: int, pyomo_max_vars: int) -> None:
-    """Validate the common options of the predictive policies (ValueError naming the option)."""
-    if backend not in BACKENDS:
-        raise ValueError(f"backend: {backend!r} is not one of {BACKENDS}")
-    if not time_limit_s > 0:
-        raise ValueError(f"time_limit_s: must be > 0, got {time_limit_s!r}")
-    if not 0 <= mip_rel_gap < 1:
-        raise ValueError(f"mip_rel_gap: must be in [0, 1), got {mip_rel_gap!r}")
-    if int(threads) < 1:
-        raise ValueError(f"threads: must be >= 1, got {threads!r}")
-    if int(pyomo_max_vars) < 0:
-        raise ValueError(f"pyomo_max_vars: must be >= 0, got {pyomo_max_vars!r}")
-
-
-def use_pyomo(backend: str, ctx: PlanningContext, pyomo_max_vars: int) -> bool:
-    """Pyomo path when asked, or on ``auto`` when the number of look variables is at most ``pyomo_max_vars``."""
-    if backend == "auto":
-        return int(ctx.allowed.sum()) <= pyomo_max_vars
-    return backend == "pyomo"
-
-
-def missing_looks(allocation: np.ndarray, ctx: PlanningContext) -> int:
-    """Total missing counted looks of a schedule."""
-    looks = allocation[:, :, : ctx.counted_steps()].sum(axis=(0, 2))
-    return int(np.maximum(ctx.n_min - looks, 0).sum())
+from policies.solver_options import check_options, use_pyomo
 
 
 @dataclass(frozen=True)
@@ -67,6 +41,7 @@ class PredictiveMaxPolicy:
     mip_rel_gap: float = 1e-6
     threads: int = 1
     pyomo_max_vars: int = 20_000
+    objective: ClassVar[Objective] = MAX_TRACE
 
     def __post_init__(self) -> None:
         check_options(self.backend, self.time_limit_s, self.mip_rel_gap, self.threads, self.pyomo_max_vars)
@@ -82,12 +57,11 @@ class PredictiveMaxPolicy:
             assign = assign_with_minimum_looks(data.c, data.allowed, data.counted, ctx.n_min)
             alloc = to_allocation(assign, ctx.shape)
             solve_s = time.perf_counter() - t0
-            objective = float(np.sum(ctx.c_projected[alloc]))
             return finish(
-                ctx, alloc, maxmin=False, bound=objective, mip_rel_gap=self.mip_rel_gap, timed_out=False,
+                ctx, alloc, objective=self.objective, bound=self.objective.value(alloc, ctx), mip_rel_gap=self.mip_rel_gap, timed_out=False,
                 backend="direct-assignment", t_start=t0, timings={"build_s": 0.0, "solve_s": solve_s},
             )
-        program = build_program(ctx, data, maxmin=False)
+        program = build_program(ctx, self.objective.linear_form(data))
         t1 = time.perf_counter()
         res = solve_program(program, time_limit_s=self.time_limit_s, mip_rel_gap=self.mip_rel_gap, threads=self.threads)
         alloc = None if res.x is None else allocation_from(program, res.x, ctx.shape)
@@ -95,7 +69,7 @@ class PredictiveMaxPolicy:
         if alloc is not None and np.isfinite(res.bound):
             bound = (-res.bound + program.penalty * missing_looks(alloc, ctx)) * data.scale
         return finish(
-            ctx, alloc, maxmin=False, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=res.time_limit_hit,
+            ctx, alloc, objective=self.objective, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=res.time_limit_hit,
             backend="direct-highs", t_start=t0, timings={"build_s": t1 - t0, "solve_s": res.solve_s},
         )
 
@@ -103,21 +77,22 @@ class PredictiveMaxPolicy:
         from policies.pyomo_model import build_model, solve
 
         relax = not slew
-        model = build_model(ctx, data, maxmin=False, relax=relax)
+        form = self.objective.linear_form(data)
+        model = build_model(ctx, data, form, relax=relax, name="predictive-max")
         t1 = time.perf_counter()
         res = solve(model, ctx.shape, time_limit_s=self.time_limit_s, mip_rel_gap=self.mip_rel_gap, threads=self.threads)
         if relax and res.allocation is not None and res.fractional > 1e-6:
             relax = False
-            model = build_model(ctx, data, maxmin=False, relax=False)
+            model = build_model(ctx, data, form, relax=False, name="predictive-max")
             left = max(self.time_limit_s - (time.perf_counter() - t0), 1e-3)
             res = solve(model, ctx.shape, time_limit_s=left, mip_rel_gap=self.mip_rel_gap, threads=self.threads)
         bound = np.inf
         if res.allocation is not None and relax and res.fractional <= 1e-6 and res.termination == "convergenceCriteriaSatisfied":
-            bound = float(np.sum(ctx.c_projected[res.allocation]))  # an LP solved to optimality
+            bound = self.objective.value(res.allocation, ctx)  # an LP solved to optimality
         elif res.allocation is not None and np.isfinite(res.bound):
             bound = (res.bound + float(model.penalty.value) * missing_looks(res.allocation, ctx)) * data.scale
         return finish(
-            ctx, res.allocation, maxmin=False, bound=bound, mip_rel_gap=self.mip_rel_gap,
+            ctx, res.allocation, objective=self.objective, bound=bound, mip_rel_gap=self.mip_rel_gap,
             timed_out=res.termination == "maxTimeLimit", backend="pyomo", t_start=t0,
             timings={"build_s": t1 - t0, "solve_s": res.solve_s},
         )

@@ -1,20 +1,20 @@
 """The predictive programs as Pyomo models: readable, and the place where a user adds constraints.
 
-``build_model(ctx, objective)`` builds a ConcreteModel in ordered steps (sets, parameters,
+``build_model(ctx, form)`` builds a ConcreteModel in ordered steps (sets, parameters,
 variables, one function per constraint family, objective); ``solve(model, ...)`` runs HiGHS through
 Pyomo's ``highs`` interface (highspy, no external binary) and returns a :class:`PyomoResult`. Users
 may add their own constraints on ``model.u[i, j, k]`` between the two calls.
 
-Model (scaled coefficients ``c = c_projected / model.scale``, see :mod:`policies.slots`):
+Model of an objective's :class:`~policies.objectives.LinearForm` (scaled units, see
+:mod:`policies.slots`; max-trace: ``w = c``; max-min: ``f = c``, ``b = prior``):
     sets      I observers, J targets, K steps, A allowed (i, j, k), S_cnt counted steps
     vars      u[i, j, k] in {0, 1} over A (or [0, 1] for the LP relaxation), s[j] in [0, n_min]
-              (missing looks), t free (max-min only)
+              (missing looks), t free (epigraph forms only)
     rows      one_look[i, k]: sum_j u[i, j, k] <= 1
               min_looks[j]:   sum_{i, k in S_cnt} u[i, j, k] + s[j] >= n_min
               slew[i, k, j]:  u[i, j, k] + sum_{j2 in conflict(i, k, j)} u[i, j2, k+1] <= 1
-              epigraph[j]:    t <= prior[j] + sum_{i, k} c[i, j, k] u[i, j, k]      (max-min)
-    objective max  sum c u - penalty * sum s      (max-trace)
-              max  t - penalty * sum s            (max-min)
+              epigraph[j]:    t <= b[j] + sum_{i, k} f[i, j, k] u[i, j, k]      (epigraph forms)
+    objective max  sum w u + t - penalty * sum s   (each term only when the form has it)
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ import pyomo.environ as pyo
 from pyomo.contrib.solver.common.factory import SolverFactory
 
 from policies.base import PlanningContext
-from policies.highs_direct import slack_penalty
+from policies.objectives import LinearForm
 from policies.slots import SlotData
 
 
@@ -40,23 +40,31 @@ def add_sets(model: pyo.ConcreteModel, ctx: PlanningContext) -> None:
     model.A = pyo.Set(dimen=3, initialize=list(zip(*(idx.tolist() for idx in np.nonzero(ctx.allowed)))), ordered=True)
 
 
-def add_parameters(model: pyo.ConcreteModel, ctx: PlanningContext, data: SlotData, maxmin: bool) -> None:
-    """Scaled coefficients c[i, j, k], priors, n_min, counted steps, slack penalty, scale."""
+def add_parameters(model: pyo.ConcreteModel, ctx: PlanningContext, data: SlotData, form: LinearForm) -> None:
+    """The form's weights w[i, j, k], floors f[i, j, k] and offsets b[j]; n_min, counted steps,
+    slack penalty, scale."""
     m, n, l_steps = ctx.shape
-    c = data.c.reshape(m, l_steps, n).transpose(0, 2, 1)
-    model.c = pyo.Param(model.A, initialize={a: float(c[a]) for a in model.A})
-    model.prior = pyo.Param(model.J, initialize={j: float(data.prior[j]) for j in range(n)})
+
+    def per_look(values: np.ndarray) -> pyo.Param:
+        c = values.reshape(m, l_steps, n).transpose(0, 2, 1)
+        return pyo.Param(model.A, initialize={a: float(c[a]) for a in model.A})
+
+    if form.weights is not None:
+        model.w = per_look(form.weights)
+    if form.epigraph:
+        model.f = per_look(form.floor)
+        model.b = pyo.Param(model.J, initialize={j: float(form.floor_offset[j]) for j in range(n)})
     model.n_min = pyo.Param(initialize=ctx.n_min)
     model.counted_steps = pyo.Param(initialize=ctx.counted_steps())
-    model.penalty = pyo.Param(initialize=slack_penalty(data, maxmin))
+    model.penalty = pyo.Param(initialize=form.penalty(ctx.shape))
     model.scale = pyo.Param(initialize=data.scale)
 
 
-def add_variables(model: pyo.ConcreteModel, ctx: PlanningContext, maxmin: bool, relax: bool) -> None:
-    """Looks u, slacks s and (max-min) the epigraph variable t."""
+def add_variables(model: pyo.ConcreteModel, ctx: PlanningContext, form: LinearForm, relax: bool) -> None:
+    """Looks u, slacks s and (epigraph forms) the variable t."""
     model.u = pyo.Var(model.A, domain=pyo.UnitInterval if relax else pyo.Binary)
     model.s = pyo.Var(model.J, domain=pyo.NonNegativeReals if relax else pyo.NonNegativeIntegers, bounds=(0, ctx.n_min))
-    if maxmin:
+    if form.epigraph:
         model.t = pyo.Var(domain=pyo.Reals)
 
 
@@ -102,34 +110,37 @@ def add_slew(model: pyo.ConcreteModel, ctx: PlanningContext) -> None:
 
 
 def add_epigraph(model: pyo.ConcreteModel) -> None:
-    """Max-min: t is below every target's information."""
+    """Epigraph forms: t is below every target's floor."""
     groups = _looks_by(model, lambda a: a[1])
     model.epigraph = pyo.Constraint(
-        model.J, rule=lambda mdl, j: mdl.t <= mdl.prior[j] + sum(mdl.c[a] * mdl.u[a] for a in groups.get(j, []))
+        model.J, rule=lambda mdl, j: mdl.t <= mdl.b[j] + sum(mdl.f[a] * mdl.u[a] for a in groups.get(j, []))
     )
 
 
-def add_objective(model: pyo.ConcreteModel, maxmin: bool) -> None:
+def add_objective(model: pyo.ConcreteModel) -> None:
     """Maximise the (scaled) objective minus the penalty of the missing looks."""
     missing = model.penalty * sum(model.s[j] for j in model.J)
-    if maxmin:
-        model.objective = pyo.Objective(expr=model.t - missing, sense=pyo.maximize)
-    else:
-        model.objective = pyo.Objective(expr=sum(model.c[a] * model.u[a] for a in model.A) - missing, sense=pyo.maximize)
+    terms = []
+    if hasattr(model, "w"):
+        terms.append(sum(model.w[a] * model.u[a] for a in model.A))
+    if hasattr(model, "t"):
+        terms.append(model.t)
+    expr = sum(terms[1:], terms[0]) - missing
+    model.objective = pyo.Objective(expr=expr, sense=pyo.maximize)
 
 
-def build_model(ctx: PlanningContext, data: SlotData, maxmin: bool, relax: bool = False) -> pyo.ConcreteModel:
-    """The ConcreteModel of the max-trace (``maxmin=False``) or max-min program of ``ctx``."""
-    model = pyo.ConcreteModel(name="predictive-maxmin" if maxmin else "predictive-max")
+def build_model(ctx: PlanningContext, data: SlotData, form: LinearForm, relax: bool = False, name: str = "predictive") -> pyo.ConcreteModel:
+    """The ConcreteModel of ``ctx`` maximising ``form`` (scaled as ``data``)."""
+    model = pyo.ConcreteModel(name=name)
     add_sets(model, ctx)
-    add_parameters(model, ctx, data, maxmin)
-    add_variables(model, ctx, maxmin, relax)
+    add_parameters(model, ctx, data, form)
+    add_variables(model, ctx, form, relax)
     add_one_look_per_slot(model)
     add_min_looks(model)
     add_slew(model, ctx)
-    if maxmin:
+    if form.epigraph:
         add_epigraph(model)
-    add_objective(model, maxmin)
+    add_objective(model)
     return model
 
 
@@ -227,10 +238,10 @@ def _hand_over_start(opt, model: pyo.ConcreteModel, start: np.ndarray) -> None:
     for j in model.J:
         values[var_map[id(model.s[j])]] = max(pyo.value(model.n_min) - looks[j], 0)
     if hasattr(model, "t"):
-        info = {j: pyo.value(model.prior[j]) for j in model.J}
+        info = {j: pyo.value(model.b[j]) for j in model.J}
         for a in model.A:
             if start[a]:
-                info[a[1]] += pyo.value(model.c[a])
+                info[a[1]] += pyo.value(model.f[a])
         values[var_map[id(model.t)]] = min(info.values())
     sol = highspy.HighsSolution()
     sol.col_value = list(values)

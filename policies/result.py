@@ -6,19 +6,13 @@ import time
 
 import numpy as np
 
-from policies.base import PlanningContext, Schedule, deficits, target_information
+from policies.base import PlanningContext, Schedule, deficits
 from policies.myopic import myopic_allocation
+from policies.objectives import Objective
 
 
 _ROUNDING = 1e-9
 """Relative gap that floating-point sums and solver tolerances alone can produce."""
-
-
-def objective_value(allocation: np.ndarray, ctx: PlanningContext, maxmin: bool) -> float:
-    """Max-trace: total projected trace of the looks; max-min: min over targets of prior + trace."""
-    if maxmin:
-        return float(target_information(allocation, ctx).min())
-    return float(np.sum(ctx.c_projected[allocation]))
 
 
 def relative_gap(objective: float, bound: float) -> float:
@@ -34,7 +28,7 @@ def finish(
     ctx: PlanningContext,
     allocation: np.ndarray | None,
     *,
-    maxmin: bool,
+    objective: Objective,
     bound: float,
     mip_rel_gap: float,
     timed_out: bool,
@@ -44,26 +38,26 @@ def finish(
 ) -> Schedule:
     """Schedule from an incumbent (or the myopic fallback when there is none).
 
-    ``bound`` is a certified upper bound of the objective (original units) among schedules with the
+    ``bound`` is a certified upper bound of ``objective`` (original units) among schedules with the
     fewest missing looks. Status: ``optimal`` when the gap is within ``mip_rel_gap``, else
     ``time_limit`` if ``timed_out``, else ``feasible``.
     """
     if allocation is None:
         alloc = myopic_allocation(ctx)
-        objective = objective_value(alloc, ctx, maxmin)
+        value = objective.value(alloc, ctx)
         return Schedule(
-            alloc, "fallback-myopic", objective, bound=bound if np.isfinite(bound) else None,
-            gap=relative_gap(objective, bound) if np.isfinite(bound) else None, relaxed=deficits(alloc, ctx),
+            alloc, "fallback-myopic", value, bound=bound if np.isfinite(bound) else None,
+            gap=relative_gap(value, bound) if np.isfinite(bound) else None, relaxed=deficits(alloc, ctx),
             wall_time_s=time.perf_counter() - t_start, backend=backend, timings=timings,
         )
-    objective = objective_value(allocation, ctx, maxmin)
-    gap = relative_gap(objective, bound)
-    bound = max(bound, objective)
+    value = objective.value(allocation, ctx)
+    gap = relative_gap(value, bound)
+    bound = max(bound, value)
     if gap <= mip_rel_gap + _ROUNDING:
         status = "optimal"
     else:
         status = "time_limit" if timed_out else "feasible"
     return Schedule(
-        allocation, status, objective, bound=bound, gap=gap, relaxed=deficits(allocation, ctx),
+        allocation, status, value, bound=bound, gap=gap, relaxed=deficits(allocation, ctx),
         wall_time_s=time.perf_counter() - t_start, backend=backend, timings=timings,
     )

@@ -18,6 +18,7 @@ from policies.base import (
 )
 from policies.highs_direct import allocation_from, build_program, solve_program
 from policies.myopic import myopic_allocation, repair_min_looks
+from policies.objectives import MAX_MIN, MAX_TRACE
 from policies.slots import slot_data
 from sim.errors import UserError
 
@@ -114,7 +115,7 @@ def test_max_trace_lp_relaxation_is_integral() -> None:
             kw["executed_steps"] = int(rng.integers(1, l_steps))
         ctx = _ctx(rng, m, n, l_steps, **kw)
         data = slot_data(ctx)
-        program = build_program(ctx, data, maxmin=False)
+        program = build_program(ctx, MAX_TRACE.linear_form(data))
         lp = solve_program(program, time_limit_s=10, mip_rel_gap=0.0, threads=1, relax=True)
         u = lp.x[: program.n_u]
         assert np.max(np.minimum(u, 1 - u)) < 1e-9
@@ -224,7 +225,7 @@ def test_direct_sparse_program_matches_assignment_with_slew_free_mip() -> None:
     rng = np.random.default_rng(13)
     ctx = _ctx(rng, 2, 5, 10, n_min=2, executed_steps=5)
     data = slot_data(ctx)
-    program = build_program(ctx, data, maxmin=False)
+    program = build_program(ctx, MAX_TRACE.linear_form(data))
     res = solve_program(program, time_limit_s=10, mip_rel_gap=0.0, threads=1)
     alloc = allocation_from(program, res.x, ctx.shape)
     exact = make_policy("predictive-max", backend="direct").plan(ctx)
@@ -320,7 +321,6 @@ def test_large_window_maxmin_bounds_are_certified(monkeypatch: pytest.MonkeyPatc
 
 def test_small_window_lp_path_bounds_are_certified() -> None:
     """The compact-LP path of small windows (no MIP): objective <= optimum <= bound; LP dual bounds valid."""
-    from policies.highs_direct import slack_penalty
     from policies.maxmin_lp import dual_bound
 
     rng = np.random.default_rng(29)
@@ -332,7 +332,7 @@ def test_small_window_lp_path_bounds_are_certified() -> None:
             assert sum(s.relaxed.values()) == miss
             assert s.objective <= best * (1 + 1e-12) and s.bound >= best * (1 - 1e-12)
             data = slot_data(ctx)
-            penalty = slack_penalty(data, maxmin=True)
+            penalty = MAX_MIN.linear_form(data).penalty(data.shape)
             n = ctx.shape[1]
             for lam in rng.dirichlet(np.ones(n), 10):  # any prices: h + penalty * missing bounds the minimum
                 mu = rng.exponential(1.0, n) * rng.choice([0.0, 1e-3, 1.0, 2 * penalty])
