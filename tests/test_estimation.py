@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from sim.kernels.constants import ARCSEC_RAD, km_to_lu, mps_to_vu, s_to_tu
-from sim.estimation import EifEstimator, EkfEstimator, make_estimator, nees
+from sim.estimation import EifEstimator, EkfEstimator, UpdateLog, make_estimator, nees
 from sim.kernels.process_noise import ProcessNoise
 from sim.kernels.measurement import jacobian, measure, noise_covariance
 from sim.orbits.catalog import load_catalog
@@ -35,20 +35,22 @@ def _scenario(steps: int = 40, dt: float = 0.02, seed: int = 0):
     return nominal, truth, meas
 
 
-def _run(kind: str, nominal, meas, noise: ProcessNoise | None = None):
-    est = make_estimator(kind, nominal, P0, 0.0, noise)
+def _run(kind: str, nominal, meas, noise: ProcessNoise | None = None) -> UpdateLog:
+    log = UpdateLog(make_estimator(kind, nominal, P0, 0.0, noise))
     for t, obs, z in meas:
-        est.predict(t)
-        est.update(z, obs, SIGMA, EXPOSURE)
-    return est
+        log.estimator.predict(t)
+        log.update(z, obs, SIGMA, EXPOSURE)
+    return log
 
 
 @pytest.mark.parametrize("noise", [None, ProcessNoise(1e-6)])
 def test_ekf_and_eif_posteriors_agree(noise):
     nominal, truth, meas = _scenario()
-    ekf, eif = _run("ekf", nominal, meas, noise), _run("eif", nominal, meas, noise)
+    ekf_log, eif_log = _run("ekf", nominal, meas, noise), _run("eif", nominal, meas, noise)
+    ekf, eif = ekf_log.estimator, eif_log.estimator
     assert isinstance(ekf, EkfEstimator) and isinstance(eif, EifEstimator)
-    for a, b in zip(ekf.history, eif.history):
+    assert len(ekf_log.records) == len(eif_log.records) == len(meas)
+    for a, b in zip(ekf_log.records, eif_log.records, strict=True):
         cov_rel = np.abs(a.posterior_covariance - b.posterior_covariance).max() / np.abs(a.posterior_covariance).max()
         assert cov_rel < 1e-8
         mean_rel = np.abs(a.posterior_mean - b.posterior_mean).max() / np.abs(a.posterior_mean).max()
@@ -71,7 +73,7 @@ def test_ekf_update_matches_textbook_kalman_update():
     est = EkfEstimator(nominal, P0, 0.0)
     est.predict(t)
     prior_x, prior_p = est.mean, est.covariance
-    rec = est.update(z, obs, SIGMA, EXPOSURE)
+    rec = UpdateLog(est).update(z, obs, SIGMA, EXPOSURE)
     h = jacobian(obs, prior_x)
     r = noise_covariance(SIGMA, EXPOSURE)
     s = h @ prior_p @ h.T + r

@@ -24,9 +24,9 @@ from sim.campaign.store import (
     FolderLock,
     commit_outcome,
     run_status,
-    write_atomic,
     write_index,
 )
+from sim.records.runfolder import write_text_atomic
 
 INDEX_EVERY_S = 1.0
 """Rewrite ``index.csv`` at most this often while running (and once at the end)."""
@@ -109,7 +109,7 @@ def run_campaign(campaign: Campaign, executor: str = "local", workers: int = 1,
                 errors[run.run_id] = str(failure.get("error"))
         manifest = {"name": campaign.name, "seed": campaign.seed, "runner": campaign.runner,
                     "runs": [run.run_id for run in campaign.runs], **campaign.source}
-        write_atomic(root / MANIFEST_FILE, json.dumps(manifest, indent=2, default=str) + "\n")
+        write_text_atomic(root / MANIFEST_FILE, json.dumps(manifest, indent=2, default=str) + "\n")
         todo = [run for run in campaign.runs if status[run.run_id] != "done"]
         skipped = len(campaign.runs) - len(todo)
         write_index(root, campaign.runs, status, wall, errors)

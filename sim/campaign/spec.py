@@ -41,7 +41,14 @@ from typing import Annotated, Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, Strict, field_validator
-from sim.config.loading import check_schema_path, dotted_paths, load_yaml_model, read_yaml, set_path
+
+from sim.config.loading import (
+    check_schema_path,
+    dotted_paths,
+    load_yaml_model,
+    read_yaml,
+    set_path,
+)
 from sim.errors import UserError
 
 RUN_CONFIG_FILE = "run-config.yaml"

@@ -20,8 +20,10 @@ from pathlib import Path
 from typing import TextIO
 
 import yaml
+
 from sim.campaign.spec import RUN_CONFIG_FILE, RunOutcome, RunSpec
 from sim.errors import UserError
+from sim.records.runfolder import write_text_atomic
 
 RUN_FILE = "run.json"
 SUMMARY_FILE = "summary.json"
@@ -83,13 +85,6 @@ def commit_outcome(root: Path, run: RunSpec, outcome: RunOutcome) -> str:
     return record["status"]
 
 
-def write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary sibling and a rename."""
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def write_index(root: Path, runs: Iterable[RunSpec], status: Mapping[str, str],
                 wall: Mapping[str, float], errors: Mapping[str, str]) -> None:
     """``index.csv``: one row per run with its status, wall time and error."""
@@ -101,7 +96,7 @@ def write_index(root: Path, runs: Iterable[RunSpec], status: Mapping[str, str],
         writer.writerow([run.run_id, run.policy, run.grid_label, run.seed_index, run.seed,
                          status[run.run_id], "" if wall_s is None else f"{wall_s:.3f}",
                          errors.get(run.run_id, "")])
-    write_atomic(root / INDEX_FILE, buf.getvalue())
+    write_text_atomic(root / INDEX_FILE, buf.getvalue())
 
 
 class FolderLock:

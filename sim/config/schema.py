@@ -161,7 +161,7 @@ class TargetOptics(_Section):
 
 
 class Visibility(_Section):
-    """Observation feasibility (issue 8); every constraint off (null / false) by default.
+    """Observation feasibility; every constraint off (null / false) by default.
 
     Converted once into :class:`sim.kernels.visibility.VisibilityModel` (:meth:`model`); with everything off
     the loop never calls the kernel and results equal those of a config without this section.

@@ -10,7 +10,8 @@ from typing import Literal
 
 import numpy as np
 
-from sim.estimation.base import Estimator, UpdateRecord, nees
+from sim.estimation.base import Estimator, nees
+from sim.estimation.diagnostics import UpdateLog, UpdateRecord
 from sim.estimation.eif import EifEstimator
 from sim.estimation.ekf import EkfEstimator
 from sim.kernels.process_noise import ProcessNoise
@@ -40,6 +41,7 @@ __all__ = [
     "EkfEstimator",
     "Estimator",
     "EstimatorKind",
+    "UpdateLog",
     "UpdateRecord",
     "make_estimator",
     "nees",

@@ -1,18 +1,16 @@
-"""Estimator protocol, update records and the numerical helpers shared by the EKF and the EIF.
+"""Estimator protocol and the numerical helpers shared by the EKF and the EIF.
 
 One estimator tracks one target: mean ``(6,)`` (LU, LU/TU) at ``time`` (TU) with covariance
 ``(6, 6)``. ``predict(t)`` moves it to a later time with the CR3BP flow (the mean propagated with its
 STM Phi(t, time)); ``update(z, observer_state, sigma_rad, exposure_tu)`` folds in one optical
-measurement ``z = [y, ydot]`` ``(6,)`` taken by an observer whose state is known. Every update
-returns and keeps an :class:`UpdateRecord` (prior, posterior, innovation), the material for NEES
-and NIS diagnostics.
+measurement ``z = [y, ydot]`` ``(6,)`` taken by an observer whose state is known. Filters keep no
+history: :class:`sim.estimation.diagnostics.UpdateLog` records updates from outside when asked.
 
 Process noise (:mod:`sim.kernels.process_noise`) enters each prediction as ``Q(dt)``.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -22,46 +20,6 @@ from sim.kernels.propagate import propagate_state
 
 Propagated = tuple[np.ndarray, np.ndarray]
 """A mean propagated to the prediction time and its STM Phi(t, estimator time): ``(6,)``, ``(6, 6)``."""
-
-
-@dataclass(frozen=True)
-class UpdateRecord:
-    """One measurement update of one estimator.
-
-    Attributes:
-        time: measurement time, TU.
-        prior_mean, posterior_mean: ``(6,)``.
-        prior_covariance, posterior_covariance: ``(6, 6)``.
-        innovation: z - h(prior mean) ``(6,)``.
-        innovation_covariance: S = H P^- H^T + R ``(6, 6)``.
-        nis: normalised innovation squared nu^T S^-1 nu (chi2 with 6 dof when consistent).
-    """
-
-    time: float
-    prior_mean: np.ndarray
-    prior_covariance: np.ndarray
-    posterior_mean: np.ndarray
-    posterior_covariance: np.ndarray
-    innovation: np.ndarray
-    innovation_covariance: np.ndarray
-    nis: float
-
-    @classmethod
-    def of(
-        cls, time: float, prior: tuple[np.ndarray, np.ndarray], posterior: tuple[np.ndarray, np.ndarray],
-        innovation: np.ndarray, innovation_covariance: np.ndarray,
-    ) -> UpdateRecord:
-        """A record from (mean, covariance) before and after the update; computes the NIS."""
-        return cls(
-            time=time,
-            prior_mean=prior[0],
-            prior_covariance=prior[1],
-            posterior_mean=posterior[0],
-            posterior_covariance=posterior[1],
-            innovation=innovation,
-            innovation_covariance=innovation_covariance,
-            nis=float(innovation @ np.linalg.solve(innovation_covariance, innovation)),
-        )
 
 
 @runtime_checkable
@@ -88,16 +46,11 @@ class Estimator(Protocol):
         """Current information matrix (inverse covariance) ``(6, 6)``."""
         ...
 
-    @property
-    def history(self) -> list[UpdateRecord]:
-        """Every update so far, in order."""
-        ...
-
     def predict(self, t: float, propagated: Propagated | None = None) -> None:
         """Move the estimate to time ``t`` >= ``time``; ``propagated`` reuses an integration already done."""
         ...
 
-    def update(self, z: np.ndarray, observer_state: np.ndarray, sigma_rad: float, exposure_tu: float) -> UpdateRecord:
+    def update(self, z: np.ndarray, observer_state: np.ndarray, sigma_rad: float, exposure_tu: float) -> None:
         """Fold in one measurement ``z`` ``(6,)`` of an observer at ``observer_state`` ``(6,)``."""
         ...
 

@@ -23,7 +23,6 @@ from scipy.linalg import cho_factor, cho_solve
 
 from sim.estimation.base import (
     Propagated,
-    UpdateRecord,
     check_time,
     inverse_spd,
     positive_definite,
@@ -56,7 +55,6 @@ class EifEstimator:
         self._info = inverse_spd(np.asarray(covariance, dtype=float).reshape(6, 6))
         self._time = float(time)
         self._noise = process_noise
-        self._history: list[UpdateRecord] = []
 
     @property
     def time(self) -> float:
@@ -74,10 +72,6 @@ class EifEstimator:
     def information(self) -> np.ndarray:
         return self._info.copy()
 
-    @property
-    def history(self) -> list[UpdateRecord]:
-        return self._history
-
     def predict(self, t: float, propagated: Propagated | None = None) -> None:
         """Propagate the mean to ``t`` and the information with the backward STM."""
         dt = check_time(self._time, t)
@@ -91,19 +85,14 @@ class EifEstimator:
         self._x = state
         self._time = float(t)
 
-    def update(self, z: np.ndarray, observer_state: np.ndarray, sigma_rad: float, exposure_tu: float) -> UpdateRecord:
+    def update(self, z: np.ndarray, observer_state: np.ndarray, sigma_rad: float, exposure_tu: float) -> None:
         """Additive information update with one measurement ``z`` ``(6,)``."""
         obs = np.asarray(observer_state, dtype=float).reshape(6)
         h = jacobian(obs, self._x)
         r = noise_covariance(sigma_rad, exposure_tu)
         nu = np.asarray(z, dtype=float).reshape(6) - measure(obs, self._x)
-        prior_mean, prior_cov = self.mean, self.covariance
         r_inv_nu = np.linalg.solve(r, nu)
         info_post = positive_definite(self._info + information_gain(obs, self._x, sigma_rad, exposure_tu))
         factor = cho_factor(info_post)
         self._x = self._x + cho_solve(factor, h.T @ r_inv_nu)
         self._info = info_post
-        s = h @ prior_cov @ h.T + r
-        record = UpdateRecord.of(self._time, (prior_mean, prior_cov), (self.mean, self.covariance), nu, s)
-        self._history.append(record)
-        return record

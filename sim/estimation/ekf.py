@@ -14,7 +14,6 @@ from filterpy.kalman import ExtendedKalmanFilter
 
 from sim.estimation.base import (
     Propagated,
-    UpdateRecord,
     check_time,
     inverse_spd,
     positive_definite,
@@ -52,7 +51,6 @@ class EkfEstimator:
         self._kf.P = np.asarray(covariance, dtype=float).reshape(6, 6).copy()
         self._time = float(time)
         self._noise = process_noise
-        self._history: list[UpdateRecord] = []
 
     @property
     def time(self) -> float:
@@ -70,10 +68,6 @@ class EkfEstimator:
     def information(self) -> np.ndarray:
         return inverse_spd(self._kf.P)
 
-    @property
-    def history(self) -> list[UpdateRecord]:
-        return self._history
-
     def predict(self, t: float, propagated: Propagated | None = None) -> None:
         """Propagate the mean to ``t`` and P^- = Phi P Phi^T + Q(t - time)."""
         dt = check_time(self._time, t)
@@ -88,11 +82,10 @@ class EkfEstimator:
         self._kf.P = positive_definite(self._kf.P)
         self._time = float(t)
 
-    def update(self, z: np.ndarray, observer_state: np.ndarray, sigma_rad: float, exposure_tu: float) -> UpdateRecord:
+    def update(self, z: np.ndarray, observer_state: np.ndarray, sigma_rad: float, exposure_tu: float) -> None:
         """Joseph-form EKF update with one measurement ``z`` ``(6,)``."""
         obs = np.asarray(observer_state, dtype=float).reshape(6)
         r = noise_covariance(sigma_rad, exposure_tu)
-        prior_mean, prior_cov = self.mean, self.covariance
         self._kf.update(
             np.asarray(z, dtype=float).reshape(6, 1),
             HJacobian=lambda x: jacobian(obs, x[:, 0]),
@@ -100,8 +93,3 @@ class EkfEstimator:
             R=r,
         )
         self._kf.P = positive_definite(self._kf.P)
-        nu = self._kf.y[:, 0].copy()
-        s = self._kf.S.copy()
-        record = UpdateRecord.of(self._time, (prior_mean, prior_cov), (self.mean, self.covariance), nu, s)
-        self._history.append(record)
-        return record

@@ -306,15 +306,12 @@ def window_information(
     # one integration per target on {t_k'} U {t_eval} (t_eval may coincide with a t_k')
     times, where = np.unique(np.append(t_meas, grid.evaluation_time), return_inverse=True)
     tgt_all, stm_all = propagate_many(tgt0, times, grid.t0, stm=True, backend=backend, mu=mu)
-    tgt_states = tgt_all[:, where[:-1]]
-    phi = backward_stm(stm_all[:, where[:-1]], stm_all[:, where[-1]])
-    obs_b, tgt_b = obs_states[:, None], tgt_states[None]
-    c_meas = information_trace(obs_b, tgt_b, sigma_rad, grid.exposure_tu)
+    tgt_states, stms, stm_eval = tgt_all[:, where[:-1]], stm_all[:, where[:-1]], stm_all[:, where[-1]]
+    c_meas = coefficient_tensor(obs_states, tgt_states, None, None, sigma_rad, grid.exposure_tu, at_measurement=True)
     if return_matrices:
-        gain = information_gain(obs_b, tgt_b, sigma_rad, grid.exposure_tu)
-        mats = np.swapaxes(phi, -1, -2)[None] @ gain @ phi[None]
-        c_proj = np.trace(mats, axis1=-2, axis2=-1)
+        c_proj, mats = coefficient_tensor(obs_states, tgt_states, stms, stm_eval, sigma_rad, grid.exposure_tu,
+                                          return_matrices=True)
     else:
-        mats = None
-        c_proj = _projected_traces(obs_states, tgt_states, left_cauchy_green(phi), sigma_rad, grid.exposure_tu)
+        c_proj, mats = coefficient_tensor(obs_states, tgt_states, stms, stm_eval, sigma_rad, grid.exposure_tu), None
+    phi = backward_stm(stms, stm_eval)
     return WindowInformation(grid, obs_states, tgt_states, phi, c_proj, c_meas, mats)

@@ -171,7 +171,7 @@ class World:
     def measurement(self, i: int, j: int, step: int, sigma_scale: float = 1.0) -> np.ndarray:
         """Measurement ``(6,)`` of observer index ``i`` on target index ``j`` at mission step ``step``:
         the true direction cosine and rate at t_k' plus noise from R = sigma^2 diag(I, 2/dt^2 I), with
-        sigma = ``sigma_scale`` times the observer's sigma (a faint target's noise growth, issue 8)."""
+        sigma = ``sigma_scale`` times the observer's sigma (a faint target's noise growth)."""
         z = measure(self.observer_states[i, step], self.truth_states[j, step])
         if not self.noise_on:
             return z

@@ -12,7 +12,7 @@ Definitions (physical units at this edge):
 
 Per-step quantities are evaluated at the measurement times t_k', after that step's updates.
 
-With a feasibility model (issue 8) the Fisher information uses each executed look's noise multiplier,
+With a feasibility model the Fisher information uses each executed look's noise multiplier,
 and :func:`visibility_step_rows` / :func:`visibility_pair_rows` / the summary's ``visibility`` section
 say why looks were impossible on the truth: per step, how many (observer, target) pairs each reason
 refused (reasons overlap, so the counts may sum to more than the refused pairs) and how many planned
@@ -80,21 +80,37 @@ def look_sigma(result: LoopResult, world: World, i_idx: np.ndarray, j_idx: np.nd
     return sigma
 
 
-def fisher_information(result: LoopResult, world: World) -> np.ndarray:
-    """Fisher information of the executed looks projected to the mission end along the truth ``(N, 6, 6)``."""
-    n = len(world.targets)
-    out = np.zeros((n, 6, 6))
+def executed_look_information(result: LoopResult, world: World) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each executed look's Fisher information projected to the mission end along the truth.
+
+    Returns target index ``(P,)``, step index ``(P,)`` and Phi(t_k', t_f)^T H^T R^-1 H Phi(t_k', t_f)
+    ``(P, 6, 6)`` for the P executed looks (in ``np.nonzero`` order of the allocation).
+    """
     i_idx, j_idx, k_idx = np.nonzero(result.allocation)
     if i_idx.size == 0:
-        return out
+        return j_idx, k_idx, np.zeros((0, 6, 6))
     phi = backward_stm(world.truth_stms[j_idx, k_idx][:, None], world.truth_end_stm[j_idx])[:, 0]
     gain = information_gain(
         world.observer_states[i_idx, k_idx], world.truth_states[j_idx, k_idx], look_sigma(result, world, i_idx, j_idx, k_idx),
         world.exposure_tu,
     )
-    projected = np.swapaxes(phi, -1, -2) @ gain @ phi
+    return j_idx, k_idx, np.swapaxes(phi, -1, -2) @ gain @ phi
+
+
+def fisher_information(result: LoopResult, world: World) -> np.ndarray:
+    """Fisher information of the executed looks projected to the mission end along the truth ``(N, 6, 6)``."""
+    out = np.zeros((len(world.targets), 6, 6))
+    j_idx, _, projected = executed_look_information(result, world)
     np.add.at(out, j_idx, projected)
     return out
+
+
+def cumulative_information_trace(result: LoopResult, world: World) -> np.ndarray:
+    """``(N, K')`` running sum over executed looks of tr(Phi^T H^T R^-1 H Phi), Phi = Phi(t_k', t_f), along the truth."""
+    per_step = np.zeros((len(world.targets), result.steps_done))
+    j_idx, k_idx, projected = executed_look_information(result, world)
+    np.add.at(per_step, (j_idx, k_idx), np.trace(projected, axis1=-2, axis2=-1))
+    return np.cumsum(per_step, axis=1)
 
 
 def step_rows(result: LoopResult, world: World, custody_threshold_km: float) -> list[dict[str, Any]]:

@@ -15,12 +15,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from sim.kernels.information import backward_stm
-from sim.kernels.measurement import information_gain
 from sim.orbits.catalog import Catalog, OrbitRecord
 from sim.kernels.propagate import propagate
 from sim.kernels.visibility import REASONS
 from sim.loop.world import Spacecraft, World
+from sim.records.metrics import cumulative_information_trace
 
 if TYPE_CHECKING:
     from sim.loop.result import LoopResult
@@ -162,24 +161,6 @@ def world_orbit_paths(world: World, catalog: Catalog, samples: int = 400) -> tup
         lp = _libration_point(craft.label)
         paths.append(OrbitPath(role, craft.id, craft.label, craft.family, lp, traj.states[:, :3].copy()))
     return tuple(paths)
-
-
-def cumulative_information_trace(result: LoopResult, world: World) -> np.ndarray:
-    """``(N, K')`` running sum over executed looks of tr(Phi^T H^T R^-1 H Phi), Phi = Phi(t_k', t_f), along the truth."""
-    n, k = len(world.targets), result.steps_done
-    per_step = np.zeros((n, k))
-    i_idx, j_idx, k_idx = np.nonzero(result.allocation)
-    if i_idx.size:
-        sigma = world.sigma_rad[i_idx]
-        if result.visibility is not None and result.visibility.sigma_scale is not None:
-            sigma = sigma * result.visibility.sigma_scale[i_idx, j_idx, k_idx]
-        phi = backward_stm(world.truth_stms[j_idx, k_idx][:, None], world.truth_end_stm[j_idx])[:, 0]
-        gain = information_gain(
-            world.observer_states[i_idx, k_idx], world.truth_states[j_idx, k_idx], sigma, world.exposure_tu,
-        )
-        traces = np.trace(np.swapaxes(phi, -1, -2) @ gain @ phi, axis1=-2, axis2=-1)
-        np.add.at(per_step, (j_idx, k_idx), traces)
-    return np.cumsum(per_step, axis=1)
 
 
 def trace_from_loop(world: World, result: LoopResult, policy: str, orbits: tuple[OrbitPath, ...]) -> RunTrace:
