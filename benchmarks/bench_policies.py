@@ -81,15 +81,15 @@ def bench_coefficients(
 
 def real_coefficients() -> np.ndarray:
     """``c_projected`` ``(3, 7, 100)`` of the paper-table window on the catalog orbits."""
-    import dataclasses
     from pathlib import Path
 
     import yaml
 
-    from sim.paper.table import PaperTableParameters, build_window
+    from sim.config.schema import PaperTableParameters
+    from sim.paper.table import build_window
 
     raw = yaml.safe_load((Path(__file__).resolve().parents[1] / "configs" / "paper-table.yaml").read_text())
-    names = {f.name for f in dataclasses.fields(PaperTableParameters)}
+    names = set(PaperTableParameters.model_fields)
     kw = {k: tuple(v) if isinstance(v, list) else v for k, v in raw.items() if k in names}
     return build_window(PaperTableParameters(**kw)).c_projected
 

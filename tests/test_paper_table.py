@@ -13,7 +13,8 @@ import pytest
 
 from sim.cli import main
 from sim.kernels.measurement import information_gain
-from sim.paper.table import METRICS, POLICIES, PaperTableParameters, build_window, target_matrices, trace_and_sigma_max
+from sim.config.schema import PaperTableParameters
+from sim.paper.table import METRICS, POLICIES, build_window, target_matrices, trace_and_sigma_max
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_CONFIG = ROOT / "configs" / "paper-table.yaml"

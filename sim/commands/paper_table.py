@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -39,44 +38,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def load_parameters(path: Path):
     """Read and validate a paper-table YAML file; UserError with one line naming file and field."""
-    from pydantic import BaseModel, ConfigDict, Field, field_validator
-
     from sim.config.loading import load_yaml_model
+    from sim.config.schema import PaperTableParameters
     from sim.errors import UserError
     from sim.orbits.catalog import load_catalog
-    from sim.paper.table import PaperTableParameters
 
-    class Schema(BaseModel):
-        model_config = ConfigDict(extra="forbid", frozen=True)
-
-        sigma_arcsec: float = Field(gt=0, description="angle noise 1-sigma, arcsec")
-        exposure_s: float = Field(gt=0, description="exposure dt, s")
-        buffer_s: float = Field(ge=0, description="steering buffer eps, s")
-        steps: int = Field(ge=1, description="decision steps L")
-        t0_tu: float = Field(default=0.0, description="window start, TU")
-        n_min: int = Field(default=2, ge=0, description="minimum looks per target")
-        observers: tuple[int, ...] = Field(default=(1, 2, 3), min_length=1, description="catalog observer ids")
-        targets: tuple[int, ...] = Field(default=(1, 2, 3, 4, 5, 6, 7), min_length=1, description="catalog target ids")
-        time_limit_s: float = Field(default=60.0, gt=0, description="solver time limit, s")
-        mip_rel_gap: float = Field(default=1e-4, ge=0, lt=1, description="relative MIP gap")
-        threads: int = Field(default=1, ge=1, description="HiGHS threads")
-
-        @field_validator("sigma_arcsec", "exposure_s", "buffer_s", "t0_tu", "time_limit_s", "mip_rel_gap")
-        @classmethod
-        def _finite(cls, v: float) -> float:
-            if not math.isfinite(v):
-                raise ValueError("must be a finite number")
-            return v
-
-    source = str(path)
-    cfg = load_yaml_model(path, Schema, "parameters (sigma_arcsec, exposure_s, buffer_s, steps, ...)")
+    params = load_yaml_model(path, PaperTableParameters, "parameters (sigma_arcsec, exposure_s, buffer_s, steps, ...)")
     catalog = load_catalog()
-    for role, ids, rows in (("observers", cfg.observers, catalog.observers), ("targets", cfg.targets, catalog.targets)):
+    for role, ids, rows in (("observers", params.observers, catalog.observers), ("targets", params.targets, catalog.targets)):
         valid = [r.id for r in rows]
         bad = [i for i in ids if i not in valid]
         if bad or len(set(ids)) != len(ids):
-            raise UserError(f"{source}: {role}: ids must be distinct catalog ids from {valid}, got {list(ids)}")
-    return PaperTableParameters(**cfg.model_dump())
+            raise UserError(f"{path}: {role}: ids must be distinct catalog ids from {valid}, got {list(ids)}")
+    return params
 
 
 def allocation_figure(result: Any, policy: str, path: Path) -> None:

@@ -29,7 +29,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from sim.kernels.constants import TU_S, days_to_tu
+from sim.kernels.constants import ARCSEC_RAD, TU_S, days_to_tu
 from sim.errors import UserError
 
 
@@ -253,6 +253,68 @@ class RunConfig(_Section):
     def step_s(self) -> float:
         """Decision-step length dt + eps, s."""
         return self.sensor.exposure_s + self.sensor.buffer_s
+
+
+class PaperTableParameters(_Section):
+    """The paper table's scenario and solver parameters (``configs/paper-table.yaml``), physical units;
+    the properties give the nondimensional values the kernels take.
+
+    Attributes:
+        sigma_arcsec: angle-noise 1-sigma, arcsec.
+        exposure_s: exposure dt, s.  buffer_s: steering buffer eps, s.
+        steps: decision steps L.  t0_tu: window start, TU.  n_min: minimum looks per target.
+        observers, targets: catalog ids.
+        time_limit_s, mip_rel_gap, threads: handed to the predictive policies.
+    """
+
+    sigma_arcsec: float = Field(gt=0, allow_inf_nan=False, description="Angle-noise 1-sigma, arcsec.")
+    exposure_s: float = Field(gt=0, allow_inf_nan=False, description="Exposure dt, s.")
+    buffer_s: float = Field(ge=0, allow_inf_nan=False, description="Steering buffer eps, s.")
+    steps: int = Field(ge=1, description="Decision steps L.")
+    t0_tu: float = Field(default=0.0, allow_inf_nan=False, description="Window start, TU.")
+    n_min: int = Field(default=2, ge=0, description="Minimum looks per target.")
+    observers: tuple[int, ...] = Field(default=(1, 2, 3), min_length=1, description="Catalog observer ids.")
+    targets: tuple[int, ...] = Field(default=(1, 2, 3, 4, 5, 6, 7), min_length=1, description="Catalog target ids.")
+    time_limit_s: float = Field(default=60.0, gt=0, allow_inf_nan=False, description="Solver time limit, s.")
+    mip_rel_gap: float = Field(default=1e-4, ge=0, lt=1, allow_inf_nan=False, description="Relative MIP gap.")
+    threads: int = Field(default=1, ge=1, description="HiGHS threads.")
+
+    @property
+    def sigma_rad(self) -> float:
+        """Angle noise, rad."""
+        return self.sigma_arcsec * ARCSEC_RAD
+
+    @property
+    def exposure_tu(self) -> float:
+        """Exposure, TU."""
+        return self.exposure_s / TU_S
+
+    @property
+    def buffer_tu(self) -> float:
+        """Buffer, TU."""
+        return self.buffer_s / TU_S
+
+    @property
+    def t_l_tu(self) -> float:
+        """Window end t_L = t0 + steps (dt + eps), TU."""
+        return self.t0_tu + self.steps * (self.exposure_tu + self.buffer_tu)
+
+    def to_json(self) -> dict[str, Any]:
+        """Parameters with the derived t_L (TU and days)."""
+        return {
+            "sigma_arcsec": self.sigma_arcsec,
+            "exposure_s": self.exposure_s,
+            "buffer_s": self.buffer_s,
+            "steps": self.steps,
+            "t0_tu": self.t0_tu,
+            "t_L_tu": self.t_l_tu,
+            "horizon_days": (self.t_l_tu - self.t0_tu) * TU_S / 86400.0,
+            "n_min": self.n_min,
+            "observers": list(self.observers),
+            "targets": list(self.targets),
+            "time_limit_s": self.time_limit_s,
+            "mip_rel_gap": self.mip_rel_gap,
+        }
 
 
 # ---------------------------------------------------------------- consistency within one config

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from policies.base import PlanningContext, Schedule, make_policy
-from sim.kernels.constants import ARCSEC_RAD, TU_S
+from sim.config.schema import PaperTableParameters
 from sim.kernels.information import WindowInformation, window_information
 from sim.orbits.catalog import Catalog, load_catalog
 
@@ -39,68 +39,6 @@ PAPER_TABLE: dict[str, dict[str, float]] = {
     "predictive-maxmin": {"sum_trace": 3.885e12, "min_trace": 4.416e11, "max_sigma_max": 1.004e12, "min_sigma_max": 1.036e8},
 }
 """The paper's printed table (its scenario parameters are not given)."""
-
-
-@dataclass(frozen=True)
-class PaperTableParameters:
-    """Scenario and solver parameters (physical units at this edge; see ``configs/paper-table.yaml``).
-
-    Attributes:
-        sigma_arcsec: angle-noise 1-sigma, arcsec.
-        exposure_s: exposure dt, s.  buffer_s: steering buffer eps, s.
-        steps: decision steps L.  t0_tu: window start, TU.  n_min: minimum looks per target.
-        observers, targets: catalog ids.
-        time_limit_s, mip_rel_gap, threads: handed to the predictive policies.
-    """
-
-    sigma_arcsec: float
-    exposure_s: float
-    buffer_s: float
-    steps: int
-    t0_tu: float = 0.0
-    n_min: int = 2
-    observers: tuple[int, ...] = (1, 2, 3)
-    targets: tuple[int, ...] = (1, 2, 3, 4, 5, 6, 7)
-    time_limit_s: float = 60.0
-    mip_rel_gap: float = 1e-4
-    threads: int = 1
-
-    @property
-    def sigma_rad(self) -> float:
-        """Angle noise, rad."""
-        return self.sigma_arcsec * ARCSEC_RAD
-
-    @property
-    def exposure_tu(self) -> float:
-        """Exposure, TU."""
-        return self.exposure_s / TU_S
-
-    @property
-    def buffer_tu(self) -> float:
-        """Buffer, TU."""
-        return self.buffer_s / TU_S
-
-    @property
-    def t_l_tu(self) -> float:
-        """Window end t_L = t0 + steps (dt + eps), TU."""
-        return self.t0_tu + self.steps * (self.exposure_tu + self.buffer_tu)
-
-    def to_json(self) -> dict[str, Any]:
-        """Parameters with the derived t_L (TU and days)."""
-        return {
-            "sigma_arcsec": self.sigma_arcsec,
-            "exposure_s": self.exposure_s,
-            "buffer_s": self.buffer_s,
-            "steps": self.steps,
-            "t0_tu": self.t0_tu,
-            "t_L_tu": self.t_l_tu,
-            "horizon_days": (self.t_l_tu - self.t0_tu) * TU_S / 86400.0,
-            "n_min": self.n_min,
-            "observers": list(self.observers),
-            "targets": list(self.targets),
-            "time_limit_s": self.time_limit_s,
-            "mip_rel_gap": self.mip_rel_gap,
-        }
 
 
 @dataclass(frozen=True)
