@@ -37,12 +37,19 @@ from sim.kernels.constants import (
     mps_to_vu,
     s_to_tu,
 )
+from sim.kernels.grid import mission_grid
 from sim.kernels.process_noise import ProcessNoise
 from sim.loop.closed_loop import ClosedLoop, LoopSettings, Planner, Recorder
-from sim.loop.feasibility import AllowEverything, FeasibilityModel, Realism, is_active, magnitude_offsets
+from sim.loop.feasibility import (
+    AllowEverything,
+    FeasibilityModel,
+    Realism,
+    is_active,
+    magnitude_offsets,
+)
 from sim.loop.filter_bank import FilterBank
 from sim.loop.result import LoopResult
-from sim.loop.world import Spacecraft, World, build_world, mission_grid
+from sim.loop.world import Spacecraft, World, build_world
 from sim.orbits.catalog import load_catalog
 from sim.records.metrics import summarize
 from sim.records.run_writer import write_run_folder

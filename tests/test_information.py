@@ -89,7 +89,7 @@ def test_decision_grid() -> None:
     grid = decision_grid(2.0, 4, 0.1, 0.05)
     np.testing.assert_allclose(grid.decision_times, [2.0, 2.15, 2.3, 2.45])
     np.testing.assert_allclose(grid.measurement_times, [2.05, 2.2, 2.35, 2.5])
-    assert grid.window_end == pytest.approx(2.6) and grid.evaluation_time == pytest.approx(2.6)
+    assert grid.end_time == pytest.approx(2.6) and grid.evaluation_time == pytest.approx(2.6)
     assert decision_grid(0.0, 3, 0.1, 0.0, evaluation_time=9.0).evaluation_time == 9.0
     for kwargs, field in (
         (dict(steps=0, exposure_tu=0.1, buffer_tu=0.0), "steps"),

@@ -10,7 +10,8 @@ from sim.kernels.process_noise import ProcessNoise
 from sim.kernels.measurement import measure
 from sim.orbits.catalog import load_catalog
 from sim.kernels.propagate import propagate
-from sim.loop.world import NOISE_CHUNK, NoiseSource, Spacecraft, build_world, initial_errors, mission_grid
+from sim.kernels.grid import mission_grid
+from sim.loop.world import NOISE_CHUNK, NoiseSource, Spacecraft, build_world, initial_errors
 
 P0 = np.diag([km_to_lu(10.0) ** 2] * 3 + [mps_to_vu(10.0) ** 2] * 3)
 DT, EPS = s_to_tu(300.0), s_to_tu(60.0)

@@ -22,6 +22,7 @@ from typing import Literal
 import numpy as np
 
 from sim.kernels.constants import MU
+from sim.kernels.grid import DecisionGrid, decision_grid
 from sim.kernels.measurement import (
     information_gain,
     information_trace,
@@ -34,51 +35,6 @@ StmMethod = Literal["symplectic", "solve"]
 _W = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
 SYMPLECTIC_FORM: np.ndarray = np.block([[2.0 * _W, np.eye(3)], [-np.eye(3), np.zeros((3, 3))]])
 """K ``(6, 6)`` with Phi^T K Phi = K for every CR3BP STM in rotating-frame (r, v) coordinates."""
-
-
-@dataclass(frozen=True)
-class DecisionGrid:
-    """Decision grid of one planning window (TU).
-
-    t_k = t0 + k (dt + eps), k = 0..L-1; exposure [t_k, t_k + dt]; measurement time t_k' = t_k + dt/2;
-    window end t_L = t0 + L (dt + eps); information is evaluated at ``evaluation_time`` (default t_L).
-    """
-
-    t0: float
-    steps: int
-    exposure_tu: float
-    buffer_tu: float
-    evaluation_time: float
-
-    @property
-    def decision_times(self) -> np.ndarray:
-        """t_k ``(L,)``."""
-        return self.t0 + np.arange(self.steps) * (self.exposure_tu + self.buffer_tu)
-
-    @property
-    def measurement_times(self) -> np.ndarray:
-        """t_k' = t_k + dt/2 ``(L,)``."""
-        return self.decision_times + 0.5 * self.exposure_tu
-
-    @property
-    def window_end(self) -> float:
-        """t_L = t0 + L (dt + eps)."""
-        return self.t0 + self.steps * (self.exposure_tu + self.buffer_tu)
-
-
-def decision_grid(
-    t0: float, steps: int, exposure_tu: float, buffer_tu: float, evaluation_time: float | None = None
-) -> DecisionGrid:
-    """Build a :class:`DecisionGrid`; ``evaluation_time`` defaults to the window end t_L."""
-    if int(steps) != steps or steps < 1:
-        raise ValueError(f"steps must be a positive integer, got {steps}")
-    if not exposure_tu > 0.0:
-        raise ValueError(f"exposure_tu must be positive (TU), got {exposure_tu}")
-    if not buffer_tu >= 0.0:
-        raise ValueError(f"buffer_tu must be non-negative (TU), got {buffer_tu}")
-    end = float(t0) + int(steps) * (float(exposure_tu) + float(buffer_tu))
-    t_eval = end if evaluation_time is None else float(evaluation_time)
-    return DecisionGrid(float(t0), int(steps), float(exposure_tu), float(buffer_tu), t_eval)
 
 
 def symplectic_inverse(stm: np.ndarray) -> np.ndarray:

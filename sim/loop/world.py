@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sim.kernels.grid import DecisionGrid
 from sim.kernels.measurement import measure
 from sim.kernels.process_noise import ProcessNoise
 from sim.kernels.propagate import propagate, propagate_state
@@ -39,55 +40,6 @@ NOISE_CHUNK: int = 256
 def keyed_rng(seed: int, *key: int) -> np.random.Generator:
     """A generator determined by ``(seed, *key)`` alone (numpy SeedSequence entropy)."""
     return np.random.default_rng(np.random.SeedSequence([int(seed), *map(int, key)]))
-
-
-@dataclass(frozen=True)
-class MissionGrid:
-    """Decision grid of the whole mission (TU).
-
-    Attributes:
-        t0: start time; exposure_tu: dt; buffer_tu: eps; steps: K.
-    """
-
-    t0: float
-    exposure_tu: float
-    buffer_tu: float
-    steps: int
-
-    @property
-    def step_tu(self) -> float:
-        """dt + eps, TU."""
-        return self.exposure_tu + self.buffer_tu
-
-    def decision_time(self, k: int | np.ndarray) -> float | np.ndarray:
-        """t_k = t0 + k (dt + eps)."""
-        return self.t0 + np.asarray(k) * self.step_tu
-
-    @property
-    def decision_times(self) -> np.ndarray:
-        """t_k ``(K,)``."""
-        return self.t0 + np.arange(self.steps) * self.step_tu
-
-    @property
-    def measurement_times(self) -> np.ndarray:
-        """t_k' = t_k + dt/2 ``(K,)``."""
-        return self.decision_times + 0.5 * self.exposure_tu
-
-    @property
-    def end_time(self) -> float:
-        """t_K, TU."""
-        return self.t0 + self.steps * self.step_tu
-
-
-def mission_grid(t0: float, exposure_tu: float, buffer_tu: float, duration_tu: float) -> MissionGrid:
-    """The grid of every whole step that fits in ``duration_tu``."""
-    step = exposure_tu + buffer_tu
-    if not exposure_tu > 0.0 or not buffer_tu >= 0.0:
-        raise ValueError(f"exposure must be > 0 and buffer >= 0 (TU), got {exposure_tu}, {buffer_tu}")
-    steps = int(np.floor(duration_tu / step * (1.0 + 1e-12)))
-    if steps < 1:
-        raise ValueError(f"duration {duration_tu} TU is shorter than one step ({step} TU)")
-    return MissionGrid(float(t0), float(exposure_tu), float(buffer_tu), steps)
 
 
 @dataclass
@@ -129,7 +81,7 @@ class World:
     """Truth and observers on the mission grid, with the measurement model.
 
     Attributes:
-        grid: the :class:`MissionGrid`.
+        grid: the :class:`DecisionGrid`.
         observers, targets: the spacecraft (targets' ``state`` is the nominal, i.e. the estimators' start).
         observer_states: ``(M, K, 6)`` at t_k'.
         truth_initial: ``(N, 6)`` true target states at t0 (nominal + initial error).
@@ -141,7 +93,7 @@ class World:
         seed: the seed of every draw.
     """
 
-    grid: MissionGrid
+    grid: DecisionGrid
     observers: tuple[Spacecraft, ...]
     targets: tuple[Spacecraft, ...]
     observer_states: np.ndarray
@@ -186,7 +138,7 @@ def initial_errors(seed: int, target_ids: tuple[int, ...], covariance: np.ndarra
 
 
 def _truth_with_process_noise(
-    state0: np.ndarray, grid: MissionGrid, noise: ProcessNoise, rng: np.random.Generator
+    state0: np.ndarray, grid: DecisionGrid, noise: ProcessNoise, rng: np.random.Generator
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Truth with a kick from Q(dt + eps) after each measurement time, integrated segment by segment."""
     times = np.append(grid.measurement_times, grid.end_time)
@@ -205,7 +157,7 @@ def _truth_with_process_noise(
 
 
 def build_world(
-    grid: MissionGrid,
+    grid: DecisionGrid,
     observers: tuple[Spacecraft, ...],
     targets: tuple[Spacecraft, ...],
     *,
