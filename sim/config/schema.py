@@ -64,7 +64,7 @@ def _orbit_refs(value: Any) -> Any:
     return value
 
 
-class Scenario(_Section):
+class ScenarioConfig(_Section):
     """Who observes whom, from when."""
 
     observers: list[OrbitRef] = Field(min_length=1, description="Observer spacecraft (known states).")
@@ -89,7 +89,7 @@ class ObserverSensor(_Section):
     sigma_arcsec: float = Field(gt=0, description="Angle noise 1-sigma of this observer, arcsec.")
 
 
-class Sensor(_Section):
+class SensorConfig(_Section):
     """Optical sensor shared by the observers (overrides per observer id)."""
 
     sigma_arcsec: float = Field(default=2.0, gt=0, description="Angle noise 1-sigma, arcsec.")
@@ -123,7 +123,7 @@ class ProcessNoiseConfig(_Section):
     accel_psd_m2_s3: float = Field(ge=0, description="Power spectral density per axis, m^2/s^3.")
 
 
-class Estimator(_Section):
+class EstimatorConfig(_Section):
     """Per-target estimator."""
 
     kind: Literal["ekf", "eif"] = Field(default="ekf", description="Filter: ekf (filterpy adapter) or eif.")
@@ -131,7 +131,7 @@ class Estimator(_Section):
     process_noise: ProcessNoiseConfig | None = Field(default=None, description="Off when absent.")
 
 
-class Planner(_Section):
+class PlannerConfig(_Section):
     """Receding-horizon planning."""
 
     policy: str = Field(default="predictive-maxmin", description="Policy id (see policies.base registry).")
@@ -145,7 +145,7 @@ class Planner(_Section):
     mip_rel_gap: float = Field(default=1e-3, ge=0, description="Relative MIP gap at which a solve stops.")
 
     @model_validator(mode="after")
-    def _execute_within_window(self) -> Planner:
+    def _execute_within_window(self) -> PlannerConfig:
         if self.execute_steps > self.window_steps:
             raise ValueError(
                 f"execute_steps ({self.execute_steps}) must be <= window_steps ({self.window_steps})"
@@ -160,7 +160,7 @@ class TargetOptics(_Section):
     albedo: float | None = Field(default=None, gt=0, le=1, description="Diffuse (Lambert) albedo.")
 
 
-class Visibility(_Section):
+class VisibilityConfig(_Section):
     """Observation feasibility; every constraint off (null / false) by default.
 
     Converted once into :class:`sim.kernels.visibility.VisibilityModel` (:meth:`model`); with everything off
@@ -214,7 +214,7 @@ class Visibility(_Section):
         return diameters, albedos
 
 
-class Run(_Section):
+class RunSettings(_Section):
     """Seed, duration, output."""
 
     seed: int = Field(default=0, ge=0, description="Seed of the truth and measurement-noise draws.")
@@ -228,7 +228,7 @@ class Run(_Section):
     figures: bool = Field(default=True, description="Write the PNG figures into the run folder.")
 
     @model_validator(mode="after")
-    def _one_duration(self) -> Run:
+    def _one_duration(self) -> RunSettings:
         if (self.duration_days is None) == (self.duration_tu is None):
             raise ValueError("give exactly one of duration_days or duration_tu")
         return self
@@ -242,12 +242,12 @@ class Run(_Section):
 class RunConfig(_Section):
     """A complete closed-loop run."""
 
-    scenario: Scenario
-    sensor: Sensor = Field(default_factory=Sensor)
-    estimator: Estimator = Field(default_factory=Estimator)
-    planner: Planner = Field(default_factory=Planner)
-    run: Run
-    visibility: Visibility = Field(default_factory=Visibility)
+    scenario: ScenarioConfig
+    sensor: SensorConfig = Field(default_factory=SensorConfig)
+    estimator: EstimatorConfig = Field(default_factory=EstimatorConfig)
+    planner: PlannerConfig = Field(default_factory=PlannerConfig)
+    run: RunSettings
+    visibility: VisibilityConfig = Field(default_factory=VisibilityConfig)
 
     @property
     def step_s(self) -> float:
