@@ -52,7 +52,7 @@ def fake_run(config: dict, seed: int, policy: str, out_dir: Path) -> dict:
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=True))
     timings = {"planning_s": 0.01 * factor, "total_s": 0.1, "omp_threads": os.environ.get("OMP_NUM_THREADS")}
     (out_dir / "timings.json").write_text(json.dumps(timings))
-    rows = ["step,time_tu,target,pos_sigma_km,pos_err_km"]
+    rows = ["step,time_days,target,pos_sigma_km,pos_err_km"]
     rows += [f"{k},{0.1 * k:.6f},{t},{float(sigma[k, j])!r},{float(0.5 * sigma[k, j])!r}"
              for k in range(STEPS) for j, t in enumerate(TARGETS)]
     (out_dir / "metrics.csv").write_text("\n".join(rows) + "\n")

@@ -109,15 +109,16 @@ def test_bad_baseline_or_folder_exits_2(tmp_path: Path, capsys: pytest.CaptureFi
     assert "no such campaign folder" in capsys.readouterr().err
 
 
-def test_worst_sigma_series_long_and_wide(tmp_path: Path) -> None:
-    long = tmp_path / "long"
-    long.mkdir()
-    (long / "metrics.csv").write_text("time_days,target,pos_sigma_km\n0,a,5\n0,b,7\n1,a,4\n1,b,2\n")
-    t, v, label = worst_sigma_series(long)
+def test_worst_sigma_series_reads_the_run_folders_metrics(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "metrics.csv").write_text("step,time_days,target,pos_sigma_km\n0,0,a,5\n0,0,b,7\n1,1,a,4\n1,1,b,2\n")
+    t, v, label = worst_sigma_series(run)
     assert t.tolist() == [0.0, 1.0] and v.tolist() == [7.0, 4.0] and label == "time [days]"
-    wide = tmp_path / "wide"
-    wide.mkdir()
-    (wide / "schedule.csv").write_text("time_tu,observer,target,information\n0,1,2,3.0\n")
-    (wide / "steps.csv").write_text("step,a.pos_sigma_km,b.pos_sigma_km\n0,1,3\n1,2,1\n")
-    t, v, label = worst_sigma_series(wide)
-    assert v.tolist() == [3.0, 2.0] and label == "step"
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "metrics.csv").write_text("step,t,target,sigma\n0,0,a,5\n")
+    assert worst_sigma_series(other) is None
+    assert worst_sigma_series(tmp_path / "missing") is None
+
+

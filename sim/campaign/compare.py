@@ -22,6 +22,11 @@ from pathlib import Path
 import numpy as np
 
 from sim.errors import UserError
+from sim.records.metrics import STEP_COLUMNS
+
+METRICS_FILE = "metrics.csv"
+TIME_COLUMN, TARGET_COLUMN, SIGMA_COLUMN = (STEP_COLUMNS[STEP_COLUMNS.index(name)] for name in ("time_days", "target", "pos_sigma_km"))
+"""The run folder's per-step columns the comparison reads (ValueError at import if the run folder drops one)."""
 
 
 @dataclass(frozen=True)
@@ -226,48 +231,30 @@ def _ci(s: Interval) -> str:
 
 # ----------------------------------------------------------------------------- per-step series
 
-TIME_COLUMNS = (("time_days", "time [days]"), ("t_days", "time [days]"), ("time_tu", "time [TU]"),
-                ("t_tu", "time [TU]"), ("time_s", "time [s]"), ("t_s", "time [s]"), ("time", "time"),
-                ("t", "time"), ("step", "step"))
-SIGMA_COLUMNS = ("pos_sigma_km", "sigma_pos_km", "pos_sigma_3d_km", "position_sigma_km")
-TARGET_COLUMNS = ("target", "target_id")
-
-
 def worst_sigma_series(folder: Path) -> tuple[np.ndarray, np.ndarray, str] | None:
-    """The worst target's position 1-sigma [km] per step of one run, from its per-step CSV.
+    """The worst target's position 1-sigma [km] per step of one run, from its ``metrics.csv``.
 
-    Looks for a CSV in ``folder`` with a time column, a position-sigma column and a target column
-    (long format), or one position-sigma column per target (wide: ``<target>.pos_sigma_km`` or
-    ``pos_sigma_km.<target>``). Returns (times (K,), worst sigma (K,), time label), or None.
+    Returns (times in days (K,), worst sigma (K,), time label), or None when the run has no such file
+    or the file lacks the run folder's columns (:data:`sim.records.metrics.STEP_COLUMNS`).
     """
-    for path in sorted(folder.glob("*.csv")):
-        with open(path, newline="") as fh:
-            reader = csv.DictReader(fh)
-            columns = reader.fieldnames or []
-            rows = list(reader)
-        time_col = next(((c, lab) for c, lab in TIME_COLUMNS if c in columns), None)
-        if time_col is None or not rows:
-            continue
-        sigma_col = next((c for c in SIGMA_COLUMNS if c in columns), None)
-        target_col = next((c for c in TARGET_COLUMNS if c in columns), None)
+    path = folder / METRICS_FILE
+    if not path.is_file():
+        return None
+    with open(path, newline="") as fh:
+        reader = csv.DictReader(fh)
+        if not {TIME_COLUMN, TARGET_COLUMN, SIGMA_COLUMN} <= set(reader.fieldnames or ()):
+            return None
         worst: dict[float, float] = {}
         try:
-            if sigma_col is not None and target_col is not None:
-                for row in rows:
-                    t, v = float(row[time_col[0]]), float(row[sigma_col])
-                    worst[t] = max(v, worst.get(t, -math.inf))
-            else:
-                wide = [c for c in columns if any(c.endswith("." + s) or c.startswith(s + ".")
-                                                  for s in SIGMA_COLUMNS)]
-                if not wide:
-                    continue
-                for row in rows:
-                    worst[float(row[time_col[0]])] = max(float(row[c]) for c in wide)
+            for row in reader:
+                t, v = float(row[TIME_COLUMN]), float(row[SIGMA_COLUMN])
+                worst[t] = max(v, worst.get(t, -math.inf))
         except (TypeError, ValueError):
-            continue
-        times = np.array(sorted(worst))
-        return times, np.array([worst[t] for t in times]), time_col[1]
-    return None
+            return None
+    if not worst:
+        return None
+    times = np.array(sorted(worst))
+    return times, np.array([worst[t] for t in times]), "time [days]"
 
 
 # ----------------------------------------------------------------------------- figures
