@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import re
+import time
 import subprocess
 from collections import Counter
 from pathlib import Path
@@ -105,8 +106,36 @@ def test_view_launches_the_shipped_viewer(tmp_path: Path, monkeypatch) -> None:
     monkeypatch.setattr(view_cmd, "has_display", lambda: True)
     monkeypatch.setattr(view_cmd.subprocess, "run", lambda cmd, check: calls.append(cmd))
     assert main(["view", str(tmp_path)]) == 0
-    assert calls == [[str(view_cmd.rerun_binary()), str(tmp_path / "recording.rrd")]]
+    assert calls == [[str(view_cmd.rerun_binary()), "--bind", "127.0.0.1", str(tmp_path / "recording.rrd")]]
     assert view_cmd.rerun_binary().is_file()
+    assert main(["view", str(tmp_path), "--bind", "0.0.0.0"]) == 0
+    assert calls[-1][1:3] == ["--bind", "0.0.0.0"]
+
+
+def test_the_viewer_server_listens_on_loopback_only(tmp_path: Path) -> None:
+    """The shipped rerun binary, started with the bind `cislunar view` passes, listens on 127.0.0.1 only."""
+    import socket
+
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    env = dict(os.environ, HOME=str(tmp_path))
+    proc = subprocess.Popen([str(view_cmd.rerun_binary()), "--bind", view_cmd.VIEWER_BIND, "--serve-grpc", "--port", str(port)],
+                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        listening: set[str] = set()
+        deadline = time.monotonic() + 60
+        while not listening and time.monotonic() < deadline:
+            time.sleep(0.2)
+            for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+                for line in Path(table).read_text().splitlines()[1:]:
+                    local, state = line.split()[1], line.split()[3]
+                    if state == "0A" and int(local.rsplit(":", 1)[1], 16) == port:
+                        listening.add(local.rsplit(":", 1)[0])
+        assert listening == {"0100007F"}  # 127.0.0.1, nothing on 0.0.0.0 or ::
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
 
 
 def test_view_missing_recording_is_one_line(tmp_path: Path, capsys) -> None:

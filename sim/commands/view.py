@@ -13,12 +13,17 @@ from pathlib import Path
 from sim.errors import UserError
 
 RECORDING_FILE: str = "recording.rrd"
+VIEWER_BIND: str = "127.0.0.1"
+"""Address the viewer's server listens on: loopback, so no other machine can reach it (rerun's own
+default is every interface); ``--bind`` opens it up on request."""
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add ``view``."""
     parser = subparsers.add_parser("view", help="open a run folder's recording.rrd in the rerun viewer")
     parser.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="a run folder written by `cislunar run`")
+    parser.add_argument("--bind", default=VIEWER_BIND, metavar="ADDR",
+                        help=f"address the viewer listens on (default {VIEWER_BIND}; 0.0.0.0 or :: for every interface)")
     parser.set_defaults(handler=view)
 
 
@@ -54,5 +59,5 @@ def view(args: argparse.Namespace) -> int:
         print("no display available (DISPLAY and WAYLAND_DISPLAY are unset); on a machine with a display run:")
         print(f"  rerun {shlex.quote(str(recording.resolve()))}")
         return 0
-    subprocess.run([str(rerun_binary()), str(recording)], check=False)
+    subprocess.run([str(rerun_binary()), "--bind", args.bind, str(recording)], check=False)
     return 0
