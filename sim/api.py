@@ -24,7 +24,10 @@ import numpy as np
 
 from policies.base import Policy, make_policy
 from sim.config import RunConfig, apply_overrides, config_from_dict, config_to_yaml, load_config, policy_options
-from sim.constants import ARCSEC_RAD, LU_KM, TU_S, VU_KMS, km_to_lu, mps_to_vu, s_to_tu
+from sim.constants import (
+    ARCSEC_RAD, EARTH_RADIUS_KM, LU_KM, MOON_RADIUS_KM, MU, TU_S, VU_KMS, km_to_lu, mps_to_vu, s_to_tu,
+)
+from sim.errors import UserError
 from sim.estimation import Estimator, ProcessNoise, make_estimator
 from sim.loop import LoopResult, LoopSettings, Recorder, run_loop
 from sim.metrics import (
@@ -41,12 +44,88 @@ from sim.metrics import (
     visibility_step_rows,
 )
 from sim.orbits.catalog import load_catalog
+from sim.propagate import PropagationError
 from sim.realism import Realism, is_active, magnitude_offsets
 from sim.runio import manifest, prepare_run_dir, write_csv_atomic, write_json_atomic, write_text_atomic
 from sim.visuals import write_run_visuals
 from sim.world import Spacecraft, World, build_world, mission_grid
 
-__all__ = ["RunResult", "Scenario", "build_scenario", "execute_run", "load_config", "run"]
+__all__ = ["RunResult", "Scenario", "build_scenario", "check_config", "execute_run", "load_config", "run"]
+
+# ---------------------------------------------------------------- scenario sanity (before any integration)
+
+MIN_EXPOSURE_S: float = 1.0
+"""Shortest exposure dt, s. The rate noise is sigma sqrt(2)/dt, so R's condition number is 2/dt^2 (dt in
+TU): 2.9e11 at 1 s, beyond double precision's reach (~1e16 with the filters' products) below ~1 ms,
+where a run "completes" with singular innovation covariances and errors of 1e14 km."""
+MAX_START_TU: float = 100.0
+"""Latest |scenario.start_tu|, TU (~1.2 years): catalog states are integrated from t = 0 to the start,
+and the unstable libration orbits leave their periodic solution long before that."""
+MAX_MISSION_STEPS: int = 200_000
+"""Most decision steps in one mission (duration / (exposure_s + buffer_s)): the truth keeps a (6, 6)
+STM per target and step (288 bytes), so 7 targets x 200000 steps hold 400 MB."""
+ESCAPE_RADIUS_KM: float = 1.5e6
+"""Farthest distance from the Earth-Moon barycentre, km (~the Earth's Hill radius): beyond it the
+Sun dominates and the CR3BP is no model of the motion."""
+
+
+def check_config(config: RunConfig) -> None:
+    """Scenario sanity that needs no integration: one UserError line naming the field, else nothing.
+
+    Exposure above :data:`MIN_EXPOSURE_S`, start time within :data:`MAX_START_TU`, at most
+    :data:`MAX_MISSION_STEPS` steps, explicit states outside the Earth and the Moon and within
+    :data:`ESCAPE_RADIUS_KM`.
+    """
+    sensor = config.sensor
+    if sensor.exposure_s < MIN_EXPOSURE_S:
+        raise UserError(
+            f"sensor.exposure_s: {sensor.exposure_s:g} s is below the {MIN_EXPOSURE_S:g} s minimum (the angle-rate "
+            f"noise sigma*sqrt(2)/dt makes the measurement covariance singular); give at least {MIN_EXPOSURE_S:g}"
+        )
+    if abs(config.scenario.start_tu) > MAX_START_TU:
+        raise UserError(
+            f"scenario.start_tu: {config.scenario.start_tu:g} TU is outside [-{MAX_START_TU:g}, {MAX_START_TU:g}] "
+            "(catalog orbits are integrated from t = 0 to the start); give a start within it"
+        )
+    steps = config.run.duration * TU_S / config.step_s
+    if steps > MAX_MISSION_STEPS:
+        which = "duration_tu" if config.run.duration_tu is not None else "duration_days"
+        raise UserError(
+            f"run.{which}: the mission has {steps:.4g} decision steps (duration / (exposure_s + buffer_s)), more than "
+            f"the {MAX_MISSION_STEPS} that fit in memory; shorten it or lengthen the step"
+        )
+    for role, refs in (("observers", config.scenario.observers), ("targets", config.scenario.targets)):
+        for idx, ref in enumerate(refs):
+            if ref.state is not None:
+                problem = _placement_problem(np.asarray(ref.state, dtype=float)[None, :3])
+                if problem:
+                    raise UserError(f"scenario.{role}[{idx}].state: {problem}; give a state in cislunar space")
+
+
+def _placement_problem(positions: np.ndarray) -> str | None:
+    """What is impossible about positions ``(..., 3)`` (LU, rotating frame), or None."""
+    r = np.asarray(positions, dtype=float)
+    for body, centre, radius_km in (("the Earth", -MU, EARTH_RADIUS_KM), ("the Moon", 1.0 - MU, MOON_RADIUS_KM)):
+        dist_km = float(np.min(np.linalg.norm(r - np.array([centre, 0.0, 0.0]), axis=-1))) * LU_KM
+        if dist_km <= radius_km:
+            return f"{dist_km:.6g} km from the centre of {body}, inside it (radius {radius_km:g} km)"
+    far_km = float(np.max(np.linalg.norm(r, axis=-1))) * LU_KM
+    if far_km > ESCAPE_RADIUS_KM:
+        return f"{far_km:.6g} km from the Earth-Moon barycentre, beyond the {ESCAPE_RADIUS_KM:g} km the CR3BP models"
+    return None
+
+
+def check_world(world: World) -> None:
+    """No observer or true target inside a body or beyond :data:`ESCAPE_RADIUS_KM` at any mission step."""
+    for role, craft, states in (("observers", world.observers, world.observer_states),
+                                ("targets", world.targets, world.truth_states)):
+        for idx, (sc, traj) in enumerate(zip(craft, states, strict=True)):
+            problem = _placement_problem(traj[:, :3])
+            if problem:
+                raise UserError(
+                    f"scenario.{role}[{idx}] (id {sc.id}): its {'true ' if role == 'targets' else ''}trajectory comes "
+                    f"{problem} within the mission; choose another orbit or a shorter mission"
+                )
 
 
 @dataclass(frozen=True)
@@ -116,7 +195,11 @@ def _spacecraft(config: RunConfig, role: str) -> tuple[Spacecraft, ...]:
 
 
 def build_scenario(config: RunConfig) -> Scenario:
-    """Convert the config to nondimensional units and integrate the world (observers, truth)."""
+    """Convert the config to nondimensional units and integrate the world (observers, truth).
+
+    Impossible scenarios (:func:`check_config`, :func:`check_world`) raise one-line UserErrors.
+    """
+    check_config(config)
     tic = time.perf_counter()
     sensor = config.sensor
     grid = mission_grid(config.scenario.start_tu, s_to_tu(sensor.exposure_s), s_to_tu(sensor.buffer_s), config.run.duration)
@@ -129,10 +212,17 @@ def build_scenario(config: RunConfig) -> Scenario:
     pn = config.estimator.process_noise
     # PSD m^2/s^3 -> LU^2/TU^3
     noise = None if pn is None else ProcessNoise(pn.accel_psd_m2_s3 * TU_S**3 / (LU_KM * 1000.0) ** 2)
-    world = build_world(
-        grid, observers, targets, sigma_rad=sigma, initial_covariance=p0, seed=config.run.seed,
-        noise_on=sensor.noise, process_noise=noise, initial_error=config.estimator.initial.draw_error,
-    )
+    try:
+        world = build_world(
+            grid, observers, targets, sigma_rad=sigma, initial_covariance=p0, seed=config.run.seed,
+            noise_on=sensor.noise, process_noise=noise, initial_error=config.estimator.initial.draw_error,
+        )
+    except PropagationError as exc:
+        raise UserError(
+            f"scenario: a trajectory cannot be integrated over the mission ({exc}); a spacecraft (or a target's "
+            "true start, nominal + the drawn initial error) meets the Earth or the Moon"
+        ) from None
+    check_world(world)
     settings = LoopSettings(
         window_steps=config.planner.window_steps,
         execute_steps=config.planner.execute_steps,

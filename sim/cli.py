@@ -3,13 +3,16 @@
 Each command module exposes ``register(subparsers)``, which adds its parser and sets
 ``handler`` (a function of the parsed arguments returning an exit status). Heavy imports
 happen inside the handlers, so ``cislunar --help`` stays fast. A :class:`UserError`
-becomes one line on stderr and exit status 2, never a traceback.
+becomes one line on stderr and exit status 2, never a traceback; so does any OSError (a full disk, a
+read-only or missing folder), named by its path and reason. SIGTERM is handled like Ctrl-C (SIGINT):
+the command stops at its next safe point, says so and exits 130.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
 from importlib import metadata
 
@@ -37,18 +40,36 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _terminate(signum: int, frame: object) -> None:
+    """SIGTERM takes Ctrl-C's path: every command already stops cleanly on KeyboardInterrupt."""
+    raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
+def os_error_line(exc: OSError) -> str:
+    """``PATH: reason`` of an OSError (both paths of a failed rename)."""
+    reason = exc.strerror or str(exc)
+    paths = [str(p) for p in (exc.filename, exc.filename2) if p is not None]
+    return f"{' -> '.join(paths)}: {reason}" if paths else reason
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         return int(args.handler(args) or 0)
     except UserError as exc:
         print(f"cislunar: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:
+        print(f"cislunar: error: {os_error_line(exc)}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("cislunar: interrupted", file=sys.stderr)
         return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

@@ -28,6 +28,8 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--force", action="store_true", help="write into a non-empty existing folder")
     parser.add_argument("--no-recording", action="store_true", help="skip recording.rrd (overrides run.recording)")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures (overrides run.figures)")
+    parser.add_argument("--check", action="store_true",
+                        help="only validate the config and the scenario's sanity (no integration, nothing written)")
     parser.set_defaults(handler=handle)
 
 
@@ -84,7 +86,8 @@ def _table(summary: dict[str, Any], labels: dict[str, str]) -> str:
 
 def handle(args: argparse.Namespace) -> int:
     """Load, run, write; Ctrl-C writes what was completed and says where."""
-    from sim.api import build_scenario, run, write_header, write_run_files
+    from sim.api import build_scenario, check_config, run, write_header, write_run_files
+    from sim.constants import TU_S
     from sim.config import load_config
     from sim.loop import window_count
     from sim.runio import prepare_run_dir
@@ -99,6 +102,12 @@ def handle(args: argparse.Namespace) -> int:
     if args.no_figures:
         overrides["run.figures"] = False
     config = load_config(args.config, overrides=overrides)
+    if args.check:
+        check_config(config)
+        steps = int(config.run.duration * TU_S / config.step_s)
+        print(f"{args.config}: ok ({len(config.scenario.observers)} observers, {len(config.scenario.targets)} targets, "
+              f"{steps} steps of {config.step_s:g} s, policy {config.planner.policy})")
+        return 0
     out = Path(args.out) if args.out else (
         Path(config.run.output_dir) / f"{Path(args.config).stem}-{config.planner.policy}-s{config.run.seed}"
     )
