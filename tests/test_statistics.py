@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sim.statistics import Domain, mean_interval, paired_difference, paired_ratio, wilson
+from sim.campaign.statistics import Domain, mean_interval, paired_difference, paired_ratio, wilson
 
 positive = st.floats(min_value=1e-6, max_value=1e9, allow_nan=False, allow_infinity=False)
 fraction = st.floats(min_value=0.0, max_value=1.0, allow_nan=False)

@@ -48,7 +48,7 @@ class _Progress:
     def window(self, record: Any, world: Any) -> None:
         import numpy as np
 
-        from sim.constants import LU_KM, tu_to_days
+        from sim.kernels.constants import LU_KM, tu_to_days
 
         done = record.index + 1
         filled = int(30 * done / self.total)
@@ -86,11 +86,12 @@ def _table(summary: dict[str, Any], labels: dict[str, str]) -> str:
 
 def handle(args: argparse.Namespace) -> int:
     """Load, run, write; Ctrl-C writes what was completed and says where."""
-    from sim.api import build_scenario, check_config, run, write_header, write_run_files
-    from sim.constants import TU_S
-    from sim.config import load_config
-    from sim.loop import window_count
-    from sim.runio import prepare_run_dir
+    from sim.api import build_scenario, check_config, run
+    from sim.config.schema import load_config
+    from sim.kernels.constants import TU_S
+    from sim.loop.closed_loop import window_count
+    from sim.records.run_writer import write_header
+    from sim.records.runfolder import prepare_run_dir
 
     overrides: dict[str, Any] = {}
     if args.seed is not None:
@@ -124,7 +125,7 @@ def handle(args: argparse.Namespace) -> int:
         if progress is not None:
             progress.close()
             progress = None
-        write_run_files(out, result, str(args.config))
+        result.write(out, force=True, config_source=str(args.config))
     except KeyboardInterrupt:
         if progress is not None:
             progress.close()
