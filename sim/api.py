@@ -73,13 +73,20 @@ ESCAPE_RADIUS_KM: float = 1.5e6
 Sun dominates and the CR3BP is no model of the motion."""
 
 
-def check_config(config: RunConfig) -> None:
+def check_config(config: RunConfig, source: str | None = None) -> None:
     """Scenario sanity that needs no integration: one UserError line naming the field, else nothing.
 
     Exposure above :data:`MIN_EXPOSURE_S`, start time within :data:`MAX_START_TU`, at most
     :data:`MAX_MISSION_STEPS` steps, explicit states outside the Earth and the Moon and within
-    :data:`ESCAPE_RADIUS_KM`.
+    :data:`ESCAPE_RADIUS_KM`. ``source`` (the config file) prefixes the message.
     """
+    try:
+        _check_config(config)
+    except UserError as exc:
+        raise UserError(f"{source}: {exc}" if source else str(exc)) from None
+
+
+def _check_config(config: RunConfig) -> None:
     sensor = config.sensor
     if sensor.exposure_s < MIN_EXPOSURE_S:
         raise UserError(

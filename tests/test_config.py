@@ -61,7 +61,7 @@ def test_explicit_orbit_and_per_observer_override(tmp_path):
     [
         (lambda d: d["sensor"].update(colour="red"), "sensor.colour", "valid keys here: sigma_arcsec"),
         (lambda d: d.update(extra={}), "extra", "valid keys here: scenario, sensor"),
-        (lambda d: d["sensor"].update(sigma_arcsec=-1.0), "sensor.sigma_arcsec", "greater than 0"),
+        (lambda d: d["sensor"].update(sigma_arcsec=-1.0), "sensor.sigma_arcsec", "greater than or equal to 0.001"),
         (lambda d: d["scenario"]["targets"].append(42), "scenario.targets[2].id", "valid catalog ids: 1, 2, 3"),
         (lambda d: d["scenario"]["observers"].append(9), "scenario.observers[2].id", "valid catalog ids: 1, 2, 3"),
         (lambda d: d["planner"].update(policy="greedy-ish"), "planner.policy", "valid: myopic, predictive-max"),

@@ -85,7 +85,7 @@ def test_same_seed_same_files_other_seed_differs_and_non_empty_folder_needs_forc
     ("edit", "expect"),
     [
         (lambda d: d["sensor"].update(gain=3), "sensor.gain: unknown key 'gain'; valid keys here:"),
-        (lambda d: d["sensor"].update(sigma_arcsec=-2.0), "sensor.sigma_arcsec: Input should be greater than 0"),
+        (lambda d: d["sensor"].update(sigma_arcsec=-2.0), "sensor.sigma_arcsec: Input should be greater than or equal to 0.001"),
         (lambda d: d["scenario"].update(targets=[2, 11]), "scenario.targets[1].id: unknown target id 11; valid catalog ids"),
         (lambda d: d["planner"].update(policy="oracle"), "planner.policy: unknown policy id 'oracle'; valid: myopic"),
         (lambda d: d["run"].update(duration_days=0.01), "run.duration_days: the mission"),

@@ -103,8 +103,8 @@ def handle(args: argparse.Namespace) -> int:
     if args.no_figures:
         overrides["run.figures"] = False
     config = load_config(args.config, overrides=overrides)
+    check_config(config, str(args.config))
     if args.check:
-        check_config(config)
         steps = int(config.run.duration * TU_S / config.step_s)
         print(f"{args.config}: ok ({len(config.scenario.observers)} observers, {len(config.scenario.targets)} targets, "
               f"{steps} steps of {config.step_s:g} s, policy {config.planner.policy})")

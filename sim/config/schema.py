@@ -19,14 +19,17 @@ A run config has six sections (physical units, converted to nondimensional once,
   eclipse, range, target brightness, slewing; see :mod:`sim.kernels.visibility`), every constraint off by
   default; per-target ``diameter_m`` / ``albedo`` overrides by target id.
 
-Unknown keys are errors. Every error raised here is a :class:`~sim.errors.UserError` whose message
-is one line: ``FILE: FIELD: what is wrong; what is valid``.
+Unknown keys are errors. Every float must be finite (``.inf`` and ``.nan`` are refused everywhere)
+and lie in the physical range declared with its field below (e.g. ``sigma_arcsec`` in [0.001,
+3600]); scenario sanity that needs the whole config (exposure, start time, states inside a body)
+is checked in :mod:`sim.api`. Every error raised here is a :class:`~sim.errors.UserError` whose
+message is one line: ``FILE: FIELD: what is wrong; what is valid``.
 """
 
 from __future__ import annotations
 
 import copy
-import math
+import difflib
 import types
 import typing
 from pathlib import Path
@@ -38,15 +41,37 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from sim.kernels.constants import TU_S, days_to_tu
 from sim.errors import UserError
 
+# ---------------------------------------------------------------- physical ranges (each declared once)
+
+SigmaArcsec = Annotated[float, Field(ge=1e-3, le=3600.0)]
+"""Angle noise 1-sigma, arcsec: a milliarcsecond (the best astrometry) to a degree."""
+POS_SIGMA_KM_RANGE: tuple[float, float] = (1e-6, 1e5)
+"""Initial position 1-sigma per axis, km: a millimetre to a quarter of the Earth-Moon distance."""
+VEL_SIGMA_MPS_RANGE: tuple[float, float] = (1e-6, 1e4)
+"""Initial velocity 1-sigma per axis, m/s: a micrometre per second to 10 km/s."""
+MAX_DURATION_DAYS: float = 3650.0
+"""Longest mission, days (ten years)."""
+DiameterM = Annotated[float, Field(gt=0, le=1e4)]
+"""Target diameter (diffuse sphere), m: up to 10 km."""
+Albedo = Annotated[float, Field(gt=0, le=1)]
+"""Diffuse (Lambert) albedo."""
+Magnitude = Annotated[float, Field(ge=-30.0, le=40.0)]
+"""Apparent visual magnitude: brighter than the Sun (-26.7) to fainter than any telescope's limit."""
+Seconds = Annotated[float, Field(ge=0, le=86400.0)]
+"""A duration of at most one day, s."""
+Steps = Annotated[int, Field(ge=1, le=100_000)]
+"""A count of decision steps."""
+
 
 class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # allow_inf_nan=False: one rule for every float of every section (lists and nested models included).
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class OrbitRef(_Section):
     """One spacecraft: a catalog id alone, or an explicit start state with its family."""
 
-    id: int = Field(description="Catalog id (as in the paper's tables) or, with `state`, a free identifier.")
+    id: int = Field(ge=0, le=2**31 - 1, description="Catalog id (as in the paper's tables) or, with `state`, a free identifier.")
     state: Annotated[list[float], Field(min_length=6, max_length=6)] | None = Field(
         default=None, description="Explicit state at the start time, nondimensional (LU, LU/TU)."
     )
@@ -59,8 +84,6 @@ class OrbitRef(_Section):
             raise ValueError("an explicit `state` needs a `family` label (e.g. halo, dro, dragonfly)")
         if self.state is None and self.family is not None:
             raise ValueError("`family` is only for explicit orbits given with `state`; catalog orbits carry their own")
-        if self.state is not None and not all(math.isfinite(v) for v in self.state):
-            raise ValueError("`state` must be six finite numbers")
         return self
 
 
@@ -75,7 +98,9 @@ class Scenario(_Section):
 
     observers: list[OrbitRef] = Field(min_length=1, description="Observer spacecraft (known states).")
     targets: list[OrbitRef] = Field(min_length=1, description="Target spacecraft (estimated).")
-    start_tu: float = Field(default=0.0, description="Scenario start time t0, TU (orbit phases refer to t = 0).")
+    start_tu: float = Field(
+        default=0.0, description="Scenario start time t0, TU (orbit phases refer to t = 0; bounded in sim.api)."
+    )
 
     _refs = field_validator("observers", "targets", mode="before")(_orbit_refs)
 
@@ -92,16 +117,16 @@ class Scenario(_Section):
 class ObserverSensor(_Section):
     """Per-observer sensor override."""
 
-    sigma_arcsec: float = Field(gt=0, description="Angle noise 1-sigma of this observer, arcsec.")
+    sigma_arcsec: SigmaArcsec = Field(description="Angle noise 1-sigma of this observer, arcsec.")
 
 
 class Sensor(_Section):
     """Optical sensor shared by the observers (overrides per observer id)."""
 
-    sigma_arcsec: float = Field(default=2.0, gt=0, description="Angle noise 1-sigma, arcsec.")
-    exposure_s: float = Field(default=300.0, gt=0, description="Exposure time dt, s.")
-    buffer_s: float = Field(default=60.0, ge=0, description="Steering buffer eps between exposures, s.")
-    n_min: int = Field(default=2, ge=0, description="Minimum looks per target in each window's executed steps.")
+    sigma_arcsec: SigmaArcsec = Field(default=2.0, description="Angle noise 1-sigma, arcsec.")
+    exposure_s: Seconds = Field(default=300.0, gt=0, description="Exposure time dt, s (at least sim.api.MIN_EXPOSURE_S).")
+    buffer_s: Seconds = Field(default=60.0, description="Steering buffer eps between exposures, s.")
+    n_min: int = Field(default=2, ge=0, le=1000, description="Minimum looks per target in each window's executed steps.")
     noise: bool = Field(default=True, description="Add measurement noise (false: exact measurements).")
     observers: dict[int, ObserverSensor] = Field(default_factory=dict, description="Overrides by observer id.")
 
@@ -109,13 +134,18 @@ class Sensor(_Section):
 class InitialUncertainty(_Section):
     """Initial estimate error: diagonal 1-sigmas or a full covariance."""
 
-    pos_sigma_km: float = Field(default=10.0, gt=0, description="Initial 1-sigma per position axis, km.")
-    vel_sigma_mps: float = Field(default=10.0, gt=0, description="Initial 1-sigma per velocity axis, m/s.")
+    pos_sigma_km: float = Field(
+        default=10.0, ge=POS_SIGMA_KM_RANGE[0], le=POS_SIGMA_KM_RANGE[1], description="Initial 1-sigma per position axis, km."
+    )
+    vel_sigma_mps: float = Field(
+        default=10.0, ge=VEL_SIGMA_MPS_RANGE[0], le=VEL_SIGMA_MPS_RANGE[1], description="Initial 1-sigma per velocity axis, m/s."
+    )
     covariance: list[Annotated[list[float], Field(min_length=6, max_length=6)]] | None = Field(
         default=None,
         min_length=6,
         max_length=6,
-        description="Full 6x6 covariance in km and m/s (km^2, km m/s, (m/s)^2); replaces the sigmas.",
+        description="Full 6x6 covariance in km and m/s (km^2, km m/s, (m/s)^2); replaces the sigmas (its "
+        "1-sigmas within the sigmas' ranges).",
     )
     draw_error: bool = Field(
         default=True,
@@ -126,7 +156,9 @@ class InitialUncertainty(_Section):
 class ProcessNoiseConfig(_Section):
     """White acceleration noise, applied to the truth and modelled by the filters."""
 
-    accel_psd_m2_s3: float = Field(ge=0, description="Power spectral density per axis, m^2/s^3.")
+    accel_psd_m2_s3: float = Field(
+        ge=0, le=1e-2, description="Power spectral density per axis, m^2/s^3 (1e-2: ~30 m/s of velocity noise a day)."
+    )
 
 
 class Estimator(_Section):
@@ -142,13 +174,13 @@ class Planner(_Section):
 
     policy: str = Field(default="predictive-maxmin", description="Policy id (see policies.base registry).")
     options: dict[str, Any] = Field(default_factory=dict, description="Policy options (see its class).")
-    window_steps: int = Field(default=60, ge=1, description="W: decision steps per planning window.")
-    execute_steps: int = Field(default=20, ge=1, description="E: steps executed before re-planning (E <= W).")
+    window_steps: Steps = Field(default=60, description="W: decision steps per planning window.")
+    execute_steps: Steps = Field(default=20, description="E: steps executed before re-planning (E <= W).")
     evaluation: Literal["window_end", "mission_end"] = Field(
         default="window_end", description="Where the plan's information is evaluated."
     )
-    time_limit_s: float = Field(default=10.0, gt=0, description="Solver time limit per window, s.")
-    mip_rel_gap: float = Field(default=1e-3, ge=0, description="Relative MIP gap at which a solve stops.")
+    time_limit_s: Seconds = Field(default=10.0, gt=0, description="Solver time limit per window, s.")
+    mip_rel_gap: float = Field(default=1e-3, ge=0, lt=1, description="Relative MIP gap at which a solve stops.")
 
     @model_validator(mode="after")
     def _execute_within_window(self) -> Planner:
@@ -162,8 +194,8 @@ class Planner(_Section):
 class TargetOptics(_Section):
     """Per-target size and albedo (overrides of the visibility section's defaults)."""
 
-    diameter_m: float | None = Field(default=None, gt=0, description="Diameter of the diffuse sphere, m.")
-    albedo: float | None = Field(default=None, gt=0, le=1, description="Diffuse (Lambert) albedo.")
+    diameter_m: DiameterM | None = Field(default=None, description="Diameter of the diffuse sphere, m.")
+    albedo: Albedo | None = Field(default=None, description="Diffuse (Lambert) albedo.")
 
 
 class Visibility(_Section):
@@ -184,21 +216,21 @@ class Visibility(_Section):
     )
     occlusion: bool = Field(default=False, description="Refuse lines of sight through the Earth or the Moon.")
     eclipse: bool = Field(default=False, description="Refuse targets in the shadow of the Earth or the Moon.")
-    max_range_km: float | None = Field(default=None, gt=0, description="Refuse targets farther than this, km.")
-    limiting_magnitude: float | None = Field(
-        default=None, allow_inf_nan=False, description="Refuse targets fainter than this apparent visual magnitude."
+    max_range_km: float | None = Field(default=None, gt=0, le=1e7, description="Refuse targets farther than this, km.")
+    limiting_magnitude: Magnitude | None = Field(
+        default=None, description="Refuse targets fainter than this apparent visual magnitude."
     )
-    target_diameter_m: float = Field(default=2.0, gt=0, description="Target diameter (diffuse sphere), m.")
-    target_albedo: float = Field(default=0.2, gt=0, le=1, description="Target diffuse (Lambert) albedo.")
+    target_diameter_m: DiameterM = Field(default=2.0, description="Target diameter (diffuse sphere), m.")
+    target_albedo: Albedo = Field(default=0.2, description="Target diffuse (Lambert) albedo.")
     targets: dict[int, TargetOptics] = Field(default_factory=dict, description="Per-target optics by target id.")
-    noise_ref_magnitude: float | None = Field(
-        default=None, allow_inf_nan=False, description="Brightness noise: sigma grows for targets fainter than this magnitude."
+    noise_ref_magnitude: Magnitude | None = Field(
+        default=None, description="Brightness noise: sigma grows for targets fainter than this magnitude."
     )
     noise_background_ratio: float = Field(
-        default=0.0, ge=0, description="Background / source signal at the reference magnitude (0: photon-limited)."
+        default=0.0, ge=0, le=1e6, description="Background / source signal at the reference magnitude (0: photon-limited)."
     )
-    slew_rate_deg_s: float | None = Field(default=None, gt=0, description="Sensor slew rate, deg/s.")
-    settle_s: float = Field(default=0.0, ge=0, description="Settling time after each retarget, s.")
+    slew_rate_deg_s: float | None = Field(default=None, gt=0, le=360, description="Sensor slew rate, deg/s.")
+    settle_s: Seconds = Field(default=0.0, description="Settling time after each retarget, s.")
     sun_angle0_deg: float = Field(
         default=0.0, ge=-360, le=360, description="Sun angle from +x in the rotating frame at t = 0, deg (0: new Moon)."
     )
@@ -223,12 +255,14 @@ class Visibility(_Section):
 class Run(_Section):
     """Seed, duration, output."""
 
-    seed: int = Field(default=0, ge=0, description="Seed of the truth and measurement-noise draws.")
-    duration_days: float | None = Field(default=None, gt=0, description="Mission duration, days.")
-    duration_tu: float | None = Field(default=None, gt=0, description="Mission duration, TU (instead of days).")
+    seed: int = Field(default=0, ge=0, le=2**63 - 1, description="Seed of the truth and measurement-noise draws.")
+    duration_days: float | None = Field(default=None, gt=0, le=MAX_DURATION_DAYS, description="Mission duration, days.")
+    duration_tu: float | None = Field(
+        default=None, gt=0, le=days_to_tu(MAX_DURATION_DAYS), description="Mission duration, TU (instead of days)."
+    )
     output_dir: str = Field(default="runs", description="Parent folder of the default run folder.")
     custody_threshold_km: float = Field(
-        default=100.0, gt=0, description="Custody: 3-sigma position uncertainty below this, km."
+        default=100.0, gt=0, le=1e6, description="Custody: 3-sigma position uncertainty below this, km."
     )
     recording: bool = Field(default=True, description="Write recording.rrd (rerun) into the run folder.")
     figures: bool = Field(default=True, description="Write the PNG figures into the run folder.")
@@ -303,7 +337,9 @@ def _describe(error: dict[str, Any], root: type[BaseModel]) -> tuple[str, str]:
     if kind == "extra_forbidden":
         model = _model_at(loc, root)
         valid = ", ".join(model.model_fields) if model is not None else "see the documentation"
-        return _field_path(loc), f"unknown key {loc[-1]!r}; valid keys here: {valid}"
+        near = difflib.get_close_matches(str(loc[-1]), list(model.model_fields), n=1) if model is not None else []
+        hint = f"did you mean {near[0]!r}? " if near else ""
+        return _field_path(loc), f"unknown key {loc[-1]!r}; {hint}valid keys here: {valid}"
     msg = error["msg"]
     if msg.startswith("Value error, "):
         msg = msg[len("Value error, ") :]
@@ -319,7 +355,8 @@ def format_validation_error(exc: ValidationError, source: str, root: type[BaseMo
 
     ``root`` is the schema that was validated (default :class:`RunConfig`), for listing valid keys.
     """
-    errors = exc.errors()
+    # A misspelt key shows up twice (unknown key, required field missing): the unknown key names the typo.
+    errors = sorted(exc.errors(), key=lambda e: e["type"] != "extra_forbidden")
     field_name, message = _describe(errors[0], root or RunConfig)
     more = f" (and {len(errors) - 1} more problem(s))" if len(errors) > 1 else ""
     return f"{source}: {field_name}: {message}{more}"
@@ -382,6 +419,14 @@ def _check_references(config: RunConfig, source: str) -> None:
             raise UserError(
                 f"{source}: estimator.initial.covariance: must be symmetric positive definite (km, m/s units)"
             )
+        sigmas = np.sqrt(np.diag(mat))
+        for axes, (low, high), unit in (((0, 3), POS_SIGMA_KM_RANGE, "km"), ((3, 6), VEL_SIGMA_MPS_RANGE, "m/s")):
+            part = sigmas[axes[0]:axes[1]]
+            if part.min() < low or part.max() > high:
+                raise UserError(
+                    f"{source}: estimator.initial.covariance: 1-sigmas {', '.join(f'{v:.3g}' for v in part)} {unit} "
+                    f"outside [{low:g}, {high:g}] {unit}"
+                )
 
 
 def policy_options(config: RunConfig) -> dict[str, Any]:
@@ -418,15 +463,18 @@ def config_from_dict(data: Any, source: str = "<config>") -> RunConfig:
 def read_yaml(path: Path) -> Any:
     """The parsed YAML document of ``path``; a UserError naming the file (and line) when unreadable or invalid."""
     try:
-        text = Path(path).read_text()
+        text = Path(path).read_bytes().decode("utf-8")
     except OSError as exc:
         raise UserError(f"{path}: cannot read the file: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise UserError(f"{path}: not a text file (byte {exc.start} is not UTF-8); give a YAML file") from None
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         line = f" at line {mark.line + 1}" if mark is not None else ""
-        raise UserError(f"{path}: not valid YAML{line}: {getattr(exc, 'problem', exc)}") from None
+        problem = str(getattr(exc, "problem", None) or exc).splitlines()[0]
+        raise UserError(f"{path}: not valid YAML{line}: {problem}") from None
 
 
 ModelT = TypeVar("ModelT", bound=BaseModel)
