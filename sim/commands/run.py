@@ -84,13 +84,21 @@ def _table(summary: dict[str, Any], labels: dict[str, str]) -> str:
     return "\n".join(lines)
 
 
+def _finish_quietly(heartbeat: Any, status: str, error: str) -> None:
+    """Record a failed or interrupted run in its manifest; a disk that refuses even that is reported by the caller."""
+    try:
+        heartbeat.finish(status, error)
+    except OSError:
+        pass
+
+
 def handle(args: argparse.Namespace) -> int:
     """Load, run, write; Ctrl-C writes what was completed and says where."""
     from sim.api import build_scenario, check_config, run
     from sim.config.schema import load_config
     from sim.kernels.constants import TU_S
     from sim.loop.closed_loop import window_count
-    from sim.records.run_writer import write_header
+    from sim.records.run_writer import start_run_folder, write_run_folder
     from sim.records.runfolder import prepare_run_dir
 
     overrides: dict[str, Any] = {}
@@ -113,24 +121,31 @@ def handle(args: argparse.Namespace) -> int:
         Path(config.run.output_dir) / f"{Path(args.config).stem}-{config.planner.policy}-s{config.run.seed}"
     )
     out = prepare_run_dir(out, args.force)
-    write_header(out, config, str(args.config), "running")
+    source = str(args.config)
     progress = None
-    try:
-        scenario = build_scenario(config)
-        recorders = []
-        if sys.stderr.isatty():
-            progress = _Progress(sys.stderr, window_count(scenario.world.grid.steps, scenario.settings.execute_steps))
-            recorders.append(progress)
-        result = run(scenario, recorders=recorders)
-        if progress is not None:
-            progress.close()
-            progress = None
-        result.write(out, force=True, config_source=str(args.config))
-    except KeyboardInterrupt:
-        if progress is not None:
-            progress.close()
-        print(f"cislunar: interrupted; every file in {out} is complete (manifest.json says how far it got)", file=sys.stderr)
-        return 130
+    with start_run_folder(out, config, source) as heartbeat:
+        try:
+            scenario = build_scenario(config)
+            recorders = []
+            if sys.stderr.isatty():
+                progress = _Progress(sys.stderr, window_count(scenario.world.grid.steps, scenario.settings.execute_steps))
+                recorders.append(progress)
+            result = run(scenario, recorders=recorders)
+            if progress is not None:
+                progress.close()
+                progress = None
+            write_run_folder(out, config, result.loop, scenario.world, result.summary, result.timings, source, heartbeat)
+        except KeyboardInterrupt:
+            if progress is not None:
+                progress.close()
+            _finish_quietly(heartbeat, "interrupted", "interrupted before the run folder was complete")
+            print(f"cislunar: interrupted; {out} is incomplete (manifest.json: interrupted)", file=sys.stderr)
+            return 130
+        except BaseException as exc:
+            if progress is not None:
+                progress.close()
+            _finish_quietly(heartbeat, "failed", f"{type(exc).__name__}: {exc}")
+            raise
     relaxed = [r for r in result.loop.planner if r.relaxed and r.status != "heuristic"]
     if relaxed:
         print(

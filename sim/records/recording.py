@@ -199,12 +199,22 @@ def _log_refusals(rec: rr.RecordingStream, trace: RunTrace, index: rr.TimeColumn
 def write_recording(path: str | Path, trace: RunTrace) -> Path:
     """Write ``trace`` to the ``.rrd`` file ``path`` (offline, no viewer) with the default blueprint.
 
-    The file appears complete or not at all (written beside ``path`` as ``.part``, then renamed).
+    The recording is built in memory and written atomically (complete or not at all): rerun's own file
+    sink blocks its flush forever once its writer thread dies on a full disk, whereas a failed write
+    here is an OSError naming the path, with no partial file left behind.
     """
+    from sim.records.runfolder import write_bytes_atomic
+
     out = Path(path)
-    partial = out.with_name(out.name + ".part")
+    write_bytes_atomic(out, _encode(out, trace))
+    return out
+
+
+def _encode(out: Path, trace: RunTrace) -> bytes:
+    """The ``.rrd`` bytes of ``trace`` (recording id from the run folder's name)."""
     rec = rr.RecordingStream(APP_ID, recording_id=f"{out.parent.name}/{out.stem}")
-    rec.save(partial, default_blueprint=blueprint(trace))
+    memory = rec.memory_recording()
+    rec.send_blueprint(blueprint(trace), make_active=False, make_default=True)
     index = _time_index(trace.times, trace.t0)
     _log_static(rec, trace)
     for k, i in enumerate(trace.observer_ids):
@@ -235,6 +245,6 @@ def write_recording(path: str | Path, trace: RunTrace) -> Path:
     if trace.refusal is not None:
         _log_refusals(rec, trace, index)
     rec.flush()
+    data = memory.drain_as_bytes()
     rec.disconnect()
-    partial.replace(out)
-    return out
+    return data

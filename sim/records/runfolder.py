@@ -5,6 +5,12 @@ revision, status), ``metrics.csv`` (per step and target), ``schedule.csv`` (exec
 ``planner.csv`` (per window), ``summary.json`` and ``timings.json`` (wall clock only there). Every
 file is written whole to a temporary sibling and renamed into place, so an interrupted run never
 leaves a half-written file.
+
+The manifest's ``status`` is the folder's lifecycle: ``running`` (with the writing process's pid,
+host and a heartbeat refreshed every :data:`HEARTBEAT_S`), then ``complete`` only once every other
+file is in place; ``interrupted`` (Ctrl-C or SIGTERM) or ``failed`` (with the error) otherwise. A
+``running`` folder whose process is gone (same host) or whose heartbeat is older than
+:data:`STALE_AFTER_S` is :func:`folder_state` ``stale``: a killed run, not a live one.
 """
 
 from __future__ import annotations
@@ -14,8 +20,12 @@ import io
 import json
 import os
 import platform
+import shutil
+import socket
 import subprocess
 import tempfile
+import threading
+import time
 from collections.abc import Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from importlib import metadata
@@ -29,6 +39,12 @@ RUN_FILES: tuple[str, ...] = (
 )
 _UMASK: int = os.umask(0)
 os.umask(_UMASK)
+
+MANIFEST_FILE: str = "manifest.json"
+HEARTBEAT_S: float = 10.0
+"""How often a running run rewrites its manifest's heartbeat, s."""
+STALE_AFTER_S: float = 300.0
+"""A ``running`` manifest whose heartbeat is older than this is stale, s (30 missed heartbeats)."""
 
 PACKAGES: tuple[str, ...] = (
     "cislunar-tasking", "numpy", "scipy", "heyoka", "filterpy", "pyomo", "highspy", "pydantic", "pyyaml", "rerun-sdk", "matplotlib",
@@ -49,6 +65,11 @@ def atomic_path(path: Path) -> Iterator[Path]:
         yield tmp
         os.chmod(tmp, 0o666 & ~_UMASK)
         os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        if exc.filename is None:  # a failed write() names no file: name the one being written
+            raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc
+        raise
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
@@ -89,14 +110,117 @@ def write_csv_atomic(path: Path, rows: Iterable[dict[str, Any]], columns: Sequen
 
 
 def prepare_run_dir(path: Path, force: bool) -> Path:
-    """Create the run folder; refuse a non-empty existing one unless ``force``."""
+    """Create the run folder, empty; a non-empty one only with ``force``, and only if it is a run folder
+    (it has a manifest) whose run is not live, which is then emptied (no old file survives beside the new run)."""
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise UserError(f"--out {path}: exists and is not a folder")
-    if path.is_dir() and any(path.iterdir()) and not force:
-        raise UserError(f"--out {path}: folder exists and is not empty; pass --force to overwrite it or choose another --out")
+    if path.is_dir() and any(path.iterdir()):
+        state = folder_state(path)
+        if not force:
+            was = f" (it holds a {state} run)" if state else ""
+            raise UserError(f"--out {path}: folder exists and is not empty{was}; pass --force to replace it or choose another --out")
+        if state is None:
+            raise UserError(f"--out {path}: not a run folder (no readable {MANIFEST_FILE}); --force replaces run folders only; "
+                            "choose another --out")
+        if state == "running":
+            owner = _read_manifest(path).get("process", {})
+            raise UserError(f"--out {path}: a live run is writing this folder (pid {owner.get('pid')} on "
+                            f"{owner.get('host')}); wait for it or choose another --out")
+        for entry in path.iterdir():
+            if entry.is_dir() and not entry.is_symlink():
+                shutil.rmtree(entry)
+            else:
+                entry.unlink()
     path.mkdir(parents=True, exist_ok=True)
     return path
+
+
+def _read_manifest(folder: Path) -> dict[str, Any]:
+    try:
+        data = json.loads((Path(folder) / MANIFEST_FILE).read_text())
+    except (OSError, ValueError):
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # alive, another user's
+        return True
+    return True
+
+
+def folder_state(folder: Path, now: float | None = None) -> str | None:
+    """The run folder's lifecycle state: its manifest's status, ``stale`` for a ``running`` folder whose
+    process is dead or whose heartbeat stopped, or None without a readable manifest."""
+    data = _read_manifest(folder)
+    status = data.get("status")
+    if not isinstance(status, str):
+        return None
+    if status != "running":
+        return status
+    proc = data.get("process") if isinstance(data.get("process"), dict) else {}
+    beat = proc.get("heartbeat_unix")
+    now = time.time() if now is None else now
+    if not isinstance(beat, int | float) or now - beat > STALE_AFTER_S:
+        return "stale"
+    if proc.get("host") == socket.gethostname() and isinstance(proc.get("pid"), int) and not _pid_alive(proc["pid"]):
+        return "stale"
+    return "running"
+
+
+class Heartbeat:
+    """While the ``with`` block runs, ``folder``'s manifest says ``running`` with this process's pid, host
+    and a heartbeat rewritten every :data:`HEARTBEAT_S` by a daemon thread; :meth:`finish` stops the
+    thread and writes the final status (``complete``, ``interrupted`` or ``failed`` with ``error``)."""
+
+    def __init__(self, folder: Path, manifest_data: dict[str, Any]) -> None:
+        self.path = Path(folder) / MANIFEST_FILE
+        self.data = dict(manifest_data)
+        self._stop = threading.Event()
+        self._lock = threading.Lock()
+        self._thread = threading.Thread(target=self._beat, name="run-heartbeat", daemon=True)
+
+    def _write_running(self) -> None:
+        process = {"pid": os.getpid(), "host": socket.gethostname(), "heartbeat_unix": round(time.time(), 3)}
+        write_json_atomic(self.path, self.data | {"status": "running", "process": process})
+
+    def _beat(self) -> None:
+        while not self._stop.wait(HEARTBEAT_S):
+            with self._lock:
+                if self._stop.is_set():
+                    return
+                try:
+                    self._write_running()
+                except OSError:  # a full disk: the main thread meets it too, and reports it
+                    pass
+
+    def __enter__(self) -> Heartbeat:
+        self._write_running()
+        self._thread.start()
+        return self
+
+    def finish(self, status: str, error: str | None = None) -> None:
+        """Stop the heartbeat and write the final manifest (``error`` recorded for ``failed``)."""
+        with self._lock:
+            self._stop.set()
+        self._thread.join()
+        final = self.data | {"status": status}
+        if error is not None:
+            final["error"] = error
+        try:
+            write_json_atomic(self.path, final)
+        except OSError:
+            # A full disk has no room for a temporary copy; truncating the old manifest frees its blocks.
+            self.path.write_text(json.dumps(final, indent=2) + "\n")
+
+    def __exit__(self, *exc: object) -> None:
+        with self._lock:
+            self._stop.set()
 
 
 def git_revision(start: Path | None = None) -> str | None:
