@@ -23,6 +23,7 @@ from sim.campaign.store import (
     RUN_FILE,
     FolderLock,
     commit_outcome,
+    read_json,
     run_status,
     write_atomic,
     write_index,
@@ -97,16 +98,20 @@ def run_campaign(campaign: Campaign, executor: str = "local", workers: int = 1,
     root.mkdir(parents=True, exist_ok=True)
     with FolderLock(root):
         shutil.rmtree(root / PARTIAL_DIR, ignore_errors=True)
-        status = {run.run_id: run_status(root, run) for run in campaign.runs}
+        def warn(message: str) -> None:
+            stream.write(f"cislunar: warning: {message}\n")
+
+        status = {run.run_id: run_status(root, run, warn) for run in campaign.runs}
         errors: dict[str, str] = {}
         wall: dict[str, float] = {}
         for run in campaign.runs:
             if status[run.run_id] != "pending":
-                record = json.loads((root / run.run_id / RUN_FILE).read_text())
-                wall[run.run_id] = float(record.get("wall_s", 0.0))
+                record, _ = read_json(root / run.run_id / RUN_FILE)
+                wall_s = record.get("wall_s") if isinstance(record, dict) else None
+                wall[run.run_id] = float(wall_s) if isinstance(wall_s, int | float) else 0.0
             if status[run.run_id] == "failed":
-                failure = json.loads((root / run.run_id / FAILED_FILE).read_text())
-                errors[run.run_id] = str(failure.get("error"))
+                failure, problem = read_json(root / run.run_id / FAILED_FILE)
+                errors[run.run_id] = str(failure.get("error")) if isinstance(failure, dict) else f"{FAILED_FILE} {problem}"
         manifest = {"name": campaign.name, "seed": campaign.seed, "runner": campaign.runner,
                     "runs": [run.run_id for run in campaign.runs], **campaign.source}
         write_atomic(root / MANIFEST_FILE, json.dumps(manifest, indent=2, default=str) + "\n")

@@ -11,7 +11,10 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import os
+import re
 import signal
+import threading
+import time
 import uuid
 from collections.abc import Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
@@ -69,10 +72,10 @@ def _local(runs: Sequence[RunSpec], runner: str, workers: int) -> Iterator[RunOu
     """
     context = multiprocessing.get_context("spawn")
     pool = ProcessPoolExecutor(max_workers=min(workers, len(runs)), mp_context=context,
-                               initializer=_ignore_sigint)
+                               initializer=_init_worker, initargs=(os.getpid(),))
     try:
         with _single_threaded_children():  # the workers start during the first submits
-            futures: dict[Future, RunSpec] = {pool.submit(execute_task, runner, run): run for run in runs}
+            futures: dict[Future, RunSpec] = {pool.submit(pool_task, runner, run): run for run in runs}
         for future in as_completed(futures):
             yield _outcome(future, futures[future])
     except BaseException:
@@ -104,9 +107,47 @@ def _single_threaded_children() -> Iterator[None]:
                 os.environ[name] = value
 
 
-def _ignore_sigint() -> None:
-    """Pool workers leave Ctrl-C to the parent, which cancels and terminates them."""
+PARENT_POLL_S: float = 1.0
+"""How often a pool worker checks that its parent campaign process is still alive, s."""
+
+
+def _init_worker(parent_pid: int) -> None:
+    """Pool workers leave Ctrl-C to the parent, which cancels and terminates them (SIGTERM); SIGTERM
+    unwinds the run (its temporary folder is removed) and ends the worker; a worker whose parent died
+    (kill -9) sends itself SIGTERM within :data:`PARENT_POLL_S`."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _worker_terminated)
+    threading.Thread(target=_watch_parent, args=(parent_pid,), name="parent-watch", daemon=True).start()
+
+
+def _worker_terminated(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt("SIGTERM")
+
+
+def _watch_parent(parent_pid: int) -> None:
+    while os.getppid() == parent_pid:
+        time.sleep(PARENT_POLL_S)
+    os.kill(os.getpid(), signal.SIGTERM)
+
+
+def pool_task(runner: str, run: RunSpec) -> RunOutcome:
+    """:func:`execute_task` in a pool worker: an interrupt (SIGTERM) ends the worker process once the
+    run's ``with`` blocks have removed its temporary folder (the parent is gone or cancelling)."""
+    try:
+        return execute_task(runner, run)
+    except KeyboardInterrupt:
+        os._exit(128 + signal.SIGTERM)
+
+
+ADDRESS_PATTERN = re.compile(r"^(?:(tcp|tls|inproc|ucx|ws|wss)://)?(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(\d{1,5})$")
+
+
+def check_address(address: str) -> None:
+    """A dask scheduler address ``[tcp://]HOST:PORT`` (port 1..65535), else UserError."""
+    match = ADDRESS_PATTERN.match(address)
+    if match is None or not 1 <= int(match.group(3)) <= 65535:
+        raise UserError(f"--address: {address!r} is not a scheduler address; give HOST:PORT or tcp://HOST:PORT "
+                        "(e.g. tcp://127.0.0.1:8786)")
 
 
 def _dask(runs: Sequence[RunSpec], runner: str, workers: int,
@@ -123,9 +164,10 @@ def _dask(runs: Sequence[RunSpec], runner: str, workers: int,
                                    dashboard_address=None, silence_logs=logging.WARNING)
         client = distributed.Client(cluster)
     else:
+        check_address(address)
         try:
             client = distributed.Client(address, timeout=10)
-        except OSError as exc:
+        except (OSError, ValueError, TimeoutError) as exc:
             raise UserError(f"--address: cannot reach a dask scheduler at {address} ({exc})") from None
     token = uuid.uuid4().hex[:8]
     try:

@@ -238,14 +238,23 @@ def _grid_axis(dotted: str, values: list | dict) -> list[tuple[str, str, Any]]:
         items = [(_slug(str(key)), value) for key, value in values.items()]
     else:
         items = [(_value_label(value), value) for value in values]
-    labels = [label for label, _ in items]
-    if len(set(labels)) != len(labels):
-        raise UserError(f"sweep.grid: {dotted!r} has repeated values {labels}; list each once")
+    seen: dict[str, Any] = {}
+    for label, value in items:
+        if label in seen:
+            same = seen[label] == value
+            raise UserError(
+                f"sweep.grid: {dotted!r} lists {value!r} twice; list each once" if same else
+                f"sweep.grid: {dotted!r}: values {seen[label]!r} and {value!r} get the same run label {label!r}; "
+                "give them as a mapping label -> value"
+            )
+        seen[label] = value
     return [(dotted, label, value) for label, value in items]
 
 
 def _value_label(value: Any) -> str:
-    if isinstance(value, bool | int | float | str) and len(str(value)) <= 24:
+    if isinstance(value, int | float) and not isinstance(value, bool) and len(str(value)) <= 24:
+        return ("-" if value < 0 else "") + _slug(str(value))  # the sign survives the slug: -30 is not 30
+    if isinstance(value, bool | str) and len(str(value)) <= 24:
         return _slug(str(value))
     blob = json.dumps(value, sort_keys=True, default=str)
     return "h" + hashlib.sha1(blob.encode()).hexdigest()[:8]

@@ -6,6 +6,8 @@ import argparse
 import os
 import sys
 
+from sim.errors import UserError
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``campaign`` subcommand."""
@@ -32,6 +34,12 @@ def _handle(args: argparse.Namespace) -> int:
     from sim.campaign.driver import run_campaign
     from sim.campaign.spec import load_campaign
 
+    if args.address is not None:
+        from sim.campaign.executors import check_address
+
+        if args.executor != "dask":
+            raise UserError("--address: only with --executor dask")
+        check_address(args.address)
     campaign = load_campaign(args.config, output=args.out)
     workers = args.workers if args.workers is not None else _available_cpus()
     try:
