@@ -9,13 +9,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from scipy import stats
 
 from sim import cli
 from sim.campaign.spec import CampaignSpec, expand
 from sim.campaign.store import commit_outcome
 from sim.campaign.worker import execute_task
 from sim.campaign.compare import compare, interval, load_runs, worst_sigma_series
+from sim.campaign.statistics import Domain, paired_difference
 
 RUNNER = "campaign_fakes:fake_run"
 
@@ -41,12 +41,14 @@ def read_csv(path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(fh))
 
 
-def test_interval_is_the_student_t_interval() -> None:
+def test_interval_respects_the_domain() -> None:
     x = np.array([1.0, 2.5, 2.0, 4.0, 3.5])
-    got = interval(x)
-    lo, hi = stats.t.interval(0.95, x.size - 1, loc=x.mean(), scale=stats.sem(x))
+    got = interval(x, Domain.POSITIVE)
     assert got.n == 5 and got.mean == pytest.approx(2.6) and got.std == pytest.approx(x.std(ddof=1))
-    assert (got.low, got.high) == (pytest.approx(lo), pytest.approx(hi))
+    assert 1.0 <= got.low < got.mean < got.high <= 4.0 and got.method == "bca"
+    assert interval([0.0, 1.0, 2.0], Domain.POSITIVE).low >= 0.0  # a zero: bootstrap as real, still >= 0
+    frac = interval([0.9, 1.0, 0.95], Domain.FRACTION)
+    assert frac.method == "wilson" and 0 <= frac.low and frac.high <= 1
     one = interval([3.0])
     assert one.mean == 3.0 and math.isnan(one.std) and math.isnan(one.low)
 
@@ -64,12 +66,14 @@ def test_tables_pair_by_seed_index(tmp_path: Path) -> None:
     rows = {r["policy"]: r for r in read_csv(root / "compare" / "worst_pos_sigma_km.csv")}
     assert list(rows) == ["myopic", "predictive-max", "predictive-maxmin"]  # baseline first
     d = worst("predictive-max") - worst("myopic")
-    lo, hi = stats.t.interval(0.95, 5, loc=d.mean(), scale=stats.sem(d))
+    expected = paired_difference(worst("predictive-max"), worst("myopic"))
     r = rows["predictive-max"]
     assert int(r["n"]) == 6 and int(r["n_pairs"]) == 6
     assert float(r["mean"]) == pytest.approx(worst("predictive-max").mean())
     assert float(r["diff_mean"]) == pytest.approx(d.mean())
-    assert (float(r["diff_ci_low"]), float(r["diff_ci_high"])) == (pytest.approx(lo), pytest.approx(hi))
+    assert (float(r["diff_ci_low"]), float(r["diff_ci_high"])) == (pytest.approx(expected.low), pytest.approx(expected.high))
+    assert d.min() <= float(r["diff_ci_low"]) <= d.mean() <= float(r["diff_ci_high"]) <= d.max()
+    assert float(r["ci_low"]) > 0
     # The fake's maxmin factor is exactly 0.5 of myopic's per seed: ratio 0.5, zero-width interval.
     q = rows["predictive-maxmin"]
     assert float(q["ratio"]) == pytest.approx(0.5)

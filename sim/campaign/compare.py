@@ -1,19 +1,23 @@
 """Compare the policies of a finished campaign: statistics, paired differences, figures.
 
 For each metric of the runs' final ``summary.json`` (plus the planner wall time from
-``timings.json``), per policy and grid point: n, mean, standard deviation and a Student-t 95%
-confidence interval of the mean; and, against a baseline policy at the same grid point, the paired
-difference over matching seed indices (same truth and noise draws) with its own t interval, and the
-geometric-mean ratio policy/baseline with the interval of the mean log ratio (when all values are
-positive). Tables go out as Markdown and CSV; figures as PNG (box plots per metric, and the worst
-target's position 1-sigma over time with percentile bands across seeds).
+``timings.json``), per policy and grid point: n, mean, standard deviation and a 95% confidence
+interval of the mean that respects the metric's domain (:mod:`sim.campaign.statistics`: bootstrap
+for positive metrics, Wilson for fractions); and, against a baseline policy at the same grid point,
+the paired difference over matching seed indices (same truth and noise draws) with its bootstrap
+interval, and the geometric-mean ratio policy/baseline with the t interval of the mean log ratio
+(when all values are positive). Tables go out as Markdown and CSV; figures as PNG (box plots per
+metric, and the worst target's position 1-sigma over time with percentile bands across seeds).
+
+Nothing is dropped silently: a run folder whose ``run.json`` or ``summary.json`` does not parse and
+validate is listed as excluded with the reason, a run whose value of a metric is not a finite number
+is named under that metric's table, and every n counts only the values in the statistics.
 """
 
 from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
@@ -21,6 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
+from sim.campaign.statistics import Domain, Interval, mean_interval, paired_difference, paired_ratio
+from sim.campaign.store import read_json, summary_problem
 from sim.errors import UserError
 
 
@@ -31,17 +37,21 @@ class Metric:
     key: str
     label: str
     higher_is_better: bool
-    extract: Callable[[dict, dict], float | None]
+    extract: Callable[[dict, dict], object]
+    domain: Domain = Domain.POSITIVE
 
 
-def _overall(name: str) -> Callable[[dict, dict], float | None]:
-    return lambda summary, timings: _number(summary.get("overall", {}).get(name))
+def _overall(name: str) -> Callable[[dict, dict], object]:
+    return lambda summary, timings: summary.get("overall", {}).get(name)
 
 
-def _mean_target(name: str) -> Callable[[dict, dict], float | None]:
-    def extract(summary: dict, timings: dict) -> float | None:
-        values = [_number(t.get(name)) for t in summary.get("targets", {}).values()]
-        return float(np.mean(values)) if values and None not in values else None
+def _mean_target(name: str) -> Callable[[dict, dict], object]:
+    def extract(summary: dict, timings: dict) -> object:
+        raw = [t.get(name) if isinstance(t, dict) else None for t in summary.get("targets", {}).values()]
+        bad = next((v for v in raw if _number(v) is None), None) if raw else None
+        if not raw or bad is not None or None in raw:
+            return bad
+        return float(np.mean([_number(v) for v in raw]))
     return extract
 
 
@@ -64,7 +74,7 @@ METRICS: tuple[Metric, ...] = (
     Metric("mean_pos_sigma_km", "mean target position 1-sigma [km]", False, _overall("mean_pos_sigma_km")),
     Metric("worst_pos_err_km", "worst target position error [km]", False, _overall("worst_pos_err_km")),
     Metric("mean_pos_err_km", "mean target position error [km]", False, _mean_target("pos_err_km")),
-    Metric("min_custody_fraction", "min custody fraction", True, _overall("min_custody_fraction")),
+    Metric("min_custody_fraction", "min custody fraction", True, _overall("min_custody_fraction"), Domain.FRACTION),
     Metric("nees_mean", "mean NEES (6 when consistent)", False, _overall("nees_mean")),
     Metric("nees_median", "median NEES (robust to transient spikes; 6 when consistent)", False, _overall("nees_median")),
     Metric("sum_trace", "sum_j tr(I_j)", True, _overall("sum_trace")),
@@ -81,9 +91,18 @@ def _number(value: object) -> float | None:
     return float(value) if math.isfinite(value) else None
 
 
+def _why_not_a_value(raw: object) -> str:
+    if raw is None:
+        return "missing"
+    if isinstance(raw, bool) or not isinstance(raw, int | float):
+        return f"not a number ({type(raw).__name__})"
+    return f"{raw!r}"
+
+
 @dataclass(frozen=True)
 class RunRecord:
-    """A finished run: identity within the campaign and its metric values (None if absent)."""
+    """A finished run: identity within the campaign, its metric values (None if absent or not a finite
+    number) and, for those, why (``missing``, ``nan``, ...)."""
 
     run_id: str
     policy: str
@@ -91,17 +110,11 @@ class RunRecord:
     seed_index: int
     folder: Path
     values: dict[str, float | None]
+    problems: dict[str, str] = None  # type: ignore[assignment]
 
-
-@dataclass(frozen=True)
-class Interval:
-    """Sample statistics with a Student-t 95% CI of the mean (nan when n < 2)."""
-
-    n: int
-    mean: float
-    std: float
-    low: float
-    high: float
+    def __post_init__(self) -> None:
+        if self.problems is None:
+            object.__setattr__(self, "problems", {})
 
 
 @dataclass(frozen=True)
@@ -115,48 +128,68 @@ class Row:
     ratio: Interval | None
 
 
-def load_runs(root: Path) -> tuple[list[RunRecord], list[str]]:
-    """Finished runs under a campaign folder, and the ids of failed ones."""
+def load_runs(root: Path, excluded: list[tuple[str, str]] | None = None) -> tuple[list[RunRecord], list[str]]:
+    """Finished runs under a campaign folder, and the ids of failed ones.
+
+    Run folders that are neither (a ``run.json`` or ``summary.json`` that does not parse and validate,
+    no summary and no ``failed.json``) are appended to ``excluded`` as (folder name, reason).
+    """
     if not root.is_dir():
         raise UserError(f"{root}: no such campaign folder; give runs/<campaign>")
     records, failed = [], []
+    excluded = excluded if excluded is not None else []
     for folder in sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")):
         run_file, summary_file = folder / "run.json", folder / "summary.json"
-        if not run_file.is_file():
+        if not run_file.is_file() and not summary_file.is_file():
+            continue  # not a run folder (e.g. compare/)
+        run, problem = read_json(run_file)
+        if problem is None and not (isinstance(run, dict) and isinstance(run.get("run_id"), str)
+                                    and isinstance(run.get("policy"), str) and isinstance(run.get("seed_index"), int)):
+            problem = "not a run record (run_id, policy, seed_index)"
+        if problem is not None:
+            excluded.append((folder.name, f"run.json {problem}"))
             continue
         if not summary_file.is_file():
-            failed.append(folder.name)
+            if (folder / "failed.json").is_file():
+                failed.append(folder.name)
+            else:
+                excluded.append((folder.name, "no summary.json and no failed.json (unfinished)"))
             continue
-        run = json.loads(run_file.read_text())
-        summary = json.loads(summary_file.read_text())
-        timings_file = folder / "timings.json"
-        timings = json.loads(timings_file.read_text()) if timings_file.is_file() else {}
-        values = {m.key: m.extract(summary, timings) for m in METRICS}
-        records.append(RunRecord(run["run_id"], run["policy"], run.get("grid_label", ""),
-                                 int(run["seed_index"]), folder, values))
+        problem = summary_problem(summary_file)
+        if problem is not None:
+            excluded.append((folder.name, f"summary.json {problem}"))
+            continue
+        summary, _ = read_json(summary_file)
+        timings, _ = read_json(folder / "timings.json")
+        timings = timings if isinstance(timings, dict) else {}
+        values: dict[str, float | None] = {}
+        problems: dict[str, str] = {}
+        for m in METRICS:
+            raw = m.extract(summary, timings)
+            values[m.key] = _number(raw)
+            if values[m.key] is None:
+                problems[m.key] = _why_not_a_value(raw)
+        records.append(RunRecord(run["run_id"], run["policy"], str(run.get("grid_label", "")),
+                                 int(run["seed_index"]), folder, values, problems))
     if not records:
-        raise UserError(f"{root}: no finished runs (folders with run.json and summary.json)")
+        why = "; ".join(f"{name}: {reason}" for name, reason in excluded[:3])
+        raise UserError(f"{root}: no finished runs (folders with a valid run.json and summary.json)"
+                        + (f"; excluded {why}" if why else ""))
     return records, failed
 
 
-def interval(values: Sequence[float]) -> Interval:
-    """Mean, sample std and the two-sided 95% Student-t interval of the mean."""
-    from scipy import stats
-
+def interval(values: Sequence[float], domain: Domain = Domain.REAL) -> Interval:
+    """Mean, sample std and the domain-respecting 95% interval of the mean (see :mod:`sim.campaign.statistics`);
+    a positive metric with a zero is treated as real (its bootstrap interval still stays within the sample)."""
     x = np.asarray(values, dtype=float)
-    n = x.size
-    if n == 0:
-        return Interval(0, math.nan, math.nan, math.nan, math.nan)
-    mean = float(x.mean())
-    if n < 2:
-        return Interval(1, mean, math.nan, math.nan, math.nan)
-    std = float(x.std(ddof=1))
-    half = float(stats.t.ppf(0.975, n - 1)) * std / math.sqrt(n)
-    return Interval(n, mean, std, mean - half, mean + half)
+    if domain is Domain.POSITIVE and x.size and (x <= 0).any():
+        domain = Domain.REAL
+    return mean_interval(x, domain)
 
 
 def compare_metric(records: Iterable[RunRecord], metric: str, baseline: str) -> list[Row]:
     """One row per (policy, grid point) for ``metric``; paired against ``baseline`` per grid point."""
+    domain = next((m.domain for m in METRICS if m.key == metric), Domain.REAL)
     groups: dict[tuple[str, str], dict[int, float]] = {}
     for r in records:
         value = r.values[metric]
@@ -170,18 +203,14 @@ def compare_metric(records: Iterable[RunRecord], metric: str, baseline: str) -> 
             common = sorted(set(by_seed) & set(base))
             a = np.array([by_seed[i] for i in common])
             b = np.array([base[i] for i in common])
-            diff = interval(a - b)
-            if common and (a > 0).all() and (b > 0).all():
-                logs = interval(np.log(a / b))
-                ratio = Interval(logs.n, math.exp(logs.mean), math.nan,
-                                 math.exp(logs.low) if logs.n > 1 else math.nan,
-                                 math.exp(logs.high) if logs.n > 1 else math.nan)
-        rows.append(Row(policy, grid, interval(list(by_seed.values())), diff, ratio))
+            diff = paired_difference(a, b)
+            ratio = paired_ratio(a, b)
+        rows.append(Row(policy, grid, interval(list(by_seed.values()), domain), diff, ratio))
     return rows
 
 
 CSV_COLUMNS = ("policy", "grid", "n", "mean", "std", "ci_low", "ci_high", "n_pairs", "diff_mean",
-               "diff_std", "diff_ci_low", "diff_ci_high", "ratio", "ratio_ci_low", "ratio_ci_high")
+               "diff_std", "diff_ci_low", "diff_ci_high", "ratio", "ratio_ci_low", "ratio_ci_high", "ci_method")
 
 
 def rows_to_csv(rows: Sequence[Row]) -> str:
@@ -194,12 +223,14 @@ def rows_to_csv(rows: Sequence[Row]) -> str:
         cells = [row.policy, row.grid, s.n, s.mean, s.std, s.low, s.high]
         cells += [d.n, d.mean, d.std, d.low, d.high] if d else [""] * 5
         cells += [q.mean, q.low, q.high] if q else [""] * 3
+        cells.append(s.method)
         writer.writerow(["" if isinstance(c, float) and math.isnan(c) else c for c in cells])
     return buf.getvalue()
 
 
-def rows_to_markdown(metric: Metric, rows: Sequence[Row], baseline: str) -> str:
-    """A metric's table as Markdown, with a grid column only when the campaign has a grid."""
+def rows_to_markdown(metric: Metric, rows: Sequence[Row], baseline: str, dropped: Sequence[str] = ()) -> str:
+    """A metric's table as Markdown, with a grid column only when the campaign has a grid; ``dropped``
+    names the runs left out of this metric's n and why."""
     with_grid = any(row.grid for row in rows)
     better = "higher" if metric.higher_is_better else "lower"
     head = ["policy"] + (["grid"] if with_grid else []) + [
@@ -213,6 +244,12 @@ def rows_to_markdown(metric: Metric, rows: Sequence[Row], baseline: str) -> str:
         cells += [_g(d.mean), _ci(d)] if d else ["-", "-"]
         cells += [_g(q.mean), _ci(q)] if q else ["-", "-"]
         lines.append("| " + " | ".join(cells) + " |")
+    methods = sorted({row.stats.method for row in rows} - {"none", "constant"})
+    if methods:
+        lines += ["", f"95% CI of the mean: {', '.join(methods)}; differences: paired bootstrap; ratios: "
+                  "geometric mean with the t interval of the mean log ratio."]
+    if dropped:
+        lines += ["", f"Not in n ({len(dropped)}): " + ", ".join(dropped)]
     return "\n".join(lines) + "\n"
 
 
@@ -356,7 +393,8 @@ class Report:
 def compare(root: Path, baseline: str = "myopic", out: Path | None = None,
             figures: bool = True) -> Report:
     """Tables (Markdown + CSV per metric), per-run values (``runs.csv``) and figures for a campaign."""
-    records, failed = load_runs(root)
+    excluded: list[tuple[str, str]] = []
+    records, failed = load_runs(root, excluded)
     policies = sorted({r.policy for r in records})
     if baseline not in policies:
         raise UserError(f"--baseline: policy {baseline!r} has no finished runs in {root}; "
@@ -364,13 +402,16 @@ def compare(root: Path, baseline: str = "myopic", out: Path | None = None,
     out = out if out is not None else root / "compare"
     out.mkdir(parents=True, exist_ok=True)
     files: list[Path] = []
-    parts = [f"## Campaign {root.name}: {len(records)} finished runs, {len(failed)} failed; "
+    parts = [f"## Campaign {root.name}: {len(records)} finished runs, {len(failed)} failed, {len(excluded)} excluded; "
              f"baseline {baseline}\n"]
+    if excluded:
+        parts.append("Excluded run folders:\n" + "".join(f"- {name}: {why}\n" for name, why in excluded))
     for metric in METRICS:
         rows = compare_metric(records, metric.key, baseline)
         if not rows:
             continue
-        parts.append(rows_to_markdown(metric, rows, baseline))
+        dropped = [f"{r.run_id} ({r.problems[metric.key]})" for r in records if r.values[metric.key] is None]
+        parts.append(rows_to_markdown(metric, rows, baseline, dropped))
         path = out / f"{metric.key}.csv"
         path.write_text(rows_to_csv(rows))
         files.append(path)

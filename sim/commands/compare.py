@@ -11,9 +11,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "compare",
         help="compare a campaign's policies: mean, std, 95%% CI, paired difference vs a baseline",
-        description="One table per final-summary metric per policy (and grid point): n, mean, std, "
-        "Student-t 95%% CI, and the paired difference and ratio against the baseline over matching "
-        "seed indices. Markdown on stdout; CSV and PNG figures on disk.",
+        description="One table per final-summary metric per policy (and grid point): n, mean, std, a 95% CI "
+        "of the mean that stays in the metric's domain (bootstrap for positive metrics, Wilson for fractions), "
+        "and the paired difference and ratio against the baseline over matching seed indices. Runs left out "
+        "(unreadable files, non-finite values) are named. Markdown on stdout; CSV and PNG figures on disk.",
     )
     parser.add_argument("campaign", help="campaign folder, e.g. runs/campaign-paper")
     parser.add_argument("--baseline", default="myopic", help="policy to pair against (default myopic)")
