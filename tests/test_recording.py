@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import os
 import re
+import shlex
+import shutil
 import subprocess
+import sys
 from collections import Counter
 from pathlib import Path
 
@@ -96,7 +99,21 @@ def test_view_without_display_prints_the_command(tmp_path: Path, monkeypatch, ca
     monkeypatch.setattr(view_cmd, "has_display", lambda: False)
     assert main(["view", str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    assert "no display" in out and f"rerun {(tmp_path / 'recording.rrd').resolve()}" in out
+    recording = str((tmp_path / "recording.rrd").resolve())
+    assert "no display" in out
+    command = shlex.split(out.splitlines()[1])
+    assert command[-1] == recording
+    viewer = shutil.which(command[0]) or command[0]
+    assert Path(viewer).is_file() and os.access(viewer, os.X_OK), f"{command[0]} is not an executable here"
+    assert f"{sys.executable} -m rerun {recording}" in out
+
+
+def test_printed_viewer_command_runs(tmp_path: Path) -> None:
+    """The first printed command starts the shipped rerun (asked only for its version here)."""
+    command = view_cmd.viewer_command(tmp_path / "recording.rrd")
+    env = dict(os.environ, HOME=str(tmp_path))
+    done = subprocess.run([*command[:-1], "--version"], capture_output=True, text=True, env=env, timeout=60)
+    assert done.returncode == 0 and "rerun" in done.stdout.lower()
 
 
 def test_view_launches_the_shipped_viewer(tmp_path: Path, monkeypatch) -> None:

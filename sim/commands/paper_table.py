@@ -1,6 +1,8 @@
-"""``cislunar paper-table [--config FILE] [--json] [--out DIR]``: the paper's open-loop policy comparison.
+"""``cislunar paper-table [--config FILE] [--set KEY=VALUE ...] [--json] [--out DIR]``: the paper's open-loop
+policy comparison.
 
-Reads the scenario parameters (physical units) from a YAML file (default ``configs/paper-table.yaml``),
+Reads the scenario parameters (physical units) from a YAML file (default the shipped
+``configs/paper-table.yaml``, found from any working directory), each ``--set`` changing one key,
 runs :func:`sim.paper_table.run_paper_table`, and writes ``table.md``, ``table.csv``, ``result.json``
 and one allocation figure per policy (``allocation-<policy>.png``) under ``--out`` (default
 ``runs/paper-table``), each written atomically. Without ``--json`` the Markdown table goes to stdout;
@@ -16,6 +18,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from sim.commands.options import add_set_option, find_config, parse_sets
+
 DEFAULT_CONFIG = Path("configs/paper-table.yaml")
 DEFAULT_OUT = Path("runs/paper-table")
 
@@ -30,18 +34,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "as Markdown, CSV, JSON and allocation figures.",
     )
     parser.add_argument("--config", default=str(DEFAULT_CONFIG), metavar="FILE",
-                        help=f"scenario parameters, YAML (default {DEFAULT_CONFIG})")
+                        help=f"scenario parameters, YAML (default {DEFAULT_CONFIG}, found from any folder)")
+    add_set_option(parser)
     parser.add_argument("--json", action="store_true", help="print only the JSON result on stdout")
     parser.add_argument("--out", default=str(DEFAULT_OUT), metavar="DIR",
                         help=f"output folder (default {DEFAULT_OUT})")
     parser.set_defaults(handler=_handle)
 
 
-def load_parameters(path: Path):
-    """Read and validate a paper-table YAML file; UserError with one line naming file and field."""
-    from pydantic import BaseModel, ConfigDict, Field, field_validator
+def load_parameters(path: Path, overrides: dict[str, Any] | None = None):
+    """Read and validate a paper-table YAML file, each key in ``overrides`` replaced first; a UserError
+    with one line naming the file (or ``--set``) and the field."""
+    from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-    from sim.config import load_yaml_model
+    from sim.config import format_validation_error, read_yaml
     from sim.errors import UserError
     from sim.orbits.catalog import load_catalog
     from sim.paper_table import PaperTableParameters
@@ -69,7 +75,19 @@ def load_parameters(path: Path):
             return v
 
     source = str(path)
-    cfg = load_yaml_model(path, Schema, "parameters (sigma_arcsec, exposure_s, buffer_s, steps, ...)")
+    doc = read_yaml(path)
+    if not isinstance(doc, dict):
+        raise UserError(f"{source}: expected a mapping of parameters (sigma_arcsec, exposure_s, buffer_s, steps, ...)")
+    for key, value in (overrides or {}).items():
+        if key not in Schema.model_fields:
+            raise UserError(f"--set {key}: unknown parameter; valid: {', '.join(Schema.model_fields)}")
+        doc[key] = value
+    if overrides:
+        source = f"{source} with --set {', '.join(overrides)}"
+    try:
+        cfg = Schema.model_validate(doc)
+    except ValidationError as exc:
+        raise UserError(format_validation_error(exc, source, Schema)) from None
     catalog = load_catalog()
     for role, ids, rows in (("observers", cfg.observers, catalog.observers), ("targets", cfg.targets, catalog.targets)):
         valid = [r.id for r in rows]
@@ -108,7 +126,7 @@ def _handle(args: argparse.Namespace) -> int:
     from sim.paper_table import POLICIES, csv_text, markdown_table, run_paper_table
     from sim.runio import write_json_atomic, write_text_atomic
 
-    params = load_parameters(Path(args.config))
+    params = load_parameters(find_config(args.config), parse_sets(args.sets))
     out_dir = Path(args.out)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)

@@ -1,4 +1,5 @@
-"""``cislunar run CONFIG [--seed N] [--policy ID] [--out DIR] [--force]``: one closed-loop run into a folder."""
+"""``cislunar run CONFIG [--set PATH=VALUE ...] [--seed N] [--policy ID] [--out DIR] [--force]``: one closed-loop
+run into a folder. ``CONFIG`` may name a shipped config (``configs/paper.yaml``) from any working directory."""
 
 from __future__ import annotations
 
@@ -7,6 +8,8 @@ import sys
 import time
 from pathlib import Path
 from typing import Any, TextIO
+
+from sim.commands.options import add_set_option, find_config, parse_sets
 
 
 def register(subparsers: Any) -> None:
@@ -21,7 +24,8 @@ def register(subparsers: Any) -> None:
             "and visibility-steps.csv per step: why looks were impossible, planned looks dropped on the truth)."
         ),
     )
-    parser.add_argument("config", help="run config (YAML), e.g. configs/paper.yaml")
+    parser.add_argument("config", help="run config (YAML), e.g. configs/paper.yaml (shipped configs are found from any folder)")
+    add_set_option(parser)
     parser.add_argument("--seed", type=int, default=None, help="seed of truth and noise draws (overrides run.seed)")
     parser.add_argument("--policy", default=None, help="policy id (overrides planner.policy)")
     parser.add_argument("--out", default=None, help="run folder (default runs/<config-stem>-<policy>-s<seed>/)")
@@ -86,24 +90,30 @@ def handle(args: argparse.Namespace) -> int:
     """Load, run, write; Ctrl-C writes what was completed and says where."""
     from sim.api import build_scenario, run, write_header, write_run_files
     from sim.config import load_config
+    from sim.errors import UserError
     from sim.loop import window_count
     from sim.runio import prepare_run_dir
 
-    overrides: dict[str, Any] = {}
-    if args.seed is not None:
-        overrides["run.seed"] = args.seed
-    if args.policy is not None:
-        overrides["planner.policy"] = args.policy
-    if args.no_recording:
-        overrides["run.recording"] = False
-    if args.no_figures:
-        overrides["run.figures"] = False
-    config = load_config(args.config, overrides=overrides)
+    config_path = find_config(args.config)
+    overrides = parse_sets(args.sets)
+    flags = {
+        "--seed": ("run.seed", args.seed),
+        "--policy": ("planner.policy", args.policy),
+        "--no-recording": ("run.recording", False if args.no_recording else None),
+        "--no-figures": ("run.figures", False if args.no_figures else None),
+    }
+    for flag, (dotted, value) in flags.items():
+        if value is None:
+            continue
+        if dotted in overrides:
+            raise UserError(f"--set {dotted} and {flag} both given; use one")
+        overrides[dotted] = value
+    config = load_config(config_path, overrides=overrides)
     out = Path(args.out) if args.out else (
-        Path(config.run.output_dir) / f"{Path(args.config).stem}-{config.planner.policy}-s{config.run.seed}"
+        Path(config.run.output_dir) / f"{config_path.stem}-{config.planner.policy}-s{config.run.seed}"
     )
     out = prepare_run_dir(out, args.force)
-    write_header(out, config, str(args.config), "running")
+    write_header(out, config, str(config_path), "running")
     progress = None
     try:
         scenario = build_scenario(config)
@@ -115,7 +125,7 @@ def handle(args: argparse.Namespace) -> int:
         if progress is not None:
             progress.close()
             progress = None
-        write_run_files(out, result, str(args.config))
+        write_run_files(out, result, str(config_path))
     except KeyboardInterrupt:
         if progress is not None:
             progress.close()

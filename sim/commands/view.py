@@ -6,6 +6,7 @@ import argparse
 import importlib.util
 import os
 import shlex
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -35,6 +36,20 @@ def rerun_binary() -> Path:
     raise UserError("the rerun viewer was not found: install rerun-sdk (pip install rerun-sdk) in this environment")
 
 
+def viewer_command(recording: Path) -> list[str]:
+    """A command that opens ``recording`` in this environment's viewer: ``rerun FILE`` when the ``rerun``
+    on PATH is that viewer, else the viewer's full path, else ``python -m rerun FILE`` with this python."""
+    target = str(recording.resolve())
+    try:
+        binary = rerun_binary()
+    except UserError:
+        return [sys.executable, "-m", "rerun", target]
+    on_path = shutil.which(binary.name)
+    if on_path is not None and Path(on_path).resolve() == binary.resolve():
+        return [binary.name, target]
+    return [str(binary), target]
+
+
 def has_display(environ: dict[str, str] | os._Environ[str] = os.environ, platform: str = sys.platform) -> bool:
     """False on Linux without DISPLAY or WAYLAND_DISPLAY; True elsewhere."""
     if not platform.startswith("linux"):
@@ -51,8 +66,9 @@ def view(args: argparse.Namespace) -> int:
             "with the recording on"
         )
     if not has_display():
-        print("no display available (DISPLAY and WAYLAND_DISPLAY are unset); on a machine with a display run:")
-        print(f"  rerun {shlex.quote(str(recording.resolve()))}")
+        print("no display available (DISPLAY and WAYLAND_DISPLAY are unset); where there is one, run:")
+        print(f"  {shlex.join(viewer_command(recording))}")
+        print(f"or, with this python: {shlex.join([sys.executable, '-m', 'rerun', str(recording.resolve())])}")
         return 0
     subprocess.run([str(rerun_binary()), str(recording)], check=False)
     return 0
