@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from sim.recording import write_recording
+from sim.records.recording import write_recording
 from trace_fakes import synthetic_trace
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -3,7 +3,7 @@ policy comparison.
 
 Reads the scenario parameters (physical units) from a YAML file (default the shipped
 ``configs/paper-table.yaml``, found from any working directory), each ``--set`` changing one key,
-runs :func:`sim.paper_table.run_paper_table`, and writes ``table.md``, ``table.csv``, ``result.json``
+runs :func:`sim.paper.table.run_paper_table`, and writes ``table.md``, ``table.csv``, ``result.json``
 and one allocation figure per policy (``allocation-<policy>.png``) under ``--out`` (default
 ``runs/paper-table``), each written atomically. Without ``--json`` the Markdown table goes to stdout;
 with it, exactly one JSON document (solver output is kept off stdout at the file-descriptor level).
@@ -47,10 +47,10 @@ def load_parameters(path: Path, overrides: dict[str, Any] | None = None):
     with one line naming the file (or ``--set``) and the field."""
     from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-    from sim.config import format_validation_error, read_yaml
+    from sim.config.schema import format_validation_error, read_yaml
     from sim.errors import UserError
     from sim.orbits.catalog import load_catalog
-    from sim.paper_table import PaperTableParameters
+    from sim.paper.table import PaperTableParameters
 
     class Schema(BaseModel):
         model_config = ConfigDict(extra="forbid", frozen=True)
@@ -101,8 +101,8 @@ def allocation_figure(result: Any, policy: str, path: Path) -> None:
     """The paper's allocation chart of one policy: observer x time, log colour = information of the chosen look."""
     import numpy as np
 
-    from sim.figures import allocation_panels
-    from sim.runio import save_figure_atomic
+    from sim.records.figures import allocation_panels
+    from sim.records.runfolder import save_figure_atomic
 
     out = result.outcome(policy)
     params = result.parameters
@@ -123,8 +123,8 @@ def allocation_figure(result: Any, policy: str, path: Path) -> None:
 def _handle(args: argparse.Namespace) -> int:
     from policies.highs_direct import quiet_stdout
     from sim.errors import UserError
-    from sim.paper_table import POLICIES, csv_text, markdown_table, run_paper_table
-    from sim.runio import write_json_atomic, write_text_atomic
+    from sim.paper.table import POLICIES, csv_text, markdown_table, run_paper_table
+    from sim.records.runfolder import write_json_atomic, write_text_atomic
 
     params = load_parameters(find_config(args.config), parse_sets(args.sets))
     out_dir = Path(args.out)

@@ -50,7 +50,7 @@ class _Progress:
     def window(self, record: Any, world: Any) -> None:
         import numpy as np
 
-        from sim.constants import LU_KM, tu_to_days
+        from sim.kernels.constants import LU_KM, tu_to_days
 
         done = record.index + 1
         filled = int(30 * done / self.total)
@@ -88,11 +88,12 @@ def _table(summary: dict[str, Any], labels: dict[str, str]) -> str:
 
 def handle(args: argparse.Namespace) -> int:
     """Load, run, write; Ctrl-C writes what was completed and says where."""
-    from sim.api import build_scenario, run, write_header, write_run_files
-    from sim.config import load_config
+    from sim.api import build_scenario, run
+    from sim.config.schema import load_config
     from sim.errors import UserError
-    from sim.loop import window_count
-    from sim.runio import prepare_run_dir
+    from sim.loop.closed_loop import window_count
+    from sim.records.run_writer import write_header
+    from sim.records.runfolder import prepare_run_dir
 
     config_path = find_config(args.config)
     overrides = parse_sets(args.sets)
@@ -125,7 +126,7 @@ def handle(args: argparse.Namespace) -> int:
         if progress is not None:
             progress.close()
             progress = None
-        write_run_files(out, result, str(config_path))
+        result.write(out, force=True, config_source=str(config_path))
     except KeyboardInterrupt:
         if progress is not None:
             progress.close()
