@@ -17,7 +17,7 @@ from trace_fakes import synthetic_trace
 
 from sim.cli import main
 from sim.commands import view as view_cmd
-from sim.kernels.constants import LU_KM
+from sim.kernels.constants import LU_KM, MU
 from sim.records.recording import SIGMA_SCALE, covariance_ellipsoids, entity_paths, write_recording
 from sim.records.runtrace import RunTrace
 
@@ -85,7 +85,7 @@ def test_recording_verifies_and_holds_every_entity(tmp_path: Path) -> None:
     assert verify.returncode == 0, verify.stderr
     assert "verified without error" in verify.stdout + verify.stderr
     rows = recorded_rows(rrd, home)
-    expected = {path: (count or 1) for path, count in entity_paths(trace).items()}  # static: one row
+    expected = entity_paths(trace)
     assert dict(rows) == expected
     assert rows["world/targets/3/covariance"] == 30 and rows["planner/gap"] == 4  # windows at 0, 8, 16, 24
     for path in ("world/earth", "world/moon", "world/orbits/observer/1", "world/observers/3", "world/targets/7/truth",
@@ -170,5 +170,79 @@ def test_recording_of_a_real_tiny_run(tmp_path: Path) -> None:
     k, w = loop.steps_done, len(loop.planner)
     assert k == 240 and w == 6
     assert rows["world/targets/6/covariance"] == k and rows["world/looks"] == k and rows["planner/gap"] == w
-    assert dict(rows) == {path: (count or 1) for path, count in entity_paths(trace).items()}
+    assert dict(rows) == entity_paths(trace)
     assert {p.name for p in tmp_path.iterdir()} >= {"recording.rrd", "orbits.png", "allocation-myopic.png", "uncertainty.png"}
+
+
+def printed_rows(rrd: Path, home: Path) -> dict[str, list[dict[str, str]]]:
+    """Entity path -> its rows, each {column: cell text}, read back from the .rrd with `rerun rrd print -vvv`
+    (blueprint and recording stores alike)."""
+    out = rerun_cli(["rrd", "print", "-vvv", str(rrd)], home)
+    assert out.returncode == 0, out.stderr
+    rows: dict[str, list[dict[str, str]]] = {}
+    path, header = None, []
+    for line in out.stdout.splitlines():
+        match = re.match(r"^Chunk\(\S+\) with \d+ rows \([^)]*\) - (\S+) - ", line)
+        if match:
+            path, header = match.group(1), []
+            continue
+        cells = [c.strip().rstrip("│").strip() for c in line.strip().strip("│").strip().split("┆")]
+        if line.startswith("│ │ RowId"):
+            header = [c.split(":", 1)[-1] if ":" in c else c for c in cells]
+        elif line.startswith("│ │ row_") and path is not None:
+            rows.setdefault(path, []).append(dict(zip(header, cells)))
+    return rows
+
+
+def _vector(cell: str) -> np.ndarray:
+    return np.array([float(v) for v in re.findall(r"-?\d+(?:\.\d+)?(?:e-?\d+)?", cell)])
+
+
+def test_blueprint_in_the_file_shows_the_whole_mission_and_frames_the_scene(tmp_path: Path) -> None:
+    from sim.records.recording import scene_points_km
+
+    trace = synthetic_trace(steps=30, execute=8, observer_ids=(1, 3), target_ids=(2, 3, 7), orbit_samples=50)
+    rrd = write_recording(tmp_path / "recording.rrd", trace)
+    home = tmp_path / "home"
+    home.mkdir()
+    rows = {path: found[-1] for path, found in printed_rows(rrd, home).items()}
+    views = {path: row for path, row in rows.items() if path.count("/") == 2 and path.startswith("/view/")}
+    series = [p for p, row in views.items() if row.get("class_identifier") == "[TimeSeries]"]
+    spatial = [p for p, row in views.items() if row.get("class_identifier") == "[3D]"]
+    assert len(series) == 4 and len(spatial) == 1, views
+    unbounded = "start: {Infinite=null}, end: {Infinite=null}"
+    for view in series:
+        assert f"timeline: mission_time, range: {{{unbounded}}}" in rows[f"{view}/VisibleTimeRanges"]["ranges"], view
+        assert unbounded in rows[f"{view}/TimeAxis"]["view_range"], view
+    eye = rows[f"{spatial[0]}/EyeControls3D"]
+    position = _vector(eye["position"])
+    target = _vector(eye["look_target"])
+    assert position.shape == target.shape == (3,)
+    # Every orbit point, Earth and Moon lie within 25 degrees of the line of sight (the viewer's
+    # vertical field of view is wider), and in front of the eye.
+    axis = (target - position) / np.linalg.norm(target - position)
+    rays = scene_points_km(trace) - position
+    cos = rays @ axis / np.linalg.norm(rays, axis=1)
+    assert np.degrees(np.arccos(cos.min())) < 25.0
+    earth = np.array([-MU * LU_KM, 0.0, 0.0])
+    assert np.degrees(np.arccos(((earth - position) @ axis) / np.linalg.norm(earth - position))) < 25.0
+
+
+def test_targets_share_one_colour_and_short_labels_in_the_recording(tmp_path: Path) -> None:
+    from sim.records.palette import target_rgb
+
+    trace = synthetic_trace(steps=12, execute=6, observer_ids=(1,), target_ids=(2, 5), orbit_samples=20)
+    rrd = write_recording(tmp_path / "recording.rrd", trace)
+    home = tmp_path / "home"
+    home.mkdir()
+    rows = printed_rows(rrd, home)
+    for j in (2, 5):
+        r, g, b = target_rgb(j)
+        packed = str((r << 24) | (g << 16) | (b << 8) | 255)
+        style = [row for row in rows[f"/metrics/pos_sigma_km/{j}"] if "colors" in row]
+        assert style and packed in style[0]["colors"] and f"T{j}" in style[0]["names"], f"series style of target {j}"
+        truth = rows[f"/world/targets/{j}/truth"][0]
+        assert packed in truth["colors"] and f"T{j}" in truth["labels"], f"3-D point of target {j}"
+        orbit = rows[f"/world/orbits/target/{j}"][0]
+        assert packed in orbit["colors"], f"orbit colour of target {j}"
+        assert orbit["family"].strip("[]") in {"halo", "dro", "dragonfly"}, orbit

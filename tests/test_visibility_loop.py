@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import copy
 import csv
 import json
@@ -153,9 +155,10 @@ def test_realistic_run_folder_reports_why_looks_were_impossible(realistic_run, t
     from sim.records.recording import entity_paths
     from sim.records.visuals import run_trace
 
-    trace = run_trace(world, result.loop, "predictive-max")
+    # The run folder's recording carries the custody-threshold and initial 1-sigma lines.
+    trace = replace(run_trace(world, result.loop, "predictive-max"), custody_threshold_km=1.0, initial_pos_sigma_km=1.0)
     rows = recorded_rows(folder / "recording.rrd", home)
-    assert dict(rows) == {path: (count or 1) for path, count in entity_paths(trace).items()}
+    assert dict(rows) == entity_paths(trace)
     assert rows["visibility/refused/faint"] == k
     first = vis.first_reason()[0, 0]
     assert rows[f"visibility/pairs/{world.observers[0].id}/{world.targets[0].id}"] == 1 + int((first[1:] != first[:-1]).sum())

@@ -6,6 +6,7 @@ and target) and ``visibility-steps.csv`` (per step) appear only when the run had
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +38,14 @@ def write_header(out: Path, config: RunConfig, config_source: str | None, status
     )
 
 
+def initial_pos_sigma_km(config: RunConfig) -> float:
+    """sqrt(trace P_rr) of the filters' initial covariance, km (sqrt(3) x the per-axis 1-sigma by default)."""
+    init = config.estimator.initial
+    if init.covariance is not None:
+        return math.sqrt(sum(init.covariance[a][a] for a in range(3)))
+    return math.sqrt(3.0) * init.pos_sigma_km
+
+
 def write_run_folder(
     out: Path, config: RunConfig, loop: LoopResult, world: World, summary: dict[str, Any],
     timings: dict[str, float], config_source: str | None,
@@ -53,7 +62,8 @@ def write_run_folder(
         write_csv_atomic(out / "visibility-steps.csv", visibility_step_rows(loop, world), VISIBILITY_STEP_COLUMNS)
     timings.update(
         write_run_visuals(out, world, loop, config.planner.policy, recording=config.run.recording,
-                          figures=config.run.figures)
+                          figures=config.run.figures, custody_threshold_km=threshold,
+                          initial_pos_sigma_km=initial_pos_sigma_km(config))
     )
     write_json_atomic(out / "timings.json", timings)
     write_json_atomic(out / "summary.json", summary)

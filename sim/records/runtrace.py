@@ -66,6 +66,8 @@ class RunTrace:
             the first refusing reason in ``refusal_names``; None when the run had no feasibility model.
         refusal_counts: ``(R, L)`` int, (observer, target) pairs each reason refused (reasons overlap), or None.
         refusal_names: the reason names (:data:`sim.kernels.visibility.REASONS`), empty without a model.
+        custody_threshold_km: the run's custody threshold on the position 1-sigma, km (None: not drawn).
+        initial_pos_sigma_km: sqrt(trace P_rr) of the filters' initial covariance, km (None: not drawn).
     """
 
     policy: str
@@ -90,6 +92,8 @@ class RunTrace:
     refusal: np.ndarray | None = None
     refusal_counts: np.ndarray | None = None
     refusal_names: tuple[str, ...] = ()
+    custody_threshold_km: float | None = None
+    initial_pos_sigma_km: float | None = None
 
     def __post_init__(self) -> None:
         m, n, length = len(self.observer_ids), len(self.target_ids), self.times.size

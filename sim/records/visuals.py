@@ -7,6 +7,7 @@ only when the recording is on.
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -27,14 +28,19 @@ def run_trace(world: World, loop: LoopResult, policy: str) -> RunTrace:
 
 
 def write_run_visuals(
-    out: Path, world: World, loop: LoopResult, policy: str, *, recording: bool = True, figures: bool = True
+    out: Path, world: World, loop: LoopResult, policy: str, *, recording: bool = True, figures: bool = True,
+    custody_threshold_km: float | None = None, initial_pos_sigma_km: float | None = None,
 ) -> dict[str, float]:
-    """Write ``out/recording.rrd`` and/or the figures; returns wall times ``{"recording_s", "figures_s"}``."""
+    """Write ``out/recording.rrd`` and/or the figures; returns wall times ``{"recording_s", "figures_s"}``.
+
+    ``custody_threshold_km`` and ``initial_pos_sigma_km`` (km) are drawn as reference lines on the
+    uncertainty plot and panel."""
     timings: dict[str, float] = {}
     if not (recording or figures) or loop.steps_done == 0:
         return timings
     tic = time.perf_counter()
-    trace = run_trace(world, loop, policy)
+    trace = replace(run_trace(world, loop, policy), custody_threshold_km=custody_threshold_km,
+                    initial_pos_sigma_km=initial_pos_sigma_km)
     build_s = time.perf_counter() - tic
     if recording:
         from sim.records.recording import write_recording
