@@ -68,7 +68,7 @@ def test_paper_table_set_errors_exit_2_naming_the_key(tmp_path: Path, monkeypatc
     monkeypatch.chdir(tmp_path)  # the default config is found from here too
     assert main(["paper-table", "--set", "stepz=3", "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "stepz" in err and "valid: sigma_arcsec" in err
+    assert len(err.splitlines()) == 1 and "--set: stepz: unknown field" in err and "sigma_arcsec" in err
     assert main(["paper-table", "--set", "steps=0", "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip()
     assert "with --set steps" in err and "steps:" in err

@@ -47,7 +47,7 @@ def load_parameters(path: Path, overrides: dict[str, Any] | None = None):
     with one line naming the file (or ``--set``) and the field."""
     from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-    from sim.config.schema import format_validation_error, read_yaml
+    from sim.config.loading import check_schema_path, format_validation_error, read_yaml, set_path
     from sim.errors import UserError
     from sim.orbits.catalog import load_catalog
     from sim.paper.table import PaperTableParameters
@@ -79,9 +79,8 @@ def load_parameters(path: Path, overrides: dict[str, Any] | None = None):
     if not isinstance(doc, dict):
         raise UserError(f"{source}: expected a mapping of parameters (sigma_arcsec, exposure_s, buffer_s, steps, ...)")
     for key, value in (overrides or {}).items():
-        if key not in Schema.model_fields:
-            raise UserError(f"--set {key}: unknown parameter; valid: {', '.join(Schema.model_fields)}")
-        doc[key] = value
+        check_schema_path(key, "--set", Schema)
+        set_path(doc, key, value)
     if overrides:
         source = f"{source} with --set {', '.join(overrides)}"
     try:

@@ -10,8 +10,9 @@ import math
 from pathlib import Path
 from typing import Any
 
-from sim.config.schema import RunConfig, config_to_yaml
-from sim.loop.closed_loop import LoopResult
+from sim.config.loading import config_to_yaml
+from sim.config.schema import RunConfig
+from sim.loop.result import LoopResult
 from sim.loop.world import World
 from sim.records.metrics import (
     PLANNER_COLUMNS,
