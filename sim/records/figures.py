@@ -30,7 +30,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import BoundaryNorm, ListedColormap, LogNorm
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Patch
-from matplotlib.ticker import FuncFormatter
+from matplotlib.ticker import FuncFormatter, MaxNLocator
 
 from sim.kernels.constants import EARTH_RADIUS_KM, LU_KM, MOON_RADIUS_KM, MU, TU_S, tu_to_days
 from sim.records.palette import OBSERVER_COLOUR, observer_linestyle, short_label, target_colour
@@ -62,7 +62,7 @@ STEP_CHART_MAX_STEPS: int = 300
 HEATMAP_BINS_H: tuple[float, ...] = (1.0, 2.0, 3.0, 6.0, 12.0, 24.0, 48.0)
 """Candidate heatmap bin widths, hours: the smallest giving at most :data:`HEATMAP_MAX_BINS` bins."""
 HEATMAP_MAX_BINS: int = 160
-DPI: int = 110
+DPI: int = 100
 BODIES: tuple[tuple[str, float, float, str], ...] = (
     ("Earth", -MU * LU_KM, EARTH_RADIUS_KM, "tab:blue"),
     ("Moon", (1.0 - MU) * LU_KM, MOON_RADIUS_KM, "0.45"),
@@ -71,8 +71,10 @@ BODIES: tuple[tuple[str, float, float, str], ...] = (
 _THOUSANDS = FuncFormatter(lambda value, _: f"{value / 1e3:g}")
 
 
-def _figure(width: float, height: float) -> Figure:
-    fig = Figure(figsize=(width, height), layout="constrained")
+def _figure(width: float, height: float, layout: str | None = None) -> Figure:
+    """A figure on the Agg canvas. Fixed margins by default: the constrained layout engine measures every
+    tick label before drawing and took about half of a figure's time."""
+    fig = Figure(figsize=(width, height), layout=layout)
     FigureCanvasAgg(fig)
     return fig
 
@@ -122,6 +124,7 @@ def _draw_bodies(ax: Axes) -> None:
 def plot_orbits(paths: tuple[OrbitPath, ...]) -> Figure:
     """Four groups of orbits, two projections each (x-y, x-z), 10^3 km, equal axes; Earth and Moon to scale."""
     fig = _figure(15.0, 8.2)
+    fig.subplots_adjust(left=0.045, right=0.99, bottom=0.07, top=0.91, wspace=0.28, hspace=0.22)
     axes = fig.subplots(len(PROJECTIONS), len(ORBIT_PANELS), squeeze=False)
     groups: list[list[OrbitPath]] = [[] for _ in ORBIT_PANELS]
     for path in paths:
@@ -140,8 +143,10 @@ def plot_orbits(paths: tuple[OrbitPath, ...]) -> Figure:
             _square_limits(ax, points[:, [h, v]])
             ax.set_aspect("equal", adjustable="box")
             _draw_bodies(ax)
-            ax.xaxis.set_major_formatter(_THOUSANDS)
-            ax.yaxis.set_major_formatter(_THOUSANDS)
+            for axis in (ax.xaxis, ax.yaxis):
+                # few ticks: each one is a text object, and ticks were most of this figure's drawing time
+                axis.set_major_locator(MaxNLocator(4))
+                axis.set_major_formatter(_THOUSANDS)
             ax.set_xlabel(f"{names[h]}, 10$^3$ km")
             ax.set_ylabel(f"{names[v]}, 10$^3$ km")
             ax.grid(True, alpha=0.25)
@@ -180,7 +185,9 @@ def allocation_panels(
 
     Meant for short spans (one look per observer per step stays legible); see :func:`allocation_heatmap`."""
     m = len(observer_ids)
-    fig = _figure(10.0, 1.3 + (0.5 + 0.22 * len(target_ids)) * m)
+    height = 1.3 + (0.5 + 0.22 * len(target_ids)) * m
+    fig = _figure(10.0, height)
+    fig.subplots_adjust(left=0.09, right=0.98, bottom=0.55 / height, top=1.0 - 0.45 / height, hspace=0.12)
     axes = fig.subplots(m, 1, sharex=True, squeeze=False)[:, 0]
     info = np.asarray(look_info, dtype=float)
     positive = info[np.isfinite(info) & (info > 0)]
@@ -201,7 +208,7 @@ def allocation_panels(
     axes[-1].set_xlabel(time_label)
     axes[0].set_title(title)
     if scatter is not None:
-        fig.colorbar(scatter, ax=list(axes), label=info_label)
+        fig.colorbar(scatter, ax=list(axes), label=info_label, fraction=0.04, pad=0.015)
     return fig
 
 
@@ -234,7 +241,9 @@ def allocation_heatmap(trace: RunTrace) -> Figure:
     hours = heatmap_bin_hours(span_s)
     counts, edges = allocation_counts(trace, hours * 3600.0)
     m, n = counts.shape[:2]
-    fig = _figure(11.0, 1.4 + (0.5 + 0.24 * n) * m)
+    height = 1.4 + (0.5 + 0.24 * n) * m
+    fig = _figure(11.0, height)
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.55 / height, top=1.0 - 0.45 / height, hspace=0.12)
     axes = fig.subplots(m, 1, sharex=True, squeeze=False)[:, 0]
     step_s = float(np.median(np.diff(trace.times)) * TU_S) if trace.times.size > 1 else hours * 3600.0
     per_bin = max(int(round(hours * 3600.0 / step_s)), 1)
@@ -251,7 +260,7 @@ def allocation_heatmap(trace: RunTrace) -> Figure:
         f"at most {per_bin} per bin)", fontsize=10,
     )
     if image is not None:
-        fig.colorbar(image, ax=list(axes), label=f"looks per {hours:g} h")
+        fig.colorbar(image, ax=list(axes), label=f"looks per {hours:g} h", fraction=0.04, pad=0.015)
     return fig
 
 
@@ -277,6 +286,7 @@ def plot_uncertainty(trace: RunTrace) -> Figure:
     """Position 1-sigma sqrt(trace P_rr) of each target against time: one panel, km, log y, with the custody
     threshold (dashed) and the initial 1-sigma (dotted) when the trace carries them."""
     fig = _figure(10.5, 4.8)
+    fig.subplots_adjust(left=0.07, right=0.70, bottom=0.11, top=0.92)
     ax = fig.add_subplot()
     days = tu_to_days(trace.times - trace.t0)
     labels = _target_labels(trace)
@@ -306,7 +316,7 @@ def plot_visibility(trace: RunTrace) -> Figure:
     cmap = ListedColormap(colours)
     norm = BoundaryNorm(np.arange(len(colours) + 1) - 0.5, len(colours))
     m, n = len(trace.observer_ids), len(trace.target_ids)
-    fig = _figure(10.0, 1.4 + (0.9 + 0.25 * n) * m)
+    fig = _figure(10.0, 1.4 + (0.9 + 0.25 * n) * m, layout="constrained")
     axes = fig.subplots(m, 1, sharex=True, squeeze=False)[:, 0]
     days = tu_to_days(trace.times - trace.t0)
     half = 0.5 * (days[1] - days[0]) if days.size > 1 else 0.5
