@@ -121,3 +121,26 @@ def test_worst_sigma_series_long_and_wide(tmp_path: Path) -> None:
     (wide / "steps.csv").write_text("step,a.pos_sigma_km,b.pos_sigma_km\n0,1,3\n1,2,1\n")
     t, v, label = worst_sigma_series(wide)
     assert v.tolist() == [3.0, 2.0] and label == "step"
+
+
+def test_metric_figure_strip_for_few_runs_box_for_many_log_for_information() -> None:
+    from sim.campaign.compare import BOX_MIN_N, METRICS, metric_figure
+
+    by_key = {m.key: m for m in METRICS}
+    few = [(("", "myopic"), [1e10, 2e10, 3e10]), (("", "predictive-maxmin"), [1e6, 3e6, 2e6])]
+    fig = metric_figure(by_key["min_trace"], few)
+    (ax,) = fig.axes
+    assert ax.get_yscale() == "log"
+    assert ax.get_lines() == [], "no box (whisker, cap and median lines) from 3 points"
+    assert sum(len(c.get_offsets()) for c in ax.collections if hasattr(c, "get_offsets")) >= 6  # every run
+    title = ax.get_title()
+    assert title.startswith("Smallest tr(Fisher information) of any target, by policy")
+    assert "n = 3 seeds" in title and "min_trace" not in title
+    assert "[nondimensional]" in ax.get_ylabel()
+    many = [(("", "myopic"), list(np.linspace(1.0, 2.0, BOX_MIN_N))), (("", "random"), list(np.linspace(2.0, 3.0, BOX_MIN_N)))]
+    fig = metric_figure(by_key["worst_pos_sigma_km"], many)
+    (ax,) = fig.axes
+    assert ax.get_yscale() == "linear"
+    assert len(ax.get_lines()) >= 2 * 5, "a box (whiskers, caps, median) per policy"
+    assert "boxes" in ax.get_title() and ax.get_title().startswith("Worst target position 1-sigma")
+    assert all(m.log_scale for m in METRICS if m.key in ("sum_trace", "min_trace", "max_sigma_max", "min_sigma_max"))

@@ -5,8 +5,9 @@ For each metric of the runs' final ``summary.json`` (plus the planner wall time 
 confidence interval of the mean; and, against a baseline policy at the same grid point, the paired
 difference over matching seed indices (same truth and noise draws) with its own t interval, and the
 geometric-mean ratio policy/baseline with the interval of the mean log ratio (when all values are
-positive). Tables go out as Markdown and CSV; figures as PNG (box plots per metric, and the worst
-target's position 1-sigma over time with percentile bands across seeds).
+positive). Tables go out as Markdown and CSV; figures as PNG (per metric, every run's value by policy:
+a strip of points with the mean, plus a box once a group has :data:`BOX_MIN_N` runs; information
+metrics on log axes; and the worst target's position 1-sigma over time with percentile bands across seeds).
 """
 
 from __future__ import annotations
@@ -32,6 +33,8 @@ class Metric:
     label: str
     higher_is_better: bool
     extract: Callable[[dict, dict], float | None]
+    log_scale: bool = False
+    """Draw on a log axis (information metrics span orders of magnitude across policies)."""
 
 
 def _overall(name: str) -> Callable[[dict, dict], float | None]:
@@ -64,15 +67,21 @@ METRICS: tuple[Metric, ...] = (
     Metric("mean_pos_sigma_km", "mean target position 1-sigma [km]", False, _overall("mean_pos_sigma_km")),
     Metric("worst_pos_err_km", "worst target position error [km]", False, _overall("worst_pos_err_km")),
     Metric("mean_pos_err_km", "mean target position error [km]", False, _mean_target("pos_err_km")),
-    Metric("min_custody_fraction", "min custody fraction", True, _overall("min_custody_fraction")),
+    Metric("min_custody_fraction", "smallest custody fraction of any target", True, _overall("min_custody_fraction")),
     Metric("nees_mean", "mean NEES (6 when consistent)", False, _overall("nees_mean")),
     Metric("nees_median", "median NEES (robust to transient spikes; 6 when consistent)", False, _overall("nees_median")),
-    Metric("sum_trace", "sum_j tr(I_j)", True, _overall("sum_trace")),
-    Metric("min_trace", "min_j tr(I_j)", True, _overall("min_trace")),
-    Metric("max_sigma_max", "max_j sigma_max(I_j)", True, _overall("max_sigma_max")),
-    Metric("min_sigma_max", "min_j sigma_max(I_j)", True, _overall("min_sigma_max")),
+    Metric("sum_trace", "sum over targets of tr(Fisher information) [nondimensional]", True, _overall("sum_trace"),
+           log_scale=True),
+    Metric("min_trace", "smallest tr(Fisher information) of any target [nondimensional]", True, _overall("min_trace"),
+           log_scale=True),
+    Metric("max_sigma_max", "largest sigma_max(Fisher information) of any target [nondimensional]", True,
+           _overall("max_sigma_max"), log_scale=True),
+    Metric("min_sigma_max", "smallest sigma_max(Fisher information) of any target [nondimensional]", True,
+           _overall("min_sigma_max"), log_scale=True),
     Metric("planner_wall_s", "planner wall time [s]", False, lambda s, t: planner_wall_s(t)),
 )
+BOX_MIN_N: int = 8
+"""Fewest runs in a group for a box (quartiles of fewer points mislead); below it, points and the mean only."""
 
 
 def _number(value: object) -> float | None:
@@ -273,13 +282,42 @@ def worst_sigma_series(folder: Path) -> tuple[np.ndarray, np.ndarray, str] | Non
 # ----------------------------------------------------------------------------- figures
 
 
+def metric_figure(metric: Metric, groups: Sequence[tuple[tuple[str, str], Sequence[float]]]):
+    """A :class:`~matplotlib.figure.Figure` of one metric: per (grid point, policy) group every run's value
+    as a jittered point and the mean as a bar, with a box when the group has :data:`BOX_MIN_N` runs or
+    more; a log axis for information metrics (and for any positive metric spanning > 100x)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(max(4.5, 1.3 * len(groups) + 2.5), 4.2))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    jitter = np.random.default_rng(0)
+    sizes = sorted({len(d) for _, d in groups})
+    for k, (_, data) in enumerate(groups, start=1):
+        values = np.asarray(data, dtype=float)
+        if values.size >= BOX_MIN_N:
+            ax.boxplot([values], positions=[k], widths=0.5, showfliers=False, manage_ticks=False)
+        ax.scatter(k + jitter.uniform(-0.12, 0.12, values.size), values, s=14, alpha=0.75, color="tab:blue", zorder=3)
+        ax.hlines(values.mean(), k - 0.25, k + 0.25, color="crimson", lw=2, zorder=4)
+    ax.set_xticks(range(1, len(groups) + 1), [f"{p}\n{g}" if g else p for (g, p), _ in groups], fontsize=8)
+    ax.set_xlim(0.4, len(groups) + 0.6)
+    ax.set_ylabel(metric.label, fontsize=8)
+    values = [v for _, d in groups for v in d]
+    positive = all(v > 0 for v in values)
+    if positive and (metric.log_scale or max(values) > 100 * min(values)):
+        ax.set_yscale("log")
+    n_text = f"n = {sizes[0]}" if len(sizes) == 1 else f"n = {sizes[0]}-{sizes[-1]}"
+    drawn = "boxes, points and means" if sizes[0] >= BOX_MIN_N else "every run and the mean (red)"
+    words = metric.label.split(" [")[0]
+    ax.set_title(f"{words[0].upper()}{words[1:]}, by policy\n({n_text} seeds per policy: {drawn})", fontsize=9)
+    ax.grid(True, axis="y", alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
 def box_plots(records: Sequence[RunRecord], out: Path) -> list[Path]:
-    """One PNG per metric: a box per (policy, grid point) over seeds."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    """One PNG per metric (``box-<metric>.png``): every run's value by policy (:func:`metric_figure`)."""
     groups = sorted({(r.grid, r.policy) for r in records})
     paths = []
     for metric in METRICS:
@@ -288,19 +326,8 @@ def box_plots(records: Sequence[RunRecord], out: Path) -> list[Path]:
         keep = [(g, d) for g, d in zip(groups, data, strict=True) if d]
         if not keep:
             continue
-        fig, ax = plt.subplots(figsize=(max(4.0, 1.2 * len(keep) + 2), 4))
-        ax.boxplot([d for _, d in keep], showmeans=True)
-        ax.set_xticks(range(1, len(keep) + 1),
-                      [f"{p}\n{g}" if g else p for (g, p), _ in keep], fontsize=8)
-        ax.set_ylabel(metric.label)
-        positive = all(v > 0 for _, d in keep for v in d)
-        if positive and max(max(d) for _, d in keep) > 100 * min(min(d) for _, d in keep):
-            ax.set_yscale("log")
-        ax.set_title(f"{metric.key} over seeds")
-        fig.tight_layout()
         path = out / f"box-{metric.key}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+        metric_figure(metric, keep).savefig(path, dpi=110)
         paths.append(path)
     return paths
 
@@ -333,7 +360,7 @@ def uncertainty_bands(records: Sequence[RunRecord], out: Path) -> Path | None:
     ax.set_yscale("log")
     ax.set_xlabel(label)
     ax.set_ylabel("worst target position 1-sigma [km]")
-    ax.set_title("median, 25-75% and 5-95% over seeds")
+    ax.set_title("Worst target's position 1-sigma: median over seeds (line), 25-75% and 5-95% bands")
     ax.legend(fontsize=8)
     fig.tight_layout()
     path = out / "worst-sigma-bands.png"
