@@ -88,6 +88,11 @@ def test_figures_have_the_expected_panels_and_are_written(tmp_path) -> None:
     assert len(figs["samples"].axes) == 4
     assert len(figs["bounds"].axes) == 4 * 2
     assert all(len(ax.lines) >= 1 for ax in figs["bounds"].axes)
+    bounds = np.array(figs["bounds"].axes).reshape(4, 2)
+    assert all(ax.get_ylabel() for ax in bounds[:, 0]), "every row says what it shows"
+    # lambda_1 = lambda_2 for an angles-only sensor: drawn wide-pale under narrow-dashed, both visible
+    l1, l2 = bounds[1, 0].lines[:2]
+    assert l1.get_linewidth() > l2.get_linewidth() and l2.get_linestyle() == "--"
     assert all(len(ax.collections) == 1 for ax in figs["samples"].axes)
     summary = write_report(setup, np.random.default_rng(0), tmp_path)
     for name in FIGURE_FILES.values():

@@ -144,3 +144,7 @@ def test_metric_figure_strip_for_few_runs_box_for_many_log_for_information() -> 
     assert len(ax.get_lines()) >= 2 * 5, "a box (whiskers, caps, median) per policy"
     assert "boxes" in ax.get_title() and ax.get_title().startswith("Worst target position 1-sigma")
     assert all(m.log_scale for m in METRICS if m.key in ("sum_trace", "min_trace", "max_sigma_max", "min_sigma_max"))
+    # a policy that left a target without information (value 0) still gets a logarithmic axis above 0
+    zeros = [(("", "myopic"), [0.0, 0.0, 0.0]), (("", "predictive-max"), [1.8e12, 1.9e12, 1.85e12])]
+    (ax,) = metric_figure(by_key["min_trace"], zeros).axes
+    assert ax.get_yscale() == "symlog"

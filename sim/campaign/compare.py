@@ -303,10 +303,19 @@ def metric_figure(metric: Metric, groups: Sequence[tuple[tuple[str, str], Sequen
     ax.set_xticks(range(1, len(groups) + 1), [f"{p}\n{g}" if g else p for (g, p), _ in groups], fontsize=8)
     ax.set_xlim(0.4, len(groups) + 0.6)
     ax.set_ylabel(metric.label, fontsize=8)
-    values = [v for _, d in groups for v in d]
-    positive = all(v > 0 for v in values)
-    if positive and (metric.log_scale or max(values) > 100 * min(values)):
+    values = np.array([v for _, d in groups for v in d], dtype=float)
+    positive = values[values > 0]
+    if positive.size == values.size and (metric.log_scale or values.max() > 100 * values.min()):
         ax.set_yscale("log")
+    elif metric.log_scale and positive.size and values.min() == 0.0:
+        # Zeros (a target that got no information at all) have no place on a log axis: linear up to a
+        # tenth of the smallest positive value, logarithmic above, so zeros and decades both show.
+        linthresh = float(positive.min()) / 10.0
+        ax.set_yscale("symlog", linthresh=linthresh)
+        ax.set_ylim(-0.3 * linthresh, 2.0 * float(values.max()))
+        ax.axhline(0.0, color="0.5", lw=0.8)
+        ax.text(0.01, 0.02, "0: no information (linear below the smallest positive value / 10, log above)",
+                transform=ax.transAxes, fontsize=7, color="0.3")
     n_text = f"n = {sizes[0]}" if len(sizes) == 1 else f"n = {sizes[0]}-{sizes[-1]}"
     drawn = "boxes, points and means" if sizes[0] >= BOX_MIN_N else "every run and the mean (red)"
     words = metric.label.split(" [")[0]

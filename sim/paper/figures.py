@@ -54,32 +54,59 @@ def plot_sample_cloud(cloud: SampleCloud, t_ref: float, title: str) -> Figure:
     return fig
 
 
+EIGEN_STYLES: tuple[dict[str, object], ...] = (
+    {"color": "tab:blue", "ls": "-", "lw": 3.0, "alpha": 0.55},
+    {"color": "navy", "ls": "--", "lw": 1.2},
+    {"color": "tab:orange", "ls": "-", "lw": 3.0, "alpha": 0.55},
+    {"color": "darkred", "ls": "--", "lw": 1.2},
+)
+"""Line styles of lambda_1..4 and alpha_1..4: wide pale under narrow dashed, so equal pairs stay visible."""
+BOUNDS_ROW_LABELS: tuple[str, ...] = (
+    "projected information\n" r"$\sigma_{max}(\mathcal{I}(t_L, t_k'))$, ND",
+    "measurement information\n" r"eigenvalues of $H^TR^{-1}H$, ND",
+    "alignment with the CGT's\n" r"top direction $\alpha_i^2$",
+    "deformation\n" r"$\sigma_{max}(\Phi\Phi^T)$, $\Phi = \Phi(t_k', t_L)$",
+)
+
+
+def _pair_note(values: np.ndarray) -> str:
+    """`` (= lambda_2)``-style notes where consecutive columns of ``(L, 4)`` values coincide."""
+    equal = [np.allclose(values[:, i], values[:, i + 1], rtol=1e-9) for i in (0, 2)]
+    return ", ".join(f"{a} = {b}" for ok, (a, b) in zip(equal, ((1, 2), (3, 4))) if ok)
+
+
 def plot_information_bounds(info: InformationSeries, observer_labels: list[str], title: str) -> Figure:
     """(c) rows: projected information with bounds, measurement information, alignments, deformation;
-    one column per observer (4 x M axes)."""
+    one column per observer (4 x M axes), each row labelled with its quantity and units (ND: nondimensional)."""
     count = info.sigma_max.shape[0]
-    fig = _figure(4.0 * count, 10.0)
+    fig = _figure(4.0 * count + 1.0, 10.5)
     axes = fig.subplots(4, count, squeeze=False, sharex=True)
     t = info.times
     for col in range(count):
         ax = axes[0, col]
         ax.semilogy(t, info.sigma_max[col], color="k", label=r"$\sigma_{max}(\mathcal{I}(t_L, t_k'))$")
-        ax.semilogy(t, info.upper[col], color="tab:red", ls="--", label="upper bound")
+        ax.semilogy(t, info.upper[col], color="tab:red", ls="--", label="Theorem 1 upper bound")
         ax.semilogy(t, np.maximum(info.lower[col], np.finfo(float).tiny), color="tab:blue", ls="--",
-                    label="lower bound")
+                    label="Theorem 1 lower bound")
         ax.set_title(observer_labels[col])
         ax = axes[1, col]
         for i in range(4):
-            ax.semilogy(t, info.gain_eigenvalues[col, :, i], label=rf"$\lambda_{i + 1}(H^TR^{{-1}}H)$")
+            ax.semilogy(t, info.gain_eigenvalues[col, :, i], label=rf"$\lambda_{i + 1}$", **EIGEN_STYLES[i])
+        note = _pair_note(info.gain_eigenvalues[col])
+        if note:
+            ax.text(0.99, 0.03, f"equal pairs: lambda {note}", transform=ax.transAxes, ha="right", va="bottom",
+                    fontsize=7, color="0.3")
         ax = axes[2, col]
         for i in range(4):
-            ax.plot(t, info.alignments[col, :, i] ** 2, label=rf"$\alpha_{i + 1}^2$")
+            ax.plot(t, info.alignments[col, :, i] ** 2, label=rf"$\alpha_{i + 1}^2$", **EIGEN_STYLES[i])
         ax.set_ylim(-0.05, 1.05)
         axes[3, col].semilogy(t, info.cgt_max, color="tab:red", label=r"$\sigma_{max}(\Phi\Phi^T)$")
         axes[3, col].set_xlabel(r"$t_k'$, TU")
         for row in range(4):
             axes[row, col].grid(True, which="both", alpha=0.3)
             if col == 0:
-                axes[row, col].legend(fontsize=7, loc="best")
+                axes[row, col].set_ylabel(BOUNDS_ROW_LABELS[row], fontsize=8)
+            if col == count - 1:
+                axes[row, col].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False)
     fig.suptitle(title)
     return fig

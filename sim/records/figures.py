@@ -187,7 +187,7 @@ def allocation_panels(
     m = len(observer_ids)
     height = 1.3 + (0.5 + 0.22 * len(target_ids)) * m
     fig = _figure(10.0, height)
-    fig.subplots_adjust(left=0.09, right=0.98, bottom=0.55 / height, top=1.0 - 0.45 / height, hspace=0.12)
+    fig.subplots_adjust(left=0.09, right=0.86, bottom=0.55 / height, top=1.0 - 0.45 / height, hspace=0.12)
     axes = fig.subplots(m, 1, sharex=True, squeeze=False)[:, 0]
     info = np.asarray(look_info, dtype=float)
     positive = info[np.isfinite(info) & (info > 0)]
@@ -243,7 +243,7 @@ def allocation_heatmap(trace: RunTrace) -> Figure:
     m, n = counts.shape[:2]
     height = 1.4 + (0.5 + 0.24 * n) * m
     fig = _figure(11.0, height)
-    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.55 / height, top=1.0 - 0.45 / height, hspace=0.12)
+    fig.subplots_adjust(left=0.08, right=0.88, bottom=0.55 / height, top=1.0 - 0.45 / height, hspace=0.12)
     axes = fig.subplots(m, 1, sharex=True, squeeze=False)[:, 0]
     step_s = float(np.median(np.diff(trace.times)) * TU_S) if trace.times.size > 1 else hours * 3600.0
     per_bin = max(int(round(hours * 3600.0 / step_s)), 1)
