@@ -29,7 +29,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from sim.kernels.constants import TU_S, days_to_tu
+from sim.kernels.constants import ARCSEC_RAD, TU_S, days_to_tu
 from sim.errors import UserError
 
 
@@ -64,7 +64,7 @@ def _orbit_refs(value: Any) -> Any:
     return value
 
 
-class Scenario(_Section):
+class ScenarioConfig(_Section):
     """Who observes whom, from when."""
 
     observers: list[OrbitRef] = Field(min_length=1, description="Observer spacecraft (known states).")
@@ -89,7 +89,7 @@ class ObserverSensor(_Section):
     sigma_arcsec: float = Field(gt=0, description="Angle noise 1-sigma of this observer, arcsec.")
 
 
-class Sensor(_Section):
+class SensorConfig(_Section):
     """Optical sensor shared by the observers (overrides per observer id)."""
 
     sigma_arcsec: float = Field(default=2.0, gt=0, description="Angle noise 1-sigma, arcsec.")
@@ -123,7 +123,7 @@ class ProcessNoiseConfig(_Section):
     accel_psd_m2_s3: float = Field(ge=0, description="Power spectral density per axis, m^2/s^3.")
 
 
-class Estimator(_Section):
+class EstimatorConfig(_Section):
     """Per-target estimator."""
 
     kind: Literal["ekf", "eif"] = Field(default="ekf", description="Filter: ekf (filterpy adapter) or eif.")
@@ -131,7 +131,7 @@ class Estimator(_Section):
     process_noise: ProcessNoiseConfig | None = Field(default=None, description="Off when absent.")
 
 
-class Planner(_Section):
+class PlannerConfig(_Section):
     """Receding-horizon planning."""
 
     policy: str = Field(default="predictive-maxmin", description="Policy id (see policies.base registry).")
@@ -145,7 +145,7 @@ class Planner(_Section):
     mip_rel_gap: float = Field(default=1e-3, ge=0, description="Relative MIP gap at which a solve stops.")
 
     @model_validator(mode="after")
-    def _execute_within_window(self) -> Planner:
+    def _execute_within_window(self) -> PlannerConfig:
         if self.execute_steps > self.window_steps:
             raise ValueError(
                 f"execute_steps ({self.execute_steps}) must be <= window_steps ({self.window_steps})"
@@ -160,8 +160,8 @@ class TargetOptics(_Section):
     albedo: float | None = Field(default=None, gt=0, le=1, description="Diffuse (Lambert) albedo.")
 
 
-class Visibility(_Section):
-    """Observation feasibility (issue 8); every constraint off (null / false) by default.
+class VisibilityConfig(_Section):
+    """Observation feasibility; every constraint off (null / false) by default.
 
     Converted once into :class:`sim.kernels.visibility.VisibilityModel` (:meth:`model`); with everything off
     the loop never calls the kernel and results equal those of a config without this section.
@@ -214,7 +214,7 @@ class Visibility(_Section):
         return diameters, albedos
 
 
-class Run(_Section):
+class RunSettings(_Section):
     """Seed, duration, output."""
 
     seed: int = Field(default=0, ge=0, description="Seed of the truth and measurement-noise draws.")
@@ -228,7 +228,7 @@ class Run(_Section):
     figures: bool = Field(default=True, description="Write the PNG figures into the run folder.")
 
     @model_validator(mode="after")
-    def _one_duration(self) -> Run:
+    def _one_duration(self) -> RunSettings:
         if (self.duration_days is None) == (self.duration_tu is None):
             raise ValueError("give exactly one of duration_days or duration_tu")
         return self
@@ -242,17 +242,79 @@ class Run(_Section):
 class RunConfig(_Section):
     """A complete closed-loop run."""
 
-    scenario: Scenario
-    sensor: Sensor = Field(default_factory=Sensor)
-    estimator: Estimator = Field(default_factory=Estimator)
-    planner: Planner = Field(default_factory=Planner)
-    run: Run
-    visibility: Visibility = Field(default_factory=Visibility)
+    scenario: ScenarioConfig
+    sensor: SensorConfig = Field(default_factory=SensorConfig)
+    estimator: EstimatorConfig = Field(default_factory=EstimatorConfig)
+    planner: PlannerConfig = Field(default_factory=PlannerConfig)
+    run: RunSettings
+    visibility: VisibilityConfig = Field(default_factory=VisibilityConfig)
 
     @property
     def step_s(self) -> float:
         """Decision-step length dt + eps, s."""
         return self.sensor.exposure_s + self.sensor.buffer_s
+
+
+class PaperTableParameters(_Section):
+    """The paper table's scenario and solver parameters (``configs/paper-table.yaml``), physical units;
+    the properties give the nondimensional values the kernels take.
+
+    Attributes:
+        sigma_arcsec: angle-noise 1-sigma, arcsec.
+        exposure_s: exposure dt, s.  buffer_s: steering buffer eps, s.
+        steps: decision steps L.  t0_tu: window start, TU.  n_min: minimum looks per target.
+        observers, targets: catalog ids.
+        time_limit_s, mip_rel_gap, threads: handed to the predictive policies.
+    """
+
+    sigma_arcsec: float = Field(gt=0, allow_inf_nan=False, description="Angle-noise 1-sigma, arcsec.")
+    exposure_s: float = Field(gt=0, allow_inf_nan=False, description="Exposure dt, s.")
+    buffer_s: float = Field(ge=0, allow_inf_nan=False, description="Steering buffer eps, s.")
+    steps: int = Field(ge=1, description="Decision steps L.")
+    t0_tu: float = Field(default=0.0, allow_inf_nan=False, description="Window start, TU.")
+    n_min: int = Field(default=2, ge=0, description="Minimum looks per target.")
+    observers: tuple[int, ...] = Field(default=(1, 2, 3), min_length=1, description="Catalog observer ids.")
+    targets: tuple[int, ...] = Field(default=(1, 2, 3, 4, 5, 6, 7), min_length=1, description="Catalog target ids.")
+    time_limit_s: float = Field(default=60.0, gt=0, allow_inf_nan=False, description="Solver time limit, s.")
+    mip_rel_gap: float = Field(default=1e-4, ge=0, lt=1, allow_inf_nan=False, description="Relative MIP gap.")
+    threads: int = Field(default=1, ge=1, description="HiGHS threads.")
+
+    @property
+    def sigma_rad(self) -> float:
+        """Angle noise, rad."""
+        return self.sigma_arcsec * ARCSEC_RAD
+
+    @property
+    def exposure_tu(self) -> float:
+        """Exposure, TU."""
+        return self.exposure_s / TU_S
+
+    @property
+    def buffer_tu(self) -> float:
+        """Buffer, TU."""
+        return self.buffer_s / TU_S
+
+    @property
+    def t_l_tu(self) -> float:
+        """Window end t_L = t0 + steps (dt + eps), TU."""
+        return self.t0_tu + self.steps * (self.exposure_tu + self.buffer_tu)
+
+    def to_json(self) -> dict[str, Any]:
+        """Parameters with the derived t_L (TU and days)."""
+        return {
+            "sigma_arcsec": self.sigma_arcsec,
+            "exposure_s": self.exposure_s,
+            "buffer_s": self.buffer_s,
+            "steps": self.steps,
+            "t0_tu": self.t0_tu,
+            "t_L_tu": self.t_l_tu,
+            "horizon_days": (self.t_l_tu - self.t0_tu) * TU_S / 86400.0,
+            "n_min": self.n_min,
+            "observers": list(self.observers),
+            "targets": list(self.targets),
+            "time_limit_s": self.time_limit_s,
+            "mip_rel_gap": self.mip_rel_gap,
+        }
 
 
 # ---------------------------------------------------------------- consistency within one config
