@@ -47,7 +47,7 @@ def test_orbit_panels_follow_the_paper_with_equal_axes_in_km() -> None:
         assert ax.get_aspect() == 1.0
         (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
         assert np.isclose(x1 - x0, y1 - y0, rtol=1e-9)
-        assert ax.get_xlabel() == "x, 10$^3$ km" and ax.get_ylabel() in ("y, 10$^3$ km", "z, 10$^3$ km")
+        assert ax.get_xlabel() == "x, 10³ km" and ax.get_ylabel() in ("y, 10³ km", "z, 10³ km")
     # the L1 column holds exactly the two L1 halos, in km, between Earth and Moon
     l1 = axes[0, 2]
     assert len(l1.get_lines()) == 2

@@ -25,6 +25,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+from matplotlib import rc_context
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import BoundaryNorm, ListedColormap, LogNorm
@@ -125,7 +126,8 @@ def plot_orbits(paths: tuple[OrbitPath, ...]) -> Figure:
     """Four groups of orbits, two projections each (x-y, x-z), 10^3 km, equal axes; Earth and Moon to scale."""
     fig = _figure(15.0, 8.2)
     fig.subplots_adjust(left=0.045, right=0.99, bottom=0.07, top=0.91, wspace=0.28, hspace=0.22)
-    axes = fig.subplots(len(PROJECTIONS), len(ORBIT_PANELS), squeeze=False)
+    with rc_context({"xtick.labelsize": 7, "ytick.labelsize": 7}):  # set before the ticks exist, not after
+        axes = fig.subplots(len(PROJECTIONS), len(ORBIT_PANELS), squeeze=False)
     groups: list[list[OrbitPath]] = [[] for _ in ORBIT_PANELS]
     for path in paths:
         groups[orbit_panel(path)].append(path)
@@ -147,10 +149,9 @@ def plot_orbits(paths: tuple[OrbitPath, ...]) -> Figure:
                 # few ticks: each one is a text object, and ticks were most of this figure's drawing time
                 axis.set_major_locator(MaxNLocator(4))
                 axis.set_major_formatter(_THOUSANDS)
-            ax.set_xlabel(f"{names[h]}, 10$^3$ km")
-            ax.set_ylabel(f"{names[v]}, 10$^3$ km")
+            ax.set_xlabel(f"{names[h]}, 10³ km")
+            ax.set_ylabel(f"{names[v]}, 10³ km")
             ax.grid(True, alpha=0.25)
-            ax.tick_params(labelsize=7)
             if row == 0:
                 ax.set_title(title if members else f"{title} (none)")
                 if members:
