@@ -80,7 +80,16 @@ def measure(observer_state: np.ndarray, target_state: np.ndarray) -> np.ndarray:
 
 def jacobian(observer_state: np.ndarray, target_state: np.ndarray) -> np.ndarray:
     """Analytic Jacobian H = d[y, ydot]/d(target state), ``(..., 6, 6)``; observer state known."""
+    return _jacobian(_line_of_sight(observer_state, target_state))
+
+
+def measure_and_jacobian(observer_state: np.ndarray, target_state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`measure` ``(..., 6)`` and :func:`jacobian` ``(..., 6, 6)`` from one line-of-sight evaluation."""
     los = _line_of_sight(observer_state, target_state)
+    return np.stack(los.u + los.w, axis=-1), _jacobian(los)
+
+
+def _jacobian(los: _LineOfSight) -> np.ndarray:
     h = np.zeros(los.inv_r.shape + (6, 6))
     for a in range(3):
         for b in range(3):

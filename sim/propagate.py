@@ -49,8 +49,8 @@ class Trajectory:
     t0: float
 
 
-@lru_cache(maxsize=8)
-def _heyoka_integrator(mu: float, with_stm: bool):  # noqa: ANN202 - heyoka type
+def _cr3bp_system(mu: float, with_stm: bool) -> list:
+    """The CR3BP equations of motion as heyoka expressions (with the first-order variational equations)."""
     import heyoka as hy
 
     x, y, z, vx, vy, vz = hy.make_vars("x", "y", "z", "vx", "vy", "vz")
@@ -68,7 +68,28 @@ def _heyoka_integrator(mu: float, with_stm: bool):  # noqa: ANN202 - heyoka type
     ]
     if with_stm:
         sys = hy.var_ode_sys(sys, hy.var_args.vars, order=1)
-    return hy.taylor_adaptive(sys, [1.0, 0.0, 0.0, 0.0, 0.5, 0.0], compact_mode=True)
+    return sys
+
+
+@lru_cache(maxsize=8)
+def _heyoka_integrator(mu: float, with_stm: bool):  # noqa: ANN202 - heyoka type
+    import heyoka as hy
+
+    return hy.taylor_adaptive(_cr3bp_system(mu, with_stm), [1.0, 0.0, 0.0, 0.0, 0.5, 0.0], compact_mode=True)
+
+
+BATCH_WIDTH: int = 4
+"""Trajectories integrated together by heyoka's batch mode (fixed, so results never depend on the machine)."""
+
+
+@lru_cache(maxsize=8)
+def _heyoka_batch_integrator(mu: float, with_stm: bool):  # noqa: ANN202 - heyoka type
+    import heyoka as hy
+
+    width = 42 if with_stm else 6
+    state = np.zeros((width, BATCH_WIDTH))
+    state[:6] = np.array([1.0, 0.0, 0.0, 0.0, 0.5, 0.0])[:, None]
+    return hy.taylor_adaptive_batch(_cr3bp_system(mu, with_stm), state, compact_mode=True)
 
 
 def _run_heyoka(state0: np.ndarray, t0: float, grid: np.ndarray, with_stm: bool, mu: float) -> np.ndarray:
@@ -182,3 +203,76 @@ def propagate_state(
     """State ``(6,)`` at ``tf`` and Phi(tf, t0) ``(6, 6)`` (None if ``stm`` is False)."""
     traj = propagate(state0, np.array([tf]), t0, stm=stm, backend=backend, mu=mu)
     return traj.states[0], (traj.stms[0] if traj.stms is not None else None)
+
+
+def propagate_batch(
+    states0: np.ndarray,
+    epochs: np.ndarray,
+    times: np.ndarray,
+    *,
+    stm: bool = True,
+    backend: Backend = "heyoka",
+    mu: float = MU,
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """Propagate B states, each from its own epoch, forward to one increasing grid of times.
+
+    heyoka's batch mode integrates :data:`BATCH_WIDTH` trajectories per call, each with its own steps,
+    and gives the same numbers as :func:`propagate` one state at a time (checked in the tests).
+
+    Args:
+        states0: ``(B, 6)`` at ``epochs`` ``(B,)`` TU; times: ``(L,)`` increasing, none before an epoch.
+
+    Returns:
+        states ``(B, L, 6)`` and STMs Phi(t_k, epoch_b) ``(B, L, 6, 6)`` (None if ``stm`` is False).
+    """
+    states0 = np.asarray(states0, dtype=float).reshape(-1, 6)
+    epochs = np.asarray(epochs, dtype=float).reshape(-1)
+    times = np.atleast_1d(np.asarray(times, dtype=float))
+    count, length = states0.shape[0], times.size
+    if epochs.size != count:
+        raise ValueError(f"need one epoch per state, got {epochs.size} epochs for {count} states")
+    if not np.all(np.isfinite(states0)):
+        raise ValueError("states0 must be finite")
+    if length > 1 and np.any(np.diff(times) <= 0.0):
+        raise ValueError("times must be strictly increasing")
+    if count and length and times[0] < epochs.max():
+        raise ValueError(f"times start at {times[0]:.12g} TU, before an epoch ({epochs.max():.12g} TU)")
+    width = 42 if stm else 6
+    out = np.empty((count, length, width))
+    if backend == "scipy" or count == 0 or length == 0:
+        for b in range(count):
+            traj = propagate(states0[b], times, float(epochs[b]), stm=stm, backend=backend, mu=mu)
+            out[b, :, :6] = traj.states
+            if stm:
+                out[b, :, 6:] = traj.stms.reshape(length, 36)
+    elif backend == "heyoka":
+        # heyoka's batch grid starts at each lane's epoch and must be strictly increasing: a state whose
+        # epoch is the first time, or one left alone in its chunk, goes the one-state way.
+        one_by_one = epochs == times[0]
+        rest = np.flatnonzero(~one_by_one)
+        if rest.size % BATCH_WIDTH == 1:
+            one_by_one[rest[-1]] = True
+            rest = rest[:-1]
+        for b in np.flatnonzero(one_by_one):
+            out[b] = _run_heyoka(states0[b], float(epochs[b]), times, stm, mu)
+        ta = _heyoka_batch_integrator(mu, stm)
+        for first in range(0, rest.size, BATCH_WIDTH):
+            chunk = rest[first : first + BATCH_WIDTH]
+            lanes = np.concatenate([chunk, np.full(BATCH_WIDTH - chunk.size, chunk[-1])])
+            t0 = epochs[lanes]
+            ta.set_time(t0)
+            ta.state[:6] = states0[lanes].T
+            if stm:
+                ta.state[6:] = np.eye(6).reshape(36, 1)
+            grid = np.empty((length + 1, BATCH_WIDTH))
+            grid[0], grid[1:] = t0, times[:, None]
+            res = ta.propagate_grid(grid)[-1]
+            for lane, (outcome, *_) in enumerate(ta.propagate_res):
+                if str(outcome) != "taylor_outcome.time_limit":
+                    raise PropagationError(f"heyoka stopped with {outcome} near t = {ta.time[lane]:.6g} TU")
+            out[chunk] = np.moveaxis(res[1:, :, : chunk.size], -1, 0)
+    else:
+        raise ValueError(f"backend must be 'heyoka' or 'scipy', got {backend!r}")
+    states = out[:, :, :6].copy()
+    stms = out[:, :, 6:].reshape(count, length, 6, 6).copy() if stm else None
+    return states, stms

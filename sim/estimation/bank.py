@@ -1,0 +1,239 @@
+"""Filter banks: the estimates of all N targets together, predicted and updated a batch of targets at a time.
+
+A bank holds every target's epoch ``(N,)``, mean ``(N, 6)`` and covariance ``(N, 6, 6)``. The loop
+hands it, per executed step, the targets looked at (each at most once per call: a target looked at
+by several observers in one step gets one :meth:`FilterBank.update` call per look, in observer order),
+so each step costs a few stacked numpy operations instead of one Python filter call per look.
+
+- :class:`BatchedEkf` is the default EKF: filterpy's equations (Joseph form, K = P H^T S^-1 with
+  S^-1 by inversion, P^- = Phi P Phi^T + Q) on stacks of targets, in filterpy's order of operations
+  and with the same LAPACK routines, so its numbers are filterpy's bit for bit (tests/test_bank.py);
+  the line of sight is evaluated once per look for both h(x) and H, R's diagonal is built once per
+  noise level, and the positive-definiteness check (one stacked Cholesky) runs once per step instead
+  of after every predict and update (the covariances are symmetrized where filterpy's adapter does).
+- :class:`EstimatorBank` runs one :class:`~sim.estimation.base.Estimator` per target (filterpy's EKF,
+  our EIF): the reference the batched filter is tested against.
+
+Units: nondimensional (LU, TU, rad).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Protocol
+
+import numpy as np
+from scipy.linalg import cho_factor, cho_solve, inv
+
+from sim.estimation.base import (
+    Estimator,
+    ProcessNoise,
+    positive_definite,
+    process_covariance,
+)
+from sim.measurement import measure_and_jacobian, noise_covariance
+
+__all__ = ["BatchedEkf", "EstimatorBank", "FilterBank", "NoiseDiagonals", "ekf_update_stack", "spd_inverse_stack"]
+
+
+class NoiseDiagonals:
+    """R's diagonal ``(6,)`` per noise level sigma (rad) at one exposure dt (TU), each built once:
+    the numbers of :func:`sim.measurement.noise_covariance`."""
+
+    def __init__(self, exposure_tu: float) -> None:
+        self.exposure_tu = float(exposure_tu)
+        self._rows: dict[float, np.ndarray] = {}
+
+    def __call__(self, sigma_rad: np.ndarray) -> np.ndarray:
+        """Diagonals ``(B, 6)`` for the noise levels ``(B,)``."""
+        rows = []
+        for sigma in np.asarray(sigma_rad, dtype=float).reshape(-1).tolist():
+            row = self._rows.get(sigma)
+            if row is None:
+                row = self._rows[sigma] = np.diagonal(noise_covariance(sigma, self.exposure_tu)).copy()
+            rows.append(row)
+        return np.array(rows).reshape(-1, 6)
+
+
+def symmetrize_stack(matrices: np.ndarray) -> np.ndarray:
+    """(A + A^T) / 2 over a stack ``(..., 6, 6)``."""
+    return 0.5 * (matrices + np.swapaxes(matrices, -1, -2))
+
+
+def positive_definite_stack(matrices: np.ndarray) -> np.ndarray:
+    """Symmetrized stack ``(B, 6, 6)``, each matrix unchanged when Cholesky succeeds, else its eigenvalues
+    floored (:func:`sim.estimation.base.positive_definite`); one stacked Cholesky when all succeed."""
+    sym = symmetrize_stack(matrices)
+    try:
+        np.linalg.cholesky(sym)
+    except np.linalg.LinAlgError:
+        return np.stack([positive_definite(m) for m in sym]) if len(sym) else sym
+    return sym
+
+
+def spd_inverse_stack(matrices: np.ndarray) -> np.ndarray:
+    """Inverses ``(B, 6, 6)`` of symmetric positive-definite matrices (after :func:`positive_definite_stack`),
+    the numbers of :func:`sim.estimation.base.inverse_spd` one matrix at a time."""
+    sym = positive_definite_stack(matrices)
+    return symmetrize_stack(cho_solve(cho_factor(sym), np.broadcast_to(np.eye(6), sym.shape)))
+
+
+def ekf_update_stack(
+    mean: np.ndarray, covariance: np.ndarray, innovation: np.ndarray, jac: np.ndarray, r_diag: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """filterpy's EKF update on a stack of B targets, in its order of operations (S inverted by LAPACK getri).
+
+    Args:
+        mean: ``(B, 6)``; covariance: ``(B, 6, 6)`` priors; innovation: z - h(x^-) ``(B, 6)``;
+        jac: H at the prior means ``(B, 6, 6)``; r_diag: diagonal of R ``(B, 6)``.
+
+    Returns:
+        posterior means ``(B, 6)``, Joseph-form covariances ``(B, 6, 6)`` and S ``(B, 6, 6)``.
+    """
+    pht = covariance @ np.swapaxes(jac, -1, -2)
+    s = jac @ pht
+    s[:, range(6), range(6)] += r_diag
+    gain = pht @ inv(s)
+    post_mean = mean + (gain @ innovation[:, :, None])[:, :, 0]
+    i_kh = np.eye(6) - gain @ jac
+    post_cov = i_kh @ covariance @ np.swapaxes(i_kh, -1, -2) + (gain * r_diag[:, None, :]) @ np.swapaxes(gain, -1, -2)
+    return post_mean, post_cov, s
+
+
+class FilterBank(Protocol):
+    """The estimates of all N targets (nondimensional units)."""
+
+    @property
+    def times(self) -> np.ndarray:
+        """Epoch of each target's estimate ``(N,)``, TU."""
+        ...
+
+    @property
+    def means(self) -> np.ndarray:
+        """Current means ``(N, 6)`` (a copy)."""
+        ...
+
+    @property
+    def covariances(self) -> np.ndarray:
+        """Current covariances ``(N, 6, 6)`` (a copy)."""
+        ...
+
+    def information(self) -> np.ndarray:
+        """Information matrices (inverse covariances) ``(N, 6, 6)``."""
+        ...
+
+    def predict(self, targets: np.ndarray, t: float, states: np.ndarray, stms: np.ndarray) -> None:
+        """Move ``targets`` ``(B,)`` to time ``t`` >= their epochs, with their means propagated there
+        ``(B, 6)`` and the STMs Phi(t, epoch) ``(B, 6, 6)``."""
+        ...
+
+    def update(self, targets: np.ndarray, z: np.ndarray, observer_states: np.ndarray, sigma_rad: np.ndarray) -> None:
+        """Fold in one look at each of the distinct ``targets`` ``(B,)``: measurements ``(B, 6)`` by observers
+        at ``observer_states`` ``(B, 6)`` with angle noise ``sigma_rad`` ``(B,)`` (at the bank's exposure)."""
+        ...
+
+    def settle(self, targets: np.ndarray) -> None:
+        """End of a step for ``targets``: restore positive definiteness where rounding broke it."""
+        ...
+
+
+class BatchedEkf:
+    """The EKF of every target as stacks (see the module docstring).
+
+    Args:
+        means: ``(N, 6)`` initial means; covariance: ``(6, 6)`` or ``(N, 6, 6)`` initial covariance(s);
+        time: common initial epoch, TU; exposure_tu: dt of every measurement, TU;
+        process_noise: optional white acceleration noise.
+    """
+
+    def __init__(
+        self, means: np.ndarray, covariance: np.ndarray, time: float, exposure_tu: float,
+        process_noise: ProcessNoise | None = None,
+    ) -> None:
+        self._x = np.array(means, dtype=float).reshape(-1, 6)
+        n = self._x.shape[0]
+        self._p = np.array(np.broadcast_to(np.asarray(covariance, dtype=float), (n, 6, 6)))
+        self._t = np.full(n, float(time))
+        self._noise = process_noise
+        self._r_diag = NoiseDiagonals(exposure_tu)
+
+    @property
+    def times(self) -> np.ndarray:
+        return self._t.copy()
+
+    @property
+    def means(self) -> np.ndarray:
+        return self._x.copy()
+
+    @property
+    def covariances(self) -> np.ndarray:
+        return self._p.copy()
+
+    def information(self) -> np.ndarray:
+        return spd_inverse_stack(self._p)
+
+    def predict(self, targets: np.ndarray, t: float, states: np.ndarray, stms: np.ndarray) -> None:
+        idx = np.asarray(targets, dtype=np.int64)
+        dts = float(t) - self._t[idx]
+        if np.any(dts < 0.0):
+            raise ValueError(f"cannot predict backward to t = {t:.12g} TU (epochs up to {self._t[idx].max():.12g})")
+        moving = dts > 0.0
+        if not np.any(moving):
+            return
+        idx, phi = idx[moving], np.asarray(stms, dtype=float)[moving]
+        cov = phi @ self._p[idx] @ np.swapaxes(phi, -1, -2)
+        if self._noise is not None and self._noise.accel_psd != 0.0:
+            cov = cov + np.stack([process_covariance(self._noise, float(dt)) for dt in dts[moving]])
+        self._p[idx] = symmetrize_stack(cov)
+        self._x[idx] = np.asarray(states, dtype=float)[moving]
+        self._t[idx] = float(t)
+
+    def update(self, targets: np.ndarray, z: np.ndarray, observer_states: np.ndarray, sigma_rad: np.ndarray) -> None:
+        idx = np.asarray(targets, dtype=np.int64)
+        if np.unique(idx).size != idx.size:
+            raise ValueError("update takes each target at most once per call (one call per look of a target)")
+        hx, jac = measure_and_jacobian(np.asarray(observer_states, dtype=float), self._x[idx])
+        nu = np.asarray(z, dtype=float) - hx
+        self._x[idx], cov, _ = ekf_update_stack(self._x[idx], self._p[idx], nu, jac, self._r_diag(sigma_rad))
+        self._p[idx] = symmetrize_stack(cov)
+
+    def settle(self, targets: np.ndarray) -> None:
+        idx = np.asarray(targets, dtype=np.int64)
+        if idx.size:
+            self._p[idx] = positive_definite_stack(self._p[idx])
+
+
+class EstimatorBank:
+    """One :class:`~sim.estimation.base.Estimator` per target behind the :class:`FilterBank` interface (the
+    reference path: filterpy's EKF, our EIF); each estimator keeps its own history of updates."""
+
+    def __init__(self, estimators: Sequence[Estimator], exposure_tu: float) -> None:
+        self.estimators = list(estimators)
+        self.exposure_tu = float(exposure_tu)
+
+    @property
+    def times(self) -> np.ndarray:
+        return np.array([est.time for est in self.estimators])
+
+    @property
+    def means(self) -> np.ndarray:
+        return np.stack([est.mean for est in self.estimators])
+
+    @property
+    def covariances(self) -> np.ndarray:
+        return np.stack([est.covariance for est in self.estimators])
+
+    def information(self) -> np.ndarray:
+        return np.stack([est.information for est in self.estimators])
+
+    def predict(self, targets: np.ndarray, t: float, states: np.ndarray, stms: np.ndarray) -> None:
+        for b, j in enumerate(np.asarray(targets, dtype=np.int64)):
+            self.estimators[j].predict(float(t), (states[b], stms[b]))
+
+    def update(self, targets: np.ndarray, z: np.ndarray, observer_states: np.ndarray, sigma_rad: np.ndarray) -> None:
+        for b, j in enumerate(np.asarray(targets, dtype=np.int64)):
+            self.estimators[j].update(z[b], observer_states[b], float(sigma_rad[b]), self.exposure_tu)
+
+    def settle(self, targets: np.ndarray) -> None:
+        """Nothing to do: each estimator keeps its covariance positive definite after every step."""
+
