@@ -49,23 +49,9 @@ def load_average() -> str:
 def sized_scenario(m: int, n: int) -> dict[str, Any]:
     """The scenario section of an M x N run: catalog orbits in turn, each at a seeded random phase."""
     from sim.orbits.catalog import load_catalog
-    from sim.propagate import propagate_state
+    from sim.orbits.sampling import scenario_section
 
-    catalog = load_catalog()
-    rng = np.random.default_rng(PHASE_SEED)
-
-    def refs(role: str, count: int) -> list[dict[str, Any]]:
-        records = [r for r in catalog.records if r.role == role]
-        out = []
-        for k in range(count):
-            rec = records[k % len(records)]
-            phase = float(rng.uniform(0.0, 1.0))
-            state, _ = propagate_state(rec.state0, phase * rec.period_tu, 0.0, stm=False)
-            out.append({"id": k + 1, "state": [float(v) for v in state], "family": rec.family,
-                        "label": f"{rec.label} @ {phase:.3f}"})
-        return out
-
-    return {"observers": refs("observer", m), "targets": refs("target", n), "start_tu": 0.0}
+    return scenario_section(load_catalog(), m, n, PHASE_SEED)
 
 
 def config_for(size: str, policy: str, days: float, realistic: bool) -> Any:
