@@ -95,7 +95,7 @@ def run_case(size: str, policy: str, days: float, realistic: bool) -> dict[str, 
 def bare_numpy_ekf_update_s(updates: int, seed: int = 0) -> float:
     """Seconds per look of a bare numpy EKF: Phi P Phi^T, then H, h(x), S, K, the Joseph update on
     single vectors (the kernels' own measure and jacobian), over ``updates`` looks of realistic size."""
-    from sim.measurement import jacobian, measure, noise_covariance
+    from sim.kernels.measurement import jacobian, measure, noise_covariance
     from sim.orbits.catalog import load_catalog
 
     cat = load_catalog()
@@ -124,7 +124,7 @@ def bare_numpy_ekf_update_s(updates: int, seed: int = 0) -> float:
 def run_paper(days: float) -> dict[str, Any]:
     """The paper run's loop alone (world built first) and the bare EKF beside it."""
     from sim.api import build_scenario, load_config
-    from sim.loop import run_loop
+    from sim.loop.closed_loop import run_loop
 
     config = load_config(ROOT / "configs" / "paper.yaml",
                          overrides={"run.duration_days": days, "run.recording": False, "run.figures": False})

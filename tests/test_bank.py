@@ -6,14 +6,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sim.constants import ARCSEC_RAD, km_to_lu, mps_to_vu, s_to_tu
-from sim.estimation import ProcessNoise, make_estimator
+from sim.kernels.constants import ARCSEC_RAD, km_to_lu, mps_to_vu, s_to_tu
+from sim.estimation import make_estimator
+from sim.kernels.process_noise import ProcessNoise
 from sim.estimation.bank import BatchedEkf, EstimatorBank, FilterBank, NoiseDiagonals, spd_inverse_stack
 from sim.estimation.base import inverse_spd
-from sim.measurement import jacobian, measure, measure_and_jacobian, noise_covariance
+from sim.kernels.measurement import jacobian, measure, measure_and_jacobian, noise_covariance
 from sim.orbits.catalog import load_catalog
-from sim.propagate import BATCH_WIDTH, propagate, propagate_batch
-from sim.world import World
+from sim.kernels.propagate import BATCH_WIDTH, propagate, propagate_batch
+from sim.loop.world import World
 
 SIGMA = 2.0 * ARCSEC_RAD
 EXPOSURE = s_to_tu(300.0)

@@ -17,7 +17,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from sim.campaign import load_campaign, run_campaign
+from sim.campaign.driver import run_campaign
+from sim.campaign.spec import load_campaign
 from sim.orbits.catalog import load_catalog
 from sim.orbits.sampling import scenario_section
 

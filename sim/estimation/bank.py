@@ -25,13 +25,9 @@ from typing import Protocol
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve, inv
 
-from sim.estimation.base import (
-    Estimator,
-    ProcessNoise,
-    positive_definite,
-    process_covariance,
-)
-from sim.measurement import measure_and_jacobian, noise_covariance
+from sim.estimation.base import Estimator, positive_definite
+from sim.kernels.measurement import measure_and_jacobian, noise_covariance
+from sim.kernels.process_noise import ProcessNoise, process_covariance
 
 __all__ = ["BatchedEkf", "EstimatorBank", "FilterBank", "NoiseDiagonals", "ekf_update_stack", "spd_inverse_stack"]
 

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from sim.orbits.catalog import Catalog
-from sim.propagate import propagate_state
+from sim.kernels.propagate import propagate_state
 
 
 @dataclass(frozen=True)
