@@ -13,7 +13,7 @@ from scipy.stats import chi2
 from sim.api import build_scenario, run
 from sim.config.schema import config_from_dict, load_config
 from sim.loop.closed_loop import window_count
-from sim.records.metrics import schedule_rows, step_arrays
+from sim.records.metrics import schedule_columns, step_arrays
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -40,7 +40,8 @@ def _config(**edits):
 def test_same_seed_gives_identical_summary_and_schedule_and_seeds_differ():
     a, b = run(_config()), run(_config())
     assert json.dumps(a.summary) == json.dumps(b.summary)
-    assert schedule_rows(a.loop, a.scenario.world) == schedule_rows(b.loop, b.scenario.world)
+    sa, sb = schedule_columns(a.loop, a.scenario.world), schedule_columns(b.loop, b.scenario.world)
+    assert sa.keys() == sb.keys() and all(np.array_equal(sa[c], sb[c]) for c in sa)
     assert all(r.status == "optimal" for r in a.loop.planner)
     c = run(_config(**{"run.seed": 4}))
     assert json.dumps(c.summary) != json.dumps(a.summary)

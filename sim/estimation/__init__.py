@@ -1,7 +1,8 @@
 """Per-target estimators behind one protocol: an EKF (filterpy adapter) and our own EIF.
 
 ``make_estimator(kind, mean, covariance, time, process_noise)`` builds either; both give the same
-posterior on the same measurements (tests/test_estimation.py).
+posterior on the same measurements (tests/test_estimation.py). filterpy (which imports scipy.stats)
+is loaded only when a filterpy EKF is built or ``EkfEstimator`` is asked for.
 """
 
 from __future__ import annotations
@@ -12,7 +13,6 @@ import numpy as np
 
 from sim.estimation.base import Estimator, UpdateRecord, nees
 from sim.estimation.eif import EifEstimator
-from sim.estimation.ekf import EkfEstimator
 from sim.kernels.process_noise import ProcessNoise
 
 EstimatorKind = Literal["ekf", "eif"]
@@ -28,10 +28,20 @@ def make_estimator(
 ) -> Estimator:
     """An estimator of ``kind`` (``"ekf"`` or ``"eif"``) started at ``mean`` ``(6,)``, ``covariance`` ``(6, 6)``, ``time`` TU."""
     if kind == "ekf":
+        from sim.estimation.ekf import EkfEstimator
+
         return EkfEstimator(mean, covariance, time, process_noise)
     if kind == "eif":
         return EifEstimator(mean, covariance, time, process_noise)
     raise ValueError(f"estimator kind must be one of {ESTIMATOR_KINDS}, got {kind!r}")
+
+
+def __getattr__(name: str) -> object:
+    if name == "EkfEstimator":
+        from sim.estimation.ekf import EkfEstimator
+
+        return EkfEstimator
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 __all__ = [

@@ -7,7 +7,6 @@ Earth sits at (-mu, 0, 0), the Moon at (1 - mu, 0, 0). States are ``(..., 6)`` a
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import brentq
 
 from sim.kernels.constants import MU
 
@@ -91,6 +90,7 @@ def jacobi_constant(state: np.ndarray, mu: float = MU) -> np.ndarray:
 
 def libration_points(mu: float = MU) -> np.ndarray:
     """Positions of L1..L5, ``(5, 3)`` in LU (rows in order L1, L2, L3, L4, L5)."""
+    from scipy.optimize import brentq  # only here: scipy.optimize costs ~0.5 CPU-s to import
 
     def dudx(x: float) -> float:
         return x - (1.0 - mu) * (x + mu) / abs(x + mu) ** 3 - mu * (x - 1.0 + mu) / abs(x - 1.0 + mu) ** 3

@@ -17,7 +17,6 @@ from functools import lru_cache
 from typing import Literal
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from sim.kernels.constants import MU
 from sim.kernels.dynamics import eom, eom_with_stm
@@ -112,6 +111,8 @@ def _run_heyoka(state0: np.ndarray, t0: float, grid: np.ndarray, with_stm: bool,
 
 
 def _run_scipy(state0: np.ndarray, t0: float, grid: np.ndarray, with_stm: bool, mu: float) -> np.ndarray:
+    from scipy.integrate import solve_ivp  # the reference path only: scipy.integrate costs ~1 CPU-s to import
+
     y0 = np.concatenate([state0, np.eye(6).ravel()]) if with_stm else state0
     rhs = (lambda t, y: eom_with_stm(y, mu)) if with_stm else (lambda t, y: eom(y, mu))
     sol = solve_ivp(

@@ -27,7 +27,6 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 from sim.kernels.constants import MU
 from sim.orbits.continuation import FamilyCurve, continue_family
@@ -221,6 +220,8 @@ def _nearest_on_orbit(state0: np.ndarray, period_tu: float, target: np.ndarray) 
 
     A 720-step scan of one period, then a bounded 1-D minimisation around the best sample.
     """
+    from scipy.optimize import minimize_scalar  # only when a catalog row is computed (slow import)
+
     grid = np.linspace(0.0, period_tu, 721)
     states = propagate(state0, grid, stm=False).states
     k = int(np.argmin(np.linalg.norm(states - target, axis=1)))

@@ -97,47 +97,45 @@ def fisher_information(result: LoopResult, world: World) -> np.ndarray:
     return out
 
 
-def step_rows(result: LoopResult, world: World, custody_threshold_km: float) -> list[dict[str, Any]]:
-    """One row per executed step and target (columns :data:`STEP_COLUMNS`)."""
+def step_columns(result: LoopResult, world: World, custody_threshold_km: float) -> dict[str, np.ndarray]:
+    """One row per executed step and target, step-major (columns :data:`STEP_COLUMNS`, each ``(K' N,)``)."""
     arr = step_arrays(result, world)
-    t = world.grid.measurement_times
-    cum = np.cumsum(result.looks, axis=1)
-    rows = []
-    for k in range(result.steps_done):
-        for j, tgt in enumerate(world.targets):
-            rows.append({
-                "step": k,
-                "time_tu": float(t[k]),
-                "time_days": tu_to_days(float(t[k])),
-                "target": tgt.id,
-                "looks": int(result.looks[j, k]),
-                "looks_total": int(cum[j, k]),
-                "pos_sigma_km": float(arr["pos_sigma_km"][j, k]),
-                "vel_sigma_mps": float(arr["vel_sigma_mps"][j, k]),
-                "pos_err_km": float(arr["pos_err_km"][j, k]),
-                "vel_err_mps": float(arr["vel_err_mps"][j, k]),
-                "nees": float(arr["nees"][j, k]),
-                "custody": int(3.0 * arr["pos_sigma_km"][j, k] < custody_threshold_km),
-            })
-    return rows
+    k, n = result.steps_done, len(world.targets)
+    t = world.grid.measurement_times[:k]
+
+    def per_row(a: np.ndarray) -> np.ndarray:  # (N, K') -> step-major (K' N,)
+        return np.ascontiguousarray(np.asarray(a).T).reshape(-1)
+
+    return {
+        "step": np.repeat(np.arange(k), n),
+        "time_tu": np.repeat(t, n),
+        "time_days": np.repeat(tu_to_days(t), n),
+        "target": np.tile(np.array(world.target_ids, dtype=np.int64), k),
+        "looks": per_row(result.looks),
+        "looks_total": per_row(np.cumsum(result.looks, axis=1)),
+        "pos_sigma_km": per_row(arr["pos_sigma_km"]),
+        "vel_sigma_mps": per_row(arr["vel_sigma_mps"]),
+        "pos_err_km": per_row(arr["pos_err_km"]),
+        "vel_err_mps": per_row(arr["vel_err_mps"]),
+        "nees": per_row(arr["nees"]),
+        "custody": per_row((3.0 * arr["pos_sigma_km"] < custody_threshold_km).astype(np.int64)),
+    }
 
 
-def schedule_rows(result: LoopResult, world: World) -> list[dict[str, Any]]:
-    """One row per executed look (columns :data:`SCHEDULE_COLUMNS`); information is nondimensional tr(I)."""
-    t = world.grid.measurement_times
-    rows = []
-    for k in range(result.steps_done):
-        for i, j in zip(*np.nonzero(result.allocation[:, :, k])):
-            rows.append({
-                "step": k,
-                "time_tu": float(t[k]),
-                "time_days": tu_to_days(float(t[k])),
-                "observer": world.observers[i].id,
-                "target": world.targets[j].id,
-                "information": float(result.look_information[i, j, k]),
-                "information_measurement": float(result.look_information_measurement[i, j, k]),
-            })
-    return rows
+def schedule_columns(result: LoopResult, world: World) -> dict[str, np.ndarray]:
+    """One row per executed look, by step then observer then target (columns :data:`SCHEDULE_COLUMNS`);
+    information is nondimensional tr(I)."""
+    k_idx, i_idx, j_idx = np.nonzero(np.moveaxis(result.allocation, -1, 0))
+    t = world.grid.measurement_times[k_idx]
+    return {
+        "step": k_idx,
+        "time_tu": t,
+        "time_days": tu_to_days(t),
+        "observer": np.array(world.observer_ids, dtype=np.int64)[i_idx],
+        "target": np.array(world.target_ids, dtype=np.int64)[j_idx],
+        "information": result.look_information[i_idx, j_idx, k_idx],
+        "information_measurement": result.look_information_measurement[i_idx, j_idx, k_idx],
+    }
 
 
 def planner_rows(result: LoopResult) -> list[dict[str, Any]]:

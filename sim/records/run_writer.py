@@ -19,12 +19,18 @@ from sim.records.metrics import (
     VISIBILITY_PAIR_COLUMNS,
     VISIBILITY_STEP_COLUMNS,
     planner_rows,
-    schedule_rows,
-    step_rows,
+    schedule_columns,
+    step_columns,
     visibility_pair_rows,
     visibility_step_rows,
 )
-from sim.records.runfolder import manifest, write_csv_atomic, write_json_atomic, write_text_atomic
+from sim.records.runfolder import (
+    manifest,
+    write_columns_csv_atomic,
+    write_csv_atomic,
+    write_json_atomic,
+    write_text_atomic,
+)
 from sim.records.visuals import write_run_visuals
 
 
@@ -45,8 +51,8 @@ def write_run_folder(
     status = "interrupted" if loop.interrupted else "complete"
     write_header(out, config, config_source, status)
     threshold = config.run.custody_threshold_km
-    write_csv_atomic(out / "metrics.csv", step_rows(loop, world, threshold), STEP_COLUMNS)
-    write_csv_atomic(out / "schedule.csv", schedule_rows(loop, world), SCHEDULE_COLUMNS)
+    write_columns_csv_atomic(out / "metrics.csv", step_columns(loop, world, threshold), STEP_COLUMNS)
+    write_columns_csv_atomic(out / "schedule.csv", schedule_columns(loop, world), SCHEDULE_COLUMNS)
     write_csv_atomic(out / "planner.csv", planner_rows(loop), PLANNER_COLUMNS)
     if loop.visibility is not None:
         write_csv_atomic(out / "visibility.csv", visibility_pair_rows(loop, world), VISIBILITY_PAIR_COLUMNS)

@@ -88,6 +88,20 @@ def write_csv_atomic(path: Path, rows: Iterable[dict[str, Any]], columns: Sequen
     write_text_atomic(path, buf.getvalue())
 
 
+def write_columns_csv_atomic(path: Path, columns: dict[str, Any], order: Sequence[str]) -> None:
+    """CSV with a header row from equal-length numeric columns (arrays), written in one piece; floats
+    in ``repr`` precision, the same text :func:`write_csv_atomic` writes for rows of Python numbers."""
+    texts = [list(map(str, _as_python(columns[name]))) for name in order]
+    lines = [",".join(order)]
+    lines.extend(map(",".join, zip(*texts)))
+    write_text_atomic(path, "\n".join(lines) + "\n")
+
+
+def _as_python(values: Any) -> list:
+    """Python ints and floats (whose ``str`` is their shortest round-trip text) of a numeric column."""
+    return values.tolist() if hasattr(values, "tolist") else list(values)
+
+
 def prepare_run_dir(path: Path, force: bool) -> Path:
     """Create the run folder; refuse a non-empty existing one unless ``force``."""
     path = Path(path)

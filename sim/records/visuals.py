@@ -1,7 +1,7 @@
 """The viewable outputs of a run folder: ``recording.rrd`` (rerun) and the PNG figures.
 
 :func:`write_run_visuals` is what the run writer calls after a closed-loop run; rerun is imported
-only when the recording is on.
+only when the recording is on, matplotlib (the figures) only when the figures are.
 """
 
 from __future__ import annotations
@@ -10,7 +10,6 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from sim.records.figures import write_figures
 from sim.orbits.catalog import load_catalog
 from sim.records.runtrace import RunTrace, trace_from_loop, world_orbit_paths
 from sim.loop.world import World
@@ -43,6 +42,8 @@ def write_run_visuals(
         write_recording(Path(out) / RECORDING_FILE, trace)
         timings["recording_s"] = build_s + time.perf_counter() - tic
     if figures:
+        from sim.records.figures import write_figures
+
         tic = time.perf_counter()
         write_figures(out, trace)
         timings["figures_s"] = time.perf_counter() - tic + (0.0 if recording else build_s)
