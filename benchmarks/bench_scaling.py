@@ -121,21 +121,24 @@ def bare_numpy_ekf_update_s(updates: int, seed: int = 0) -> float:
     return (time.perf_counter() - tic) / updates
 
 
-def run_paper(days: float) -> dict[str, Any]:
-    """The paper run's loop alone (world built first) and the bare EKF beside it."""
+def run_paper(days: float, kind: str) -> dict[str, Any]:
+    """The paper run's loop alone (world built first) with filters of ``kind``, and the bare EKF beside it."""
     from sim.api import build_scenario, load_config
-    from sim.loop.closed_loop import run_loop
+    from sim.loop.closed_loop import ClosedLoop, Planner
+    from sim.loop.filter_bank import FilterBank
 
     config = load_config(ROOT / "configs" / "paper.yaml",
-                         overrides={"run.duration_days": days, "run.recording": False, "run.figures": False})
+                         overrides={"run.duration_days": days, "run.recording": False, "run.figures": False,
+                                    "estimator.kind": kind})
     scenario = build_scenario(config)
     tic = time.perf_counter()
-    loop = run_loop(scenario.world, scenario.estimators(), scenario.policy(), scenario.settings,
-                    process_noise=scenario.process_noise, visibility=scenario.realism)
+    loop = ClosedLoop(scenario.world, FilterBank(scenario.filters(), scenario.process_noise),
+                      Planner(scenario.policy(), scenario.settings.n_min), scenario.settings,
+                      scenario.feasibility).run()
     loop_s = time.perf_counter() - tic
     updates = int(loop.allocation.sum())
     bare = bare_numpy_ekf_update_s(updates)
-    return {"days": days, "loop_s": loop_s, "world_s": scenario.build_s, "timings": loop.timings,
+    return {"days": days, "kind": kind, "loop_s": loop_s, "world_s": scenario.build_s, "timings": loop.timings,
             "updates": updates, "bare_update_us": 1e6 * bare, "bare_total_s": bare * updates,
             "short": short_windows(loop.planner, config.planner.mip_rel_gap)[0], "windows": len(loop.planner),
             "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, "load": load_average()}
@@ -163,7 +166,7 @@ def print_row(row: dict[str, Any]) -> None:
 def print_paper(row: dict[str, Any]) -> None:
     t = row["timings"]
     ratio = t["filtering_s"] / row["bare_total_s"]
-    print(f"\npaper run, {row['days']:g} days (load {row['load']}): loop {row['loop_s']:.1f} s (aim < 10 s idle), "
+    print(f"\npaper run, {row['days']:g} days, estimator {row['kind']} (load {row['load']}): loop {row['loop_s']:.1f} s (aim < 10 s idle), "
           f"world built before it in {row['world_s']:.1f} s, peak {row['peak_mb']:.0f} MB")
     print(f"  integration {t['integration_s']:.2f} s, coefficients {t['coefficients_s']:.2f} s, "
           f"planning {t['planning_s']:.2f} s, filtering {t['filtering_s']:.2f} s, "
@@ -183,15 +186,18 @@ def main() -> None:
     parser.add_argument("--no-paper", action="store_true", help="skip the 28-day paper run")
     parser.add_argument("--only-paper", action="store_true", help="only the paper run")
     parser.add_argument("--paper-days", type=float, default=28.0)
+    parser.add_argument("--paper-kinds", default="ekf,ekf-filterpy",
+                        help="estimator kinds of the paper run (the batched default and its filterpy reference)")
     parser.add_argument("--case", help=argparse.SUPPRESS)  # internal: size:policy:days:realistic
-    parser.add_argument("--paper", type=float, help=argparse.SUPPRESS)  # internal: paper run of DAYS
+    parser.add_argument("--paper", help=argparse.SUPPRESS)  # internal: DAYS:KIND
     args = parser.parse_args()
     if args.case:
         size, policy, days, realistic = args.case.split(":")
         print(json.dumps(run_case(size, policy, float(days), realistic == "1")))
         return
     if args.paper is not None:
-        print(json.dumps(run_paper(args.paper)))
+        days, kind = args.paper.split(":")
+        print(json.dumps(run_paper(float(days), kind)))
         return
     if not args.only_paper:
         print(f"closed loop, {args.days:g} day(s), configs/paper.yaml settings; seconds (wall) unless noted")
@@ -203,7 +209,8 @@ def main() -> None:
         for size, policy, realistic in cases:
             print_row(in_child(["--case", f"{size}:{policy}:{args.days}:{realistic}"]))
     if not args.no_paper:
-        print_paper(in_child(["--paper", str(args.paper_days)]))
+        for kind in args.paper_kinds.split(","):
+            print_paper(in_child(["--paper", f"{args.paper_days}:{kind}"]))
 
 
 if __name__ == "__main__":

@@ -28,7 +28,7 @@ from sim.config.schema import (
     load_config,
     policy_options,
 )
-from sim.estimation import Estimator, make_estimator
+from sim.estimation import Filters, make_filters
 from sim.kernels.constants import (
     ARCSEC_RAD,
     LU_KM,
@@ -77,12 +77,12 @@ class Scenario:
     build_s: float = 0.0
     feasibility: FeasibilityModel = AllowEverything()
 
-    def estimators(self) -> list[Estimator]:
-        """Fresh filters, one per target, at the nominal states and the start time."""
-        return [
-            make_estimator(self.config.estimator.kind, t.state, self.initial_covariance, self.world.grid.t0, self.process_noise)
-            for t in self.world.targets
-        ]
+    def filters(self) -> Filters:
+        """Fresh filters of every target, at the nominal states and the start time."""
+        return make_filters(
+            self.config.estimator.kind, np.stack([t.state for t in self.world.targets]), self.initial_covariance,
+            self.world.grid.t0, self.world.exposure_tu, self.process_noise,
+        )
 
     def policy(self) -> Policy:
         """A fresh policy instance of the configured id and options."""
@@ -194,7 +194,7 @@ def run(
     world_s = scenario.build_s
     loop = ClosedLoop(
         world=scenario.world,
-        filters=FilterBank(scenario.estimators(), scenario.process_noise),
+        filters=FilterBank(scenario.filters(), scenario.process_noise),
         planner=Planner(scenario.policy(), scenario.settings.n_min),
         settings=scenario.settings,
         feasibility=scenario.feasibility,

@@ -9,7 +9,7 @@ import pytest
 from sim.kernels.constants import ARCSEC_RAD, km_to_lu, mps_to_vu, s_to_tu
 from sim.estimation import make_estimator
 from sim.kernels.process_noise import ProcessNoise
-from sim.estimation.bank import BatchedEkf, EstimatorBank, FilterBank, NoiseDiagonals, spd_inverse_stack
+from sim.estimation.bank import BatchedEkf, PerTargetFilters, Filters, NoiseDiagonals, spd_inverse_stack
 from sim.estimation.base import inverse_spd
 from sim.kernels.measurement import jacobian, measure, measure_and_jacobian, noise_covariance
 from sim.orbits.catalog import load_catalog
@@ -37,20 +37,30 @@ def test_measure_and_jacobian_equal_the_two_kernels_bit_for_bit() -> None:
 
 
 @pytest.mark.parametrize("count", [1, 2, BATCH_WIDTH, BATCH_WIDTH + 1, 10])
-def test_batched_propagation_equals_one_state_propagation_bit_for_bit(count: int) -> None:
+def test_batched_propagation_equals_one_state_propagation(count: int) -> None:
     states = _catalog_states()[:count]
     epochs = np.linspace(0.0, 0.9, count) * STEP
     epochs[0] = STEP  # one epoch at the first time: that state goes the one-state way
     times = STEP * (1.0 + np.arange(19))
     out, stms = propagate_batch(states, epochs, times)
     assert out.shape == (count, 19, 6) and stms is not None and stms.shape == (count, 19, 6, 6)
-    for b in range(count):
+    for b in range(count):  # batch mode's vector code may round the last bit differently (rarely)
         ref = propagate(states[b], times, float(epochs[b]))
-        assert np.array_equal(out[b], ref.states) and np.array_equal(stms[b], ref.stms)
+        assert np.abs(out[b] - ref.states).max() <= 1e-14 and np.abs(stms[b] - ref.stms).max() <= 1e-13
     only, none = propagate_batch(states, epochs, times, stm=False)
     assert none is None
     for b in range(count):  # without the STM the steps differ: compare with the one-state path without it
-        assert np.array_equal(only[b], propagate(states[b], times, float(epochs[b]), stm=False).states)
+        assert np.abs(only[b] - propagate(states[b], times, float(epochs[b]), stm=False).states).max() <= 1e-14
+
+
+def test_batched_propagation_does_not_depend_on_the_other_lanes() -> None:
+    """A trajectory's numbers are its own: the same whatever shares its batch (so runs are reproducible)."""
+    states = _catalog_states()
+    epochs = np.linspace(0.0, 0.9, states.shape[0]) * STEP
+    times = STEP * (1.0 + np.arange(30))
+    alone, alone_stm = propagate_batch(states[[2, 2]], epochs[[2, 2]], times)
+    mixed, mixed_stm = propagate_batch(states[[7, 2, 5, 0]], epochs[[7, 2, 5, 0]], times)
+    assert np.array_equal(alone[0], mixed[1]) and np.array_equal(alone_stm[0], mixed_stm[1])
 
 
 def test_batched_propagation_agrees_with_the_scipy_reference() -> None:
@@ -94,9 +104,9 @@ def test_stacked_spd_inverse_matches_the_one_matrix_inverse() -> None:
 # ----------------------------------------------------------------------------- the filters
 
 
-def _banks(means: np.ndarray, noise: ProcessNoise | None) -> tuple[BatchedEkf, EstimatorBank]:
+def _banks(means: np.ndarray, noise: ProcessNoise | None) -> tuple[BatchedEkf, PerTargetFilters]:
     batched = BatchedEkf(means, P0, 0.0, EXPOSURE, noise)
-    reference = EstimatorBank([make_estimator("ekf", x, P0, 0.0, noise) for x in means], EXPOSURE)
+    reference = PerTargetFilters([make_estimator("ekf", x, P0, 0.0, noise) for x in means], EXPOSURE)
     return batched, reference
 
 
@@ -132,7 +142,7 @@ def test_one_batched_step_equals_filterpy(noise: ProcessNoise | None) -> None:
         batched.predict(idx, 0.0, states[:, 0], stms[:, 0])
 
 
-def replay(world: World, bank: FilterBank, allocation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def replay(world: World, bank: Filters, allocation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Drive ``bank`` through the looks of ``allocation`` ``(M, N, K)``: per step, the targets looked at are
     predicted from their own means and updated once per look in observer order. Returns the means
     ``(U, 6)`` and covariances ``(U, 6, 6)`` after each step's updates (U target-steps with looks)."""
@@ -189,3 +199,24 @@ def test_batched_ekf_equals_filterpy_on_a_one_day_paper_run(paper_day) -> None:
     assert np.array_equal(means_b, means_r) and np.array_equal(covs_b, covs_r)
     assert np.array_equal(batched.information(), reference.information())
     assert len(means_b) == np.count_nonzero(allocation.any(axis=0))  # one row per target and step looked at
+
+
+def test_closed_loop_with_the_batched_ekf_equals_the_filterpy_loop_on_a_one_day_paper_run() -> None:
+    """The paper run (predictive-maxmin, 1 day, no wall-clock limit deciding) with the default batched EKF and
+    with one filterpy EKF per target: the same schedule, means and covariances."""
+    from sim.api import load_config, run
+
+    def loop(kind: str):
+        config = load_config("configs/paper.yaml", overrides={
+            "run.duration_days": 1.0, "planner.time_limit_s": 600.0, "estimator.kind": kind,
+            "run.recording": False, "run.figures": False})
+        return run(config).loop
+
+    batched, reference = loop("ekf"), loop("ekf-filterpy")
+    assert np.array_equal(batched.allocation, reference.allocation)
+
+    assert _close(batched.means.reshape(-1, 6), reference.means.reshape(-1, 6), 1e-10)
+    assert _close(batched.covariances.reshape(-1, 6, 6), reference.covariances.reshape(-1, 6, 6), 1e-10)
+    assert _close(batched.final_information, reference.final_information, 1e-10)
+    assert np.array_equal(batched.means, reference.means) and np.array_equal(batched.covariances, reference.covariances)
+    assert reference.means.shape[0] == 7 and batched.steps_done == 240

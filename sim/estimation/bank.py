@@ -1,8 +1,8 @@
-"""Filter banks: the estimates of all N targets together, predicted and updated a batch of targets at a time.
+"""The estimates of all N targets together, predicted and updated a batch of targets at a time.
 
-A bank holds every target's epoch ``(N,)``, mean ``(N, 6)`` and covariance ``(N, 6, 6)``. The loop
+A :class:`Filters` holds every target's epoch ``(N,)``, mean ``(N, 6)`` and covariance ``(N, 6, 6)``. The loop
 hands it, per executed step, the targets looked at (each at most once per call: a target looked at
-by several observers in one step gets one :meth:`FilterBank.update` call per look, in observer order),
+by several observers in one step gets one :meth:`Filters.update` call per look, in observer order),
 so each step costs a few stacked numpy operations instead of one Python filter call per look.
 
 - :class:`BatchedEkf` is the default EKF: filterpy's equations (Joseph form, K = P H^T S^-1 with
@@ -11,7 +11,7 @@ so each step costs a few stacked numpy operations instead of one Python filter c
   the line of sight is evaluated once per look for both h(x) and H, R's diagonal is built once per
   noise level, and the positive-definiteness check (one stacked Cholesky) runs once per step instead
   of after every predict and update (the covariances are symmetrized where filterpy's adapter does).
-- :class:`EstimatorBank` runs one :class:`~sim.estimation.base.Estimator` per target (filterpy's EKF,
+- :class:`PerTargetFilters` runs one :class:`~sim.estimation.base.Estimator` per target (filterpy's EKF,
   our EIF): the reference the batched filter is tested against.
 
 Units: nondimensional (LU, TU, rad).
@@ -29,7 +29,7 @@ from sim.estimation.base import Estimator, positive_definite
 from sim.kernels.measurement import measure_and_jacobian, noise_covariance
 from sim.kernels.process_noise import ProcessNoise, process_covariance
 
-__all__ = ["BatchedEkf", "EstimatorBank", "FilterBank", "NoiseDiagonals", "ekf_update_stack", "spd_inverse_stack"]
+__all__ = ["BatchedEkf", "PerTargetFilters", "Filters", "NoiseDiagonals", "ekf_update_stack", "spd_inverse_stack"]
 
 
 class NoiseDiagonals:
@@ -96,7 +96,7 @@ def ekf_update_stack(
     return post_mean, post_cov, s
 
 
-class FilterBank(Protocol):
+class Filters(Protocol):
     """The estimates of all N targets (nondimensional units)."""
 
     @property
@@ -199,8 +199,8 @@ class BatchedEkf:
             self._p[idx] = positive_definite_stack(self._p[idx])
 
 
-class EstimatorBank:
-    """One :class:`~sim.estimation.base.Estimator` per target behind the :class:`FilterBank` interface (the
+class PerTargetFilters:
+    """One :class:`~sim.estimation.base.Estimator` per target behind the :class:`Filters` interface (the
     reference path: filterpy's EKF, our EIF); each estimator keeps its own history of updates."""
 
     def __init__(self, estimators: Sequence[Estimator], exposure_tu: float) -> None:

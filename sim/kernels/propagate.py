@@ -217,8 +217,9 @@ def propagate_batch(
 ) -> tuple[np.ndarray, np.ndarray | None]:
     """Propagate B states, each from its own epoch, forward to one increasing grid of times.
 
-    heyoka's batch mode integrates :data:`BATCH_WIDTH` trajectories per call, each with its own steps,
-    and gives the same numbers as :func:`propagate` one state at a time (checked in the tests).
+    heyoka's batch mode integrates :data:`BATCH_WIDTH` trajectories per call, each with its own steps;
+    a trajectory's numbers do not depend on the others in its batch, and equal :func:`propagate`'s one
+    state at a time except for the last bit of a few trajectories (its vector code rounds differently).
 
     Args:
         states0: ``(B, 6)`` at ``epochs`` ``(B,)`` TU; times: ``(L,)`` increasing, none before an epoch.

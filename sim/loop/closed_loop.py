@@ -9,7 +9,7 @@ Per window starting at mission step s (L = min(W, K - s) steps, E' = min(E, L) e
 
 1. Forecast each target's *estimate* (never the truth) from its filter's epoch over the window's
    measurement times t_k' and the evaluation time t_eval (window end t_{s+L}, or the mission end),
-   one integration with STMs per target.
+   with STMs (the targets integrated together).
 2. The feasibility model's view of the window along the forecasts (mask, slew conflicts, the noise
    multiplier of faint targets; nothing with the default model).
 3. Coefficients along the forecasts: c_projected[i, j, k] = tr(I_ij(t_eval, t_k')) and the myopic
@@ -142,7 +142,7 @@ class Planner:
 class ClosedLoop:
     """The receding horizon composed from its parts (see the module docstring).
 
-    world: truth, observers, measurements; filters: one estimator per target, at ``world.grid.t0``;
+    world: truth, observers, measurements; filters: every target's filter, at ``world.grid.t0``;
     planner: coefficients + policy; settings: W, E, evaluation time; feasibility: what can be observed;
     recorders: notified once at the start and after every window.
     """
@@ -179,7 +179,7 @@ class ClosedLoop:
                 t_eval = float(grid.decision_time(s + length)) if settings.evaluation == "window_end" else grid.end_time
 
                 tic = time.perf_counter()
-                fc = forecast(self.filters.estimators, s, t_meas, t_eval)
+                fc = forecast(self.filters.filters, t_meas, t_eval)
                 timers["integration_s"] += time.perf_counter() - tic
 
                 tic = time.perf_counter()
@@ -206,7 +206,7 @@ class ClosedLoop:
 
                 tic = time.perf_counter()
                 exec_plan = outcome.executed
-                w_means, w_covs, refresh = self.filters.execute(exec_plan, s, t_meas, fc.tracks, world,
+                w_means, w_covs, refresh = self.filters.execute(exec_plan, s, t_meas, fc, world,
                                                                 outcome.sigma_scale)
                 timers["filtering_s"] += time.perf_counter() - tic - refresh
                 timers["integration_s"] += refresh

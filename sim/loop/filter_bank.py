@@ -1,80 +1,98 @@
-"""The per-target filters of a run and how a window's executed looks reach them.
+"""The filters of a run and how a window's executed looks reach them.
 
 For each executed step, a target without looks gets its predicted mean and covariance (forecast
-reused, plus process noise); a target with looks is predicted to the measurement time (reusing the
-forecast while the filter has not changed) and updated with each look in observer order, and its
-forecast is redone from the posterior over the rest of the executed steps, so between updates rows
-come from one integration.
+reused, plus process noise); the targets with looks are predicted to the measurement time together
+(reusing their forecasts) and updated together, one call per round of looks (a target looked at by
+several observers is updated once per look, in observer order); then their forecasts are redone from
+the posteriors over the rest of the executed steps in one batched integration, so between updates
+rows come from one integration.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
 
 import numpy as np
 
-from sim.estimation.base import Estimator
+from sim.estimation.bank import Filters
 from sim.kernels.process_noise import ProcessNoise, process_covariance
-from sim.kernels.propagate import propagate
-from sim.loop.forecast import Track
+from sim.kernels.propagate import propagate_batch
+from sim.loop.forecast import Forecast
 from sim.loop.world import World
 
 
 class FilterBank:
-    """One estimator per target, in the world's target order; ``process_noise``: the filters' Q model."""
+    """The filters of every target (world target order); ``process_noise``: the filters' Q model."""
 
-    def __init__(self, estimators: Sequence[Estimator], process_noise: ProcessNoise | None = None) -> None:
-        self.estimators = list(estimators)
+    def __init__(self, filters: Filters, process_noise: ProcessNoise | None = None) -> None:
+        self.filters = filters
         self.process_noise = process_noise
 
     def __len__(self) -> int:
-        return len(self.estimators)
+        return len(self.filters.times)
 
     def information(self) -> np.ndarray:
         """Each filter's current information matrix ``(N, 6, 6)``."""
-        return np.stack([est.information for est in self.estimators])
+        return self.filters.information()
 
     def execute(
-        self, looks: np.ndarray, first_step: int, times: np.ndarray, tracks: list[Track], world: World,
+        self, looks: np.ndarray, first_step: int, times: np.ndarray, fc: Forecast, world: World,
         sigma_scale: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray, float]:
         """Fold the executed looks ``(M, N, E)`` of steps ``first_step ..`` at ``times`` ``(>= E,)`` into the filters.
 
-        ``tracks`` (one per target, replaced as filters change) carry the forecasts; ``sigma_scale``
+        ``fc`` is the window's forecast from the filters' state at its start; ``sigma_scale``
         ``(M, N, E)`` multiplies the noise of each look (faint targets), or None. Returns means
         ``(N, E, 6)`` and covariances ``(N, E, 6, 6)`` after each step, and the seconds spent
         re-forecasting (integration, not filtering).
         """
-        n, executed = len(self.estimators), looks.shape[2]
-        sigma, dt = world.sigma_rad, world.exposure_tu
-        means = np.empty((n, executed, 6))
-        covs = np.empty((n, executed, 6, 6))
+        filters = self.filters
+        executed = looks.shape[2]
+        sigma = world.sigma_rad
+        # The forecast each row comes from: states and Phi(t_k', t_anchor) per step, from the filter's
+        # epoch and covariance at its anchor (the window start, or its last update).
+        track_states = fc.states[:, :executed].copy()
+        track_stms = fc.stms[:, :executed].copy()
+        anchor_time = fc.epochs.copy()
+        anchor_cov = fc.covariances.copy()
+        means = np.empty(track_states.shape)
+        covs = np.empty(track_stms.shape)
         refresh = 0.0
         for k in range(executed):
-            g = first_step + k
-            for j, est in enumerate(self.estimators):
-                track = tracks[j]
-                who = np.flatnonzero(looks[:, j, k])
-                if who.size == 0:
-                    state, stm = track.at(g)
-                    q = process_covariance(self.process_noise, float(times[k]) - track.time)
-                    cov = stm @ track.covariance @ stm.T
-                    means[j, k], covs[j, k] = state, cov if q is None else cov + q
-                    continue
-                est.predict(float(times[k]), track.at(g) if est.time == track.time else None)
-                for i in who:
-                    if sigma_scale is None:
-                        est.update(world.measurement(int(i), j, g), world.observer_states[i, g], float(sigma[i]), dt)
-                    else:
-                        scale = float(sigma_scale[i, j, k])
-                        z = world.measurement(int(i), j, g, sigma_scale=scale)
-                        est.update(z, world.observer_states[i, g], float(sigma[i]) * scale, dt)
-                means[j, k], covs[j, k] = est.mean, est.covariance
-                if k + 1 < executed:
-                    tic = time.perf_counter()
-                    traj = propagate(est.mean, times[k + 1 : executed], est.time, stm=True)
-                    assert traj.stms is not None
-                    tracks[j] = Track(est, g + 1, traj.states, traj.stms)
-                    refresh += time.perf_counter() - tic
+            g, t_k = first_step + k, float(times[k])
+            seen = looks[:, :, k].any(axis=0)
+            idle = np.flatnonzero(~seen)
+            if idle.size:
+                phi = track_stms[idle, k]
+                cov = phi @ anchor_cov[idle] @ np.swapaxes(phi, -1, -2)
+                if self.process_noise is not None and self.process_noise.accel_psd != 0.0:
+                    cov = cov + np.stack([_q(self.process_noise, t_k - float(t)) for t in anchor_time[idle]])
+                means[idle, k], covs[idle, k] = track_states[idle, k], cov
+            looked = np.flatnonzero(seen)
+            if looked.size == 0:
+                continue
+            filters.predict(looked, t_k, track_states[looked, k], track_stms[looked, k])
+            observers = [np.flatnonzero(looks[:, j, k]) for j in looked]
+            for r in range(max(o.size for o in observers)):
+                rows = [b for b, o in enumerate(observers) if o.size > r]
+                who = np.array([observers[b][r] for b in rows])
+                tgt = looked[rows]
+                scale = None if sigma_scale is None else sigma_scale[who, tgt, k]
+                z = world.measurements(who, tgt, g, scale)
+                sig = sigma[who] if scale is None else sigma[who] * scale
+                filters.update(tgt, z, world.observer_states[who, g], sig)
+            filters.settle(looked)
+            post_means, post_covs = filters.means[looked], filters.covariances[looked]
+            means[looked, k], covs[looked, k] = post_means, post_covs
+            if k + 1 < executed:
+                tic = time.perf_counter()
+                states, stms = propagate_batch(post_means, np.full(looked.size, t_k), times[k + 1 : executed])
+                track_states[looked, k + 1 :], track_stms[looked, k + 1 :] = states, stms
+                anchor_time[looked], anchor_cov[looked] = t_k, post_covs
+                refresh += time.perf_counter() - tic
         return means, covs, refresh
+
+
+def _q(noise: ProcessNoise, dt: float) -> np.ndarray:
+    q = process_covariance(noise, dt)
+    return np.zeros((6, 6)) if q is None else q

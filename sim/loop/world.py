@@ -178,6 +178,17 @@ class World:
         std = self.sigma_rad[i] * sigma_scale * np.array([1.0, 1.0, 1.0] + [np.sqrt(2.0) / self.exposure_tu] * 3)
         return z + std * self.noise.draw(self.observers[i].id, self.targets[j].id, step)
 
+    def measurements(self, i: np.ndarray, j: np.ndarray, step: int, sigma_scale: np.ndarray | None = None) -> np.ndarray:
+        """:meth:`measurement` of the looks ``(B,)`` of observer indices ``i`` on target indices ``j`` at one
+        mission step, ``(B, 6)`` (the same numbers, one line-of-sight evaluation); ``sigma_scale`` ``(B,)`` or None."""
+        z = measure(self.observer_states[i, step], self.truth_states[j, step])
+        if not self.noise_on:
+            return z
+        sigma = self.sigma_rad[i] if sigma_scale is None else self.sigma_rad[i] * sigma_scale
+        unit = np.array([1.0, 1.0, 1.0] + [np.sqrt(2.0) / self.exposure_tu] * 3)
+        draws = np.stack([self.noise.draw(self.observers[a].id, self.targets[b].id, step) for a, b in zip(i.tolist(), j.tolist())])
+        return z + (sigma[:, None] * unit) * draws
+
 
 def initial_errors(seed: int, target_ids: tuple[int, ...], covariance: np.ndarray) -> np.ndarray:
     """Initial errors ``(N, 6)``: Cholesky(covariance) times normals keyed by (seed, target id)."""
