@@ -235,7 +235,7 @@ def propagate_batch(
         raise ValueError(f"need one epoch per state, got {epochs.size} epochs for {count} states")
     if not np.all(np.isfinite(states0)):
         raise ValueError("states0 must be finite")
-    if length > 1 and np.any(np.diff(times) <= 0.0):
+    if length > 1 and np.any(times[1:] <= times[:-1]):
         raise ValueError("times must be strictly increasing")
     if count and length and times[0] < epochs.max():
         raise ValueError(f"times start at {times[0]:.12g} TU, before an epoch ({epochs.max():.12g} TU)")
@@ -257,22 +257,27 @@ def propagate_batch(
             rest = rest[:-1]
         for b in np.flatnonzero(one_by_one):
             out[b] = _run_heyoka(states0[b], float(epochs[b]), times, stm, mu)
+        import heyoka as hy
+
         ta = _heyoka_batch_integrator(mu, stm)
+        state = ta.state  # a view of the integrator's state (n_eq, BATCH_WIDTH)
+        identity = np.eye(6).reshape(36, 1)
+        grid = np.empty((length + 1, BATCH_WIDTH))
+        grid[1:] = times[:, None]
         for first in range(0, rest.size, BATCH_WIDTH):
             chunk = rest[first : first + BATCH_WIDTH]
             lanes = np.concatenate([chunk, np.full(BATCH_WIDTH - chunk.size, chunk[-1])])
             t0 = epochs[lanes]
             ta.set_time(t0)
-            ta.state[:6] = states0[lanes].T
+            state[:6] = states0[lanes].T
             if stm:
-                ta.state[6:] = np.eye(6).reshape(36, 1)
-            grid = np.empty((length + 1, BATCH_WIDTH))
-            grid[0], grid[1:] = t0, times[:, None]
+                state[6:] = identity
+            grid[0] = t0
             res = ta.propagate_grid(grid)[-1]
             for lane, (outcome, *_) in enumerate(ta.propagate_res):
-                if str(outcome) != "taylor_outcome.time_limit":
+                if outcome != hy.taylor_outcome.time_limit:
                     raise PropagationError(f"heyoka stopped with {outcome} near t = {ta.time[lane]:.6g} TU")
-            out[chunk] = np.moveaxis(res[1:, :, : chunk.size], -1, 0)
+            out[chunk] = res[1:, :, : chunk.size].transpose(2, 0, 1)
     else:
         raise ValueError(f"backend must be 'heyoka' or 'scipy', got {backend!r}")
     states = out[:, :, :6].copy()
