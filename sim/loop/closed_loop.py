@@ -161,7 +161,7 @@ class ClosedLoop:
         if len(self.filters) != n:
             raise ValueError(f"need one estimator per target ({n}), got {len(self.filters)}")
         timers = {"integration_s": 0.0, "coefficients_s": 0.0, "planning_s": 0.0, "filtering_s": 0.0, "visibility_s": 0.0}
-        history = History(m, n)
+        history = History(m, n, k_total)
         views: list[PlanView] = []
         executions: list[Execution] = []
         start_wall = time.perf_counter()

@@ -1,5 +1,5 @@
 """What the closed loop produces: per-window planner records, the window record recorders see, and the
-run's result over the completed mission steps (assembled from per-window columns once, at the end)."""
+run's result over the completed mission steps (written into whole-mission arrays as windows finish)."""
 
 from __future__ import annotations
 
@@ -54,6 +54,37 @@ class WindowRecord:
     planner: PlannerRecord
 
 
+class LookValues:
+    """One number per executed look, read like an ``(M, N, K)`` array that is 0 elsewhere.
+
+    Stored per look in step-major order (``step``, ``observer``, ``target`` index arrays ``(L,)``), so a run
+    keeps O(looks) numbers instead of O(M N K). ``values[i_idx, j_idx, k_idx]`` gives ``(B,)``.
+    """
+
+    def __init__(self, shape: tuple[int, int, int], step: np.ndarray, observer: np.ndarray, target: np.ndarray,
+                 values: np.ndarray) -> None:
+        self.shape = shape
+        self.step, self.observer, self.target = step, observer, target
+        self.values = values
+        m, n, _ = shape
+        self._keys = (step * m + observer) * n + target  # increasing: step-major, then observer, then target
+
+    def __getitem__(self, index: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
+        i_idx, j_idx, k_idx = (np.asarray(a, dtype=np.int64) for a in index)
+        m, n, _ = self.shape
+        keys = (k_idx * m + i_idx) * n + j_idx
+        if self._keys.size == 0:
+            return np.zeros(keys.shape)
+        pos = np.minimum(np.searchsorted(self._keys, keys), self._keys.size - 1)
+        return np.where(self._keys[pos] == keys, self.values[pos], 0.0)
+
+    def dense(self) -> np.ndarray:
+        """The ``(M, N, K)`` array (for small runs and tests)."""
+        out = np.zeros(self.shape)
+        out[self.observer, self.target, self.step] = self.values
+        return out
+
+
 @dataclass(frozen=True)
 class LoopResult:
     """Everything a run produced, over the ``steps_done`` completed mission steps.
@@ -63,8 +94,9 @@ class LoopResult:
         means: ``(N, K', 6)``; covariances: ``(N, K', 6, 6)`` at t_k'.
         looks: ``(N, K')`` int looks per target and step.
         allocation: executed looks ``(M, N, K')`` bool.
-        look_information: the plan's projected tr(I) of each executed look ``(M, N, K')`` (0 elsewhere).
-        look_information_measurement: tr(H^T R^-1 H) at t_k' of each executed look ``(M, N, K')``.
+        look_information: the plan's projected tr(I) of each executed look, indexed like an ``(M, N, K')``
+            array (0 elsewhere) but stored per look (:class:`LookValues`).
+        look_information_measurement: tr(H^T R^-1 H) at t_k' of each executed look, likewise.
         planner: one :class:`PlannerRecord` per window.
         final_information: each filter's information matrix at its last epoch ``(N, 6, 6)``.
         timings: wall-clock seconds (integration, coefficients, planning, filtering, total; visibility
@@ -78,8 +110,8 @@ class LoopResult:
     covariances: np.ndarray
     looks: np.ndarray
     allocation: np.ndarray
-    look_information: np.ndarray
-    look_information_measurement: np.ndarray
+    look_information: LookValues
+    look_information_measurement: LookValues
     planner: tuple[PlannerRecord, ...]
     final_information: np.ndarray
     timings: dict[str, float] = field(default_factory=dict)
@@ -88,42 +120,51 @@ class LoopResult:
 
 
 class History:
-    """The loop's own recorder of what it executed: per-window columns, joined once into a :class:`LoopResult`.
+    """The loop's own recorder of what it executed, written into arrays of the whole mission as windows
+    finish and returned over the completed steps (no copies, no per-window objects kept).
 
-    ``m``, ``n``: observers and targets (so an interrupted run before its first window still has shapes).
+    ``m``, ``n``, ``k``: observers, targets and mission steps.
     """
 
-    def __init__(self, m: int, n: int) -> None:
-        self.m, self.n = m, n
-        self.windows: list[WindowRecord] = []
-        self.information: list[np.ndarray] = []
-        self.information_measurement: list[np.ndarray] = []
+    def __init__(self, m: int, n: int, k: int) -> None:
+        self.m, self.n, self.k = m, n, k
+        self.done = 0
+        self.means = np.zeros((n, k, 6))
+        self.covariances = np.zeros((n, k, 6, 6))
+        self.looks = np.zeros((n, k), dtype=np.int64)
+        self.allocation = np.zeros((m, n, k), dtype=bool)
+        self.planner: list[PlannerRecord] = []
+        self._looks: list[tuple[np.ndarray, ...]] = []
 
     def add(self, record: WindowRecord, c_projected: np.ndarray, c_measurement: np.ndarray) -> None:
         """Keep one executed window and the coefficients ``(M, N, >= E)`` its executed looks earned."""
         executed = record.executed
         span = executed.shape[2]
-        self.windows.append(record)
-        self.information.append(np.where(executed, c_projected[:, :, :span], 0.0))
-        self.information_measurement.append(np.where(executed, c_measurement[:, :, :span], 0.0))
+        sl = slice(self.done, self.done + span)
+        self.means[:, sl], self.covariances[:, sl] = record.means, record.covariances
+        self.looks[:, sl], self.allocation[:, :, sl] = record.looks, executed
+        k_idx, i_idx, j_idx = np.nonzero(np.moveaxis(executed, -1, 0))
+        self._looks.append((k_idx + self.done, i_idx, j_idx, c_projected[i_idx, j_idx, k_idx],
+                            c_measurement[i_idx, j_idx, k_idx]))
+        self.planner.append(record.planner)
+        self.done += span
 
     def result(self, final_information: np.ndarray, timings: dict[str, float], interrupted: bool,
                visibility: VisibilityRecord | None) -> LoopResult:
         """The :class:`LoopResult` over every kept window."""
-        m, n, w = self.m, self.n, self.windows
-
-        def join(parts: list[np.ndarray], axis: int, empty: tuple[int, ...], dtype: type = float) -> np.ndarray:
-            return np.concatenate(parts, axis=axis) if parts else np.zeros(empty, dtype=dtype)
-
+        done = self.done
+        parts = list(zip(*self._looks)) if self._looks else [np.zeros(0, dtype=np.int64)] * 3 + [np.zeros(0)] * 2
+        step, observer, target, info, info_meas = (np.concatenate(p) for p in parts)
+        shape = (self.m, self.n, done)
         return LoopResult(
-            steps_done=sum(r.executed.shape[2] for r in w),
-            means=join([r.means for r in w], 1, (n, 0, 6)),
-            covariances=join([r.covariances for r in w], 1, (n, 0, 6, 6)),
-            looks=join([r.looks for r in w], 1, (n, 0), np.int64),
-            allocation=join([r.executed for r in w], 2, (m, n, 0), bool),
-            look_information=join(self.information, 2, (m, n, 0)),
-            look_information_measurement=join(self.information_measurement, 2, (m, n, 0)),
-            planner=tuple(r.planner for r in w),
+            steps_done=done,
+            means=self.means[:, :done],
+            covariances=self.covariances[:, :done],
+            looks=self.looks[:, :done],
+            allocation=self.allocation[:, :, :done],
+            look_information=LookValues(shape, step, observer, target, info),
+            look_information_measurement=LookValues(shape, step, observer, target, info_meas),
+            planner=tuple(self.planner),
             final_information=final_information,
             timings=timings,
             interrupted=interrupted,
