@@ -11,7 +11,7 @@ from sim.estimation import make_estimator
 from sim.kernels.process_noise import ProcessNoise
 from sim.estimation.bank import BatchedEkf, PerTargetFilters, Filters, NoiseDiagonals, spd_inverse_stack
 from sim.estimation.base import inverse_spd
-from sim.kernels.measurement import jacobian, measure, measure_and_jacobian, noise_covariance
+from sim.kernels.measurement import jacobian, measure, measure_and_jacobian, measure_rows, noise_covariance
 from sim.orbits.catalog import load_catalog
 from sim.kernels.propagate import BATCH_WIDTH, propagate, propagate_batch
 from sim.loop.world import World
@@ -29,11 +29,15 @@ def _catalog_states() -> np.ndarray:
 # ----------------------------------------------------------------------------- kernels
 
 
-def test_measure_and_jacobian_equal_the_two_kernels_bit_for_bit() -> None:
-    rng = np.random.default_rng(1)
-    obs, tgt = rng.normal(size=(5, 3, 6)), rng.normal(size=(5, 3, 6))
+@pytest.mark.parametrize("count", [1, 3, 50])
+def test_row_kernels_equal_the_broadcasting_kernels_bit_for_bit(count: int) -> None:
+    rng = np.random.default_rng(count)
+    obs, tgt = rng.normal(size=(count, 6)), rng.normal(size=(count, 6))
     z, h = measure_and_jacobian(obs, tgt)
     assert np.array_equal(z, measure(obs, tgt)) and np.array_equal(h, jacobian(obs, tgt))
+    assert np.array_equal(measure_rows(obs, tgt), measure(obs, tgt))
+    with pytest.raises(ValueError, match="coincide"):
+        measure_rows(obs[:1], obs[:1])
 
 
 @pytest.mark.parametrize("count", [1, 2, BATCH_WIDTH, BATCH_WIDTH + 1, 10])
@@ -201,22 +205,30 @@ def test_batched_ekf_equals_filterpy_on_a_one_day_paper_run(paper_day) -> None:
     assert len(means_b) == np.count_nonzero(allocation.any(axis=0))  # one row per target and step looked at
 
 
-def test_closed_loop_with_the_batched_ekf_equals_the_filterpy_loop_on_a_one_day_paper_run() -> None:
-    """The paper run (predictive-maxmin, 1 day, no wall-clock limit deciding) with the default batched EKF and
-    with one filterpy EKF per target: the same schedule, means and covariances."""
+@pytest.mark.parametrize(("config", "policy", "days"), [
+    ("paper.yaml", "predictive-maxmin", 1.0),  # the paper run
+    ("paper.yaml", "random", 0.25),  # targets looked at by several observers in one step
+    ("paper-realistic.yaml", "myopic", 0.25),  # faint targets' noise scaled look by look
+])
+def test_closed_loop_with_the_batched_ekf_equals_the_filterpy_loop(config: str, policy: str, days: float) -> None:
+    """The loop with the default batched EKF and with one filterpy EKF per target (no wall-clock limit
+    deciding): the same schedule, means and covariances, to 1e-10 and in fact bit for bit."""
     from sim.api import load_config, run
 
     def loop(kind: str):
-        config = load_config("configs/paper.yaml", overrides={
-            "run.duration_days": 1.0, "planner.time_limit_s": 600.0, "estimator.kind": kind,
-            "run.recording": False, "run.figures": False})
-        return run(config).loop
+        cfg = load_config(f"configs/{config}", overrides={
+            "run.duration_days": days, "planner.policy": policy, "planner.time_limit_s": 600.0,
+            "estimator.kind": kind, "run.recording": False, "run.figures": False})
+        return run(cfg).loop
 
     batched, reference = loop("ekf"), loop("ekf-filterpy")
     assert np.array_equal(batched.allocation, reference.allocation)
-
     assert _close(batched.means.reshape(-1, 6), reference.means.reshape(-1, 6), 1e-10)
     assert _close(batched.covariances.reshape(-1, 6, 6), reference.covariances.reshape(-1, 6, 6), 1e-10)
     assert _close(batched.final_information, reference.final_information, 1e-10)
     assert np.array_equal(batched.means, reference.means) and np.array_equal(batched.covariances, reference.covariances)
-    assert reference.means.shape[0] == 7 and batched.steps_done == 240
+    assert batched.steps_done == round(240 * days)
+    if policy == "random":
+        assert np.any(batched.allocation.sum(axis=0) > 1)
+    if config == "paper-realistic.yaml":
+        assert batched.allocation.sum() > 0 and reference.allocation.sum() == batched.allocation.sum()

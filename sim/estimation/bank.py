@@ -33,22 +33,23 @@ __all__ = ["BatchedEkf", "PerTargetFilters", "Filters", "NoiseDiagonals", "ekf_u
 
 
 class NoiseDiagonals:
-    """R's diagonal ``(6,)`` per noise level sigma (rad) at one exposure dt (TU), each built once:
-    the numbers of :func:`sim.measurement.noise_covariance`."""
+    """R's diagonals at one exposure dt (TU) for a set of looks' noise levels sigma (rad), each set built once
+    (a step's looks usually repeat one set): the numbers of :func:`sim.kernels.measurement.noise_covariance`."""
 
     def __init__(self, exposure_tu: float) -> None:
         self.exposure_tu = float(exposure_tu)
-        self._rows: dict[float, np.ndarray] = {}
+        self._rows: dict[bytes, np.ndarray] = {}
 
     def __call__(self, sigma_rad: np.ndarray) -> np.ndarray:
         """Diagonals ``(B, 6)`` for the noise levels ``(B,)``."""
-        rows = []
-        for sigma in np.asarray(sigma_rad, dtype=float).reshape(-1).tolist():
-            row = self._rows.get(sigma)
-            if row is None:
-                row = self._rows[sigma] = np.diagonal(noise_covariance(sigma, self.exposure_tu)).copy()
-            rows.append(row)
-        return np.array(rows).reshape(-1, 6)
+        sigma = np.asarray(sigma_rad, dtype=float).reshape(-1)
+        key = sigma.tobytes()
+        rows = self._rows.get(key)
+        if rows is None:
+            rows = self._rows[key] = np.array([np.diagonal(noise_covariance(v, self.exposure_tu)) for v in sigma.tolist()]).reshape(-1, 6)
+            if len(self._rows) > 4096:  # faint targets' noise levels vary look by look: keep the cache bounded
+                self._rows.clear()
+        return rows
 
 
 def symmetrize_stack(matrices: np.ndarray) -> np.ndarray:
@@ -118,6 +119,10 @@ class Filters(Protocol):
         """Information matrices (inverse covariances) ``(N, 6, 6)``."""
         ...
 
+    def estimates(self, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Means ``(B, 6)`` and covariances ``(B, 6, 6)`` of ``targets`` ``(B,)`` (copies)."""
+        ...
+
     def predict(self, targets: np.ndarray, t: float, states: np.ndarray, stms: np.ndarray) -> None:
         """Move ``targets`` ``(B,)`` to time ``t`` >= their epochs, with their means propagated there
         ``(B, 6)`` and the STMs Phi(t, epoch) ``(B, 6, 6)``."""
@@ -168,25 +173,30 @@ class BatchedEkf:
     def information(self) -> np.ndarray:
         return spd_inverse_stack(self._p)
 
+    def estimates(self, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self._x[targets], self._p[targets]
+
     def predict(self, targets: np.ndarray, t: float, states: np.ndarray, stms: np.ndarray) -> None:
         idx = np.asarray(targets, dtype=np.int64)
         dts = float(t) - self._t[idx]
-        if np.any(dts < 0.0):
+        if dts.min(initial=0.0) < 0.0:
             raise ValueError(f"cannot predict backward to t = {t:.12g} TU (epochs up to {self._t[idx].max():.12g})")
-        moving = dts > 0.0
-        if not np.any(moving):
-            return
-        idx, phi = idx[moving], np.asarray(stms, dtype=float)[moving]
+        phi = np.asarray(stms, dtype=float)
+        if dts.min(initial=1.0) == 0.0:  # some already there: only the others move
+            moving = dts > 0.0
+            idx, phi, states, dts = idx[moving], phi[moving], np.asarray(states)[moving], dts[moving]
+            if idx.size == 0:
+                return
         cov = phi @ self._p[idx] @ np.swapaxes(phi, -1, -2)
         if self._noise is not None and self._noise.accel_psd != 0.0:
-            cov = cov + np.stack([process_covariance(self._noise, float(dt)) for dt in dts[moving]])
+            cov = cov + np.stack([process_covariance(self._noise, float(dt)) for dt in dts])
         self._p[idx] = symmetrize_stack(cov)
-        self._x[idx] = np.asarray(states, dtype=float)[moving]
+        self._x[idx] = states
         self._t[idx] = float(t)
 
     def update(self, targets: np.ndarray, z: np.ndarray, observer_states: np.ndarray, sigma_rad: np.ndarray) -> None:
         idx = np.asarray(targets, dtype=np.int64)
-        if np.unique(idx).size != idx.size:
+        if len(set(idx.tolist())) != idx.size:
             raise ValueError("update takes each target at most once per call (one call per look of a target)")
         hx, jac = measure_and_jacobian(np.asarray(observer_states, dtype=float), self._x[idx])
         nu = np.asarray(z, dtype=float) - hx
@@ -201,7 +211,7 @@ class BatchedEkf:
 
 class PerTargetFilters:
     """One :class:`~sim.estimation.base.Estimator` per target behind the :class:`Filters` interface (the
-    reference path: filterpy's EKF, our EIF); each estimator keeps its own history of updates."""
+    reference path: filterpy's EKF, our EIF)."""
 
     def __init__(self, estimators: Sequence[Estimator], exposure_tu: float) -> None:
         self.estimators = list(estimators)
@@ -221,6 +231,10 @@ class PerTargetFilters:
 
     def information(self) -> np.ndarray:
         return np.stack([est.information for est in self.estimators])
+
+    def estimates(self, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        chosen = [self.estimators[j] for j in np.asarray(targets, dtype=np.int64)]
+        return np.stack([est.mean for est in chosen]), np.stack([est.covariance for est in chosen])
 
     def predict(self, targets: np.ndarray, t: float, states: np.ndarray, stms: np.ndarray) -> None:
         for b, j in enumerate(np.asarray(targets, dtype=np.int64)):

@@ -83,10 +83,41 @@ def jacobian(observer_state: np.ndarray, target_state: np.ndarray) -> np.ndarray
     return _jacobian(_line_of_sight(observer_state, target_state))
 
 
-def measure_and_jacobian(observer_state: np.ndarray, target_state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`measure` ``(..., 6)`` and :func:`jacobian` ``(..., 6, 6)`` from one line-of-sight evaluation."""
-    los = _line_of_sight(observer_state, target_state)
-    return np.stack(los.u + los.w, axis=-1), _jacobian(los)
+def _rows_line_of_sight(observer_states: np.ndarray, target_states: np.ndarray) -> tuple[np.ndarray, ...]:
+    """u, w ``(B, 3)`` and inv_r, rho ``(B,)`` of B looks ``(B, 6)``, in the operations of :func:`_line_of_sight`
+    (so the same numbers) but on whole rows: a few numpy calls however small B is."""
+    obs = np.asarray(observer_states, dtype=float)
+    tgt = np.asarray(target_states, dtype=float)
+    if obs.ndim != 2 or obs.shape != tgt.shape or obs.shape[1] != 6:
+        raise ValueError(f"observer and target states must both be (B, 6); got {obs.shape} and {tgt.shape}")
+    rel = tgt - obs
+    r2 = rel[:, 0] * rel[:, 0] + rel[:, 1] * rel[:, 1] + rel[:, 2] * rel[:, 2]
+    if np.any(r2 <= 0.0):
+        raise ValueError("observer and target positions coincide: the line of sight is undefined")
+    inv_r = 1.0 / np.sqrt(r2)
+    u = rel[:, :3] * inv_r[:, None]
+    v_r = u[:, 0] * rel[:, 3] + u[:, 1] * rel[:, 4] + u[:, 2] * rel[:, 5]
+    w = (rel[:, 3:] - v_r[:, None] * u) * inv_r[:, None]
+    return u, w, inv_r, v_r * inv_r
+
+
+def measure_rows(observer_states: np.ndarray, target_states: np.ndarray) -> np.ndarray:
+    """:func:`measure` of B looks ``(B, 6)`` -> ``(B, 6)``, the same numbers in fewer numpy calls."""
+    u, w, _, _ = _rows_line_of_sight(observer_states, target_states)
+    return np.concatenate([u, w], axis=1)
+
+
+def measure_and_jacobian(observer_states: np.ndarray, target_states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`measure` ``(B, 6)`` and :func:`jacobian` ``(B, 6, 6)`` of B looks ``(B, 6)`` from one line-of-sight
+    evaluation on whole rows (the same numbers as the two kernels)."""
+    u, w, inv_r, rho = _rows_line_of_sight(observer_states, target_states)
+    proj = np.eye(3) - u[:, :, None] * u[:, None, :]
+    diag = proj * inv_r[:, None, None]
+    cross = -(rho[:, None, None] * proj + w[:, :, None] * u[:, None, :] + u[:, :, None] * w[:, None, :]) * inv_r[:, None, None]
+    h = np.zeros((u.shape[0], 6, 6))
+    h[:, :3, :3] = h[:, 3:, 3:] = diag
+    h[:, 3:, :3] = cross
+    return np.concatenate([u, w], axis=1), h
 
 
 def _jacobian(los: _LineOfSight) -> np.ndarray:

@@ -58,9 +58,12 @@ class FilterBank:
         means = np.empty(track_states.shape)
         covs = np.empty(track_stms.shape)
         refresh = 0.0
+        n = track_states.shape[0]
         for k in range(executed):
             g, t_k = first_step + k, float(times[k])
-            seen = looks[:, :, k].any(axis=0)
+            tgt_idx, obs_idx = np.nonzero(looks[:, :, k].T)  # by target, then observer
+            seen = np.zeros(n, dtype=bool)
+            seen[tgt_idx] = True
             idle = np.flatnonzero(~seen)
             if idle.size:
                 phi = track_stms[idle, k]
@@ -68,21 +71,26 @@ class FilterBank:
                 if self.process_noise is not None and self.process_noise.accel_psd != 0.0:
                     cov = cov + np.stack([_q(self.process_noise, t_k - float(t)) for t in anchor_time[idle]])
                 means[idle, k], covs[idle, k] = track_states[idle, k], cov
-            looked = np.flatnonzero(seen)
-            if looked.size == 0:
+            if tgt_idx.size == 0:
                 continue
+            looked = np.flatnonzero(seen)
             filters.predict(looked, t_k, track_states[looked, k], track_stms[looked, k])
-            observers = [np.flatnonzero(looks[:, j, k]) for j in looked]
-            for r in range(max(o.size for o in observers)):
-                rows = [b for b, o in enumerate(observers) if o.size > r]
-                who = np.array([observers[b][r] for b in rows])
-                tgt = looked[rows]
+            # round r holds each target's r-th look (observer order); most steps have one round
+            new_target = np.empty(tgt_idx.size, dtype=bool)
+            new_target[0], new_target[1:] = True, tgt_idx[1:] != tgt_idx[:-1]
+            starts = np.flatnonzero(new_target)
+            if starts.size == tgt_idx.size:
+                rounds = [(obs_idx, tgt_idx)]
+            else:
+                rank = np.arange(tgt_idx.size) - np.repeat(starts, np.diff(np.append(starts, tgt_idx.size)))
+                rounds = [(obs_idx[rank == r], tgt_idx[rank == r]) for r in range(int(rank.max()) + 1)]
+            for who, tgt in rounds:
                 scale = None if sigma_scale is None else sigma_scale[who, tgt, k]
                 z = world.measurements(who, tgt, g, scale)
                 sig = sigma[who] if scale is None else sigma[who] * scale
                 filters.update(tgt, z, world.observer_states[who, g], sig)
             filters.settle(looked)
-            post_means, post_covs = filters.means[looked], filters.covariances[looked]
+            post_means, post_covs = filters.estimates(looked)
             means[looked, k], covs[looked, k] = post_means, post_covs
             if k + 1 < executed:
                 tic = time.perf_counter()

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sim.kernels.measurement import measure
+from sim.kernels.measurement import measure, measure_rows
 from sim.kernels.process_noise import ProcessNoise
 from sim.kernels.propagate import propagate, propagate_state
 
@@ -181,7 +181,7 @@ class World:
     def measurements(self, i: np.ndarray, j: np.ndarray, step: int, sigma_scale: np.ndarray | None = None) -> np.ndarray:
         """:meth:`measurement` of the looks ``(B,)`` of observer indices ``i`` on target indices ``j`` at one
         mission step, ``(B, 6)`` (the same numbers, one line-of-sight evaluation); ``sigma_scale`` ``(B,)`` or None."""
-        z = measure(self.observer_states[i, step], self.truth_states[j, step])
+        z = measure_rows(self.observer_states[i, step], self.truth_states[j, step])
         if not self.noise_on:
             return z
         sigma = self.sigma_rad[i] if sigma_scale is None else self.sigma_rad[i] * sigma_scale
