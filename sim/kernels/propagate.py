@@ -79,6 +79,7 @@ def _heyoka_integrator(mu: float, with_stm: bool):  # noqa: ANN202 - heyoka type
 
 BATCH_WIDTH: int = 4
 """Trajectories integrated together by heyoka's batch mode (fixed, so results never depend on the machine)."""
+_IDENTITY_COLUMN = np.eye(6).reshape(36, 1)
 
 
 @lru_cache(maxsize=8)
@@ -261,17 +262,17 @@ def propagate_batch(
 
         ta = _heyoka_batch_integrator(mu, stm)
         state = ta.state  # a view of the integrator's state (n_eq, BATCH_WIDTH)
-        identity = np.eye(6).reshape(36, 1)
         grid = np.empty((length + 1, BATCH_WIDTH))
         grid[1:] = times[:, None]
         for first in range(0, rest.size, BATCH_WIDTH):
             chunk = rest[first : first + BATCH_WIDTH]
-            lanes = np.concatenate([chunk, np.full(BATCH_WIDTH - chunk.size, chunk[-1])])
+            lanes = chunk.tolist()
+            lanes += lanes[-1:] * (BATCH_WIDTH - len(lanes))
             t0 = epochs[lanes]
             ta.set_time(t0)
             state[:6] = states0[lanes].T
             if stm:
-                state[6:] = identity
+                state[6:] = _IDENTITY_COLUMN
             grid[0] = t0
             res = ta.propagate_grid(grid)[-1]
             for lane, (outcome, *_) in enumerate(ta.propagate_res):
