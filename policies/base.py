@@ -53,6 +53,37 @@ def _frozen_array(value: Any, name: str, dtype: Any, shape: tuple[int, ...] | No
 
 
 @dataclass(frozen=True)
+class LookInformation:
+    """Each look's information projected to the evaluation time, in a compact form, and each target's
+    current information there (what the covariance-aware objectives need).
+
+    Attributes:
+        factors: ``F[i, j, k] (6, r)`` with ``I_ij(t_eval, t_k') = F F^T`` (r = 4 for angles-only
+            looks, whose information has rank 4), ``(M, N, L, 6, r)``: r/6 of the memory of the
+            matrices themselves.
+        prior: each target's current information at the evaluation time ``(N, 6, 6)``, positive
+            definite (the filter's covariance propagated there, process noise included, inverted).
+        backward_stms: Phi_j(t_k', t_eval) ``(N, L, 6, 6)`` (maps deviations at t_eval to t_k'), for
+            covariances at the measurement times; None when not needed.
+    """
+
+    factors: np.ndarray
+    prior: np.ndarray
+    backward_stms: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        f = _frozen_array(self.factors, "look_information.factors", np.float64, None)
+        if f.ndim != 5 or f.shape[3] != 6:
+            raise UserError(f"PlanningContext.look_information.factors: expected (M, N, L, 6, r), got shape {f.shape}")
+        m, n, l_steps = f.shape[:3]
+        object.__setattr__(self, "factors", f)
+        object.__setattr__(self, "prior", _frozen_array(self.prior, "look_information.prior", np.float64, (n, 6, 6)))
+        if self.backward_stms is not None:
+            stms = _frozen_array(self.backward_stms, "look_information.backward_stms", np.float64, (n, l_steps, 6, 6))
+            object.__setattr__(self, "backward_stms", stms)
+
+
+@dataclass(frozen=True)
 class PlanningContext:
     """What a policy needs to plan one window (nondimensional units throughout).
 
@@ -73,6 +104,9 @@ class PlanningContext:
             (1 <= E <= L), or None (all of them); see the module docstring.
         warm_start: a previous window's schedule shifted onto this grid, ``(M, N, L)`` bool, used
             as a starting point by the optimisers; None for a cold start.
+        look_information: the looks' projected information and the targets' current information
+            at the evaluation time (:class:`LookInformation`), for the covariance-aware policies;
+            None when the caller has only the traces.
     """
 
     times: np.ndarray
@@ -84,6 +118,7 @@ class PlanningContext:
     slew_conflicts: np.ndarray | None = None
     executed_steps: int | None = None
     warm_start: np.ndarray | None = None
+    look_information: LookInformation | None = None
 
     def __post_init__(self) -> None:
         c = _frozen_array(self.c_projected, "c_projected", np.float64, None)
@@ -123,6 +158,11 @@ class PlanningContext:
             set_(self, "executed_steps", int(e))
         if self.warm_start is not None:
             set_(self, "warm_start", _frozen_array(self.warm_start, "warm_start", bool, c.shape))
+        if self.look_information is not None and self.look_information.factors.shape[:3] != c.shape:
+            raise UserError(
+                f"PlanningContext.look_information: factors of shape {self.look_information.factors.shape[:3]} "
+                f"do not match c_projected {c.shape}"
+            )
 
     @property
     def shape(self) -> tuple[int, int, int]:
@@ -245,6 +285,11 @@ _REGISTRY: dict[str, tuple[str, str]] = {
     "predictive-maxmin": ("policies.maxmin", "PredictiveMaxMinPolicy"),
     "random": ("policies.baselines", "RandomPolicy"),
     "round-robin": ("policies.baselines", "RoundRobinPolicy"),
+    "predictive-logdet": ("policies.predictive_covariance", "PredictiveLogdetPolicy"),
+    "predictive-maxmin-logdet": ("policies.predictive_covariance", "PredictiveMaxMinLogdetPolicy"),
+    "predictive-position": ("policies.predictive_covariance", "PredictivePositionPolicy"),
+    "predictive-minmax-position": ("policies.predictive_covariance", "PredictiveMinMaxPositionPolicy"),
+    "greedy-covariance": ("policies.predictive_covariance", "GreedyCovariancePolicy"),
 }
 
 

@@ -47,9 +47,11 @@ from policies.base import PlanningContext, Schedule, missing_looks
 from policies.highs_direct import allocation_from, build_program, quiet_stdout, solve_program, start_vector
 from policies.maxmin_lp import RestrictedLP, lagrangian_bound, lp_duals_bound, lp_solve, round_fractions
 from policies.myopic import greedy_allocation, repair_min_looks
-from policies.objectives import MAX_MIN, Objective
+from policies.objectives import MAX_MIN, LinearObjective
 from policies.result import finish
-from policies.slots import SlotData, assign_with_minimum_looks, assignment_value, slot_data, to_allocation, to_assignment
+from policies.slots import (
+    SlotData, assign_with_minimum_looks, assignment_value, slew_ok, slot_data, to_allocation, to_assignment,
+)
 from policies.solver_options import check_options, use_pyomo
 
 
@@ -138,21 +140,6 @@ class _Search:
         return max(self.bound - self.value, 0.0) / max(abs(self.bound), 1e-300)
 
 
-def _slew_ok(assign2d: np.ndarray, obs: np.ndarray, step: np.ndarray, target: np.ndarray, conf: np.ndarray) -> np.ndarray:
-    """Whether putting ``target`` in slots (obs, step) conflicts with neither neighbour, ``(n,)`` bool."""
-    l_steps = assign2d.shape[1]
-    ok = np.ones(obs.shape, bool)
-    has_prev = step > 0
-    prev = np.where(has_prev, assign2d[obs, np.maximum(step - 1, 0)], -1)
-    chk = has_prev & (prev >= 0)
-    ok[chk] &= ~conf[obs[chk], step[chk] - 1, prev[chk], target[chk]]
-    has_next = step + 1 < l_steps
-    nxt = np.where(has_next, assign2d[obs, np.minimum(step + 1, l_steps - 1)], -1)
-    chk = has_next & (nxt >= 0)
-    ok[chk] &= ~conf[obs[chk], step[chk], target[chk], nxt[chk]]
-    return ok
-
-
 _RINS_SHARE = 0.5
 """Share of the remaining heuristic time given to the neighbourhood MILP."""
 
@@ -197,7 +184,7 @@ def local_search(data: SlotData, assign: np.ndarray, conf: np.ndarray | None, de
         loss = np.where(idle, 0.0, c[cand, curc])
         keeps = idle | ~counted[cand] | (looks[curc] > n_min)
         if conf is not None:
-            keeps &= _slew_ok(assign.reshape(m, l_steps), cand // l_steps, cand % l_steps, np.full(cand.size, j), conf)
+            keeps &= slew_ok(assign.reshape(m, l_steps), cand // l_steps, cand % l_steps, np.full(cand.size, j), conf)
         score = np.minimum(v[j] + c[cand, j], np.where(idle, np.inf, v[curc] - loss))
         score = np.where(keeps, score, -np.inf)
         if cand.size and score.max() > v[j] * (1 + 1e-12):
@@ -431,7 +418,7 @@ class PredictiveMaxMinPolicy:
     threads: int = 1
     pyomo_max_vars: int = 20_000
     mip_max_vars: int = 100_000
-    objective: ClassVar[Objective] = MAX_MIN
+    objective: ClassVar[LinearObjective] = MAX_MIN
 
     def __post_init__(self) -> None:
         check_options(self.backend, self.time_limit_s, self.mip_rel_gap, self.threads, self.pyomo_max_vars)

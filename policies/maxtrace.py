@@ -18,7 +18,7 @@ import numpy as np
 
 from policies.base import PlanningContext, Schedule, missing_looks
 from policies.highs_direct import allocation_from, build_program, solve_program
-from policies.objectives import MAX_TRACE, Objective
+from policies.objectives import MAX_TRACE, LinearObjective
 from policies.result import finish
 from policies.slots import assign_with_minimum_looks, slot_data, to_allocation
 from policies.solver_options import check_options, use_pyomo
@@ -41,7 +41,7 @@ class PredictiveMaxPolicy:
     mip_rel_gap: float = 1e-6
     threads: int = 1
     pyomo_max_vars: int = 20_000
-    objective: ClassVar[Objective] = MAX_TRACE
+    objective: ClassVar[LinearObjective] = MAX_TRACE
 
     def __post_init__(self) -> None:
         check_options(self.backend, self.time_limit_s, self.mip_rel_gap, self.threads, self.pyomo_max_vars)

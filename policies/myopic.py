@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from policies.base import PlanningContext, Schedule, counted_looks, deficits
-from policies.slots import assign_with_minimum_looks, slot_data, to_allocation, to_assignment
+from policies.slots import assign_with_minimum_looks, slew_ok, slot_data, to_allocation, to_assignment
 
 _CHANGE_COST = 1e-12
 """Scaled cost of changing a slot in an exact repair: prefers fewer changes among equal losses."""
@@ -47,15 +47,6 @@ def greedy_allocation(ctx: PlanningContext, scores: np.ndarray, admissible: np.n
     return alloc
 
 
-def _slew_ok(assign2d: np.ndarray, i: int, k: int, j: int, conf: np.ndarray) -> bool:
-    l_steps = assign2d.shape[1]
-    if k > 0 and assign2d[i, k - 1] >= 0 and conf[i, k - 1, assign2d[i, k - 1], j]:
-        return False
-    if k + 1 < l_steps and assign2d[i, k + 1] >= 0 and conf[i, k, j, assign2d[i, k + 1]]:
-        return False
-    return True
-
-
 def _greedy_repair(allocation: np.ndarray, ctx: PlanningContext, weights: np.ndarray) -> np.ndarray:
     """Repair honouring slew conflicts: one look at a time, the admissible change of least loss."""
     m, n, l_steps = ctx.shape
@@ -74,7 +65,7 @@ def _greedy_repair(allocation: np.ndarray, ctx: PlanningContext, weights: np.nda
                     cur = assign[i, k]
                     if cur == j or not ctx.allowed[i, j, k] or (cur >= 0 and looks[cur] <= ctx.n_min):
                         continue
-                    if conf is not None and not _slew_ok(assign, i, k, j, conf):
+                    if conf is not None and not slew_ok(assign, np.array([i]), np.array([k]), np.array([j]), conf)[0]:
                         continue
                     loss = (weights[i, cur, k] if cur >= 0 else 0.0) - weights[i, j, k]
                     if best is None or loss < best[0]:

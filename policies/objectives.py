@@ -3,12 +3,12 @@
 As Stone Soup's sensor managers take a ``reward_function``, the predictive policies and the solver
 back ends (:mod:`policies.highs_direct`, :mod:`policies.pyomo_model`, :mod:`policies.result`) take an
 :class:`Objective`. An objective scores a schedule in original units (:meth:`Objective.value`) and,
-when it is linear in the looks, states itself as a :class:`LinearForm` that the back ends turn into
-program columns and rows. An objective that is not linear (e.g. on covariances) is solved by methods
+when it is linear in the looks (a :class:`LinearObjective`), states itself as a :class:`LinearForm`
+that the back ends turn into program columns and rows. An objective that is not linear (e.g. on covariances) is solved by methods
 whose inner step is a linear form with gradient weights, so it plugs into the same back ends.
 
 Implementations: :data:`MAX_TRACE` (paper, max total information) and :data:`MAX_MIN` (paper, the
-poorest target's information).
+poorest target's information); the covariance-aware ones are in :mod:`policies.covariance`.
 """
 
 from __future__ import annotations
@@ -71,7 +71,7 @@ class LinearForm:
 
 @runtime_checkable
 class Objective(Protocol):
-    """What the predictive policies maximise.
+    """What a predictive policy maximises.
 
     Attributes:
         name: short identifier (used in model names and records).
@@ -82,6 +82,11 @@ class Objective(Protocol):
     def value(self, allocation: np.ndarray, ctx: PlanningContext) -> float:
         """The objective of a schedule ``(M, N, L)`` bool, original units."""
         ...
+
+
+@runtime_checkable
+class LinearObjective(Objective, Protocol):
+    """An objective the mixed-integer back ends state exactly."""
 
     def linear_form(self, data: SlotData) -> LinearForm:
         """The objective as a linear form over the looks of ``data`` (scaled units)."""

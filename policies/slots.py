@@ -212,3 +212,18 @@ def _min_looks_flow(value: np.ndarray, start: np.ndarray, have: np.ndarray, n_mi
             cheap[b, better] = cost[better]
             arg[b, better] = s
     return np.where(cur == idle, -1, cur)
+
+
+def slew_ok(assign2d: np.ndarray, obs: np.ndarray, step: np.ndarray, target: np.ndarray, conf: np.ndarray) -> np.ndarray:
+    """Whether putting ``target`` in slots (obs, step) conflicts with neither neighbour, ``(n,)`` bool."""
+    l_steps = assign2d.shape[1]
+    ok = np.ones(obs.shape, bool)
+    has_prev = step > 0
+    prev = np.where(has_prev, assign2d[obs, np.maximum(step - 1, 0)], -1)
+    chk = has_prev & (prev >= 0)
+    ok[chk] &= ~conf[obs[chk], step[chk] - 1, prev[chk], target[chk]]
+    has_next = step + 1 < l_steps
+    nxt = np.where(has_next, assign2d[obs, np.minimum(step + 1, l_steps - 1)], -1)
+    chk = has_next & (nxt >= 0)
+    ok[chk] &= ~conf[obs[chk], step[chk], target[chk], nxt[chk]]
+    return ok

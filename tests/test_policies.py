@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from policies.base import (
+    LookInformation,
     PlanningContext,
     Schedule,
     counted_looks,
@@ -148,12 +149,20 @@ def test_executed_steps_bind_n_min() -> None:
     assert short.counted_steps() == 10
 
 
+def _look_information(rng: np.random.Generator, m: int, n: int, l_steps: int) -> LookInformation:
+    """Rank-4 look factors and positive definite priors for the covariance-aware policies."""
+    a = rng.normal(size=(n, 6, 6))
+    stms = np.eye(6) + 0.2 * rng.normal(size=(n, l_steps, 6, 6))
+    return LookInformation(rng.normal(size=(m, n, l_steps, 6, 4)), a @ np.swapaxes(a, -1, -2) + np.eye(6), stms)
+
+
 def _conformance_ctx(seed: int) -> PlanningContext:
     rng = np.random.default_rng(seed)
     m, n, l_steps = 3, 6, 15
     return _ctx(
         rng, m, n, l_steps, allowed=rng.random((m, n, l_steps)) < 0.7,
         slew_conflicts=rng.random((m, l_steps - 1, n, n)) < 0.3, n_min=2,
+        look_information=_look_information(rng, m, n, l_steps),
     )
 
 
@@ -170,7 +179,7 @@ def test_registry_conformance(policy_id: str) -> None:
         assert np.array_equal(s.allocation, again.allocation)
         if policy_id != "myopic":
             assert not s.relaxed, "n_min is feasible here"
-    plain = _ctx(np.random.default_rng(9), 3, 6, 15, n_min=2)
+    plain = _ctx(np.random.default_rng(9), 3, 6, 15, n_min=2, look_information=_look_information(np.random.default_rng(9), 3, 6, 15))
     s = make_policy(policy_id).plan(plain)
     if policy_id != "myopic":
         assert np.all(s.looks() >= 2)

@@ -1,0 +1,277 @@
+"""Certified solves of the covariance-aware objectives: Frank-Wolfe, rounding, local search, greedy.
+
+The objectives of :mod:`policies.covariance` are concave in the relaxed looks ``x`` (``(M, N, L)`` in
+[0, 1]). Over the convex hull X of the schedules with the fewest missing looks:
+
+1. Frank-Wolfe. The linear step ``s = argmax_{s in X} g . s`` for gradient weights ``g >= 0`` is the
+   max-trace program with weights ``g``, solved exactly by :func:`policies.slots.assign_with_minimum_looks`
+   (with slew conflicts it drops the slew rows and n_min: a superset of X, so the bound stays valid).
+   Concavity gives, for every iterate, ``max_X f <= f(x) + g . (s - x)`` (the Frank-Wolfe gap); the
+   best such value is the reported bound. Exact line search along ``s - x`` (the information is affine
+   in ``x``, so only ``N`` 6 x 6 matrices are re-evaluated).
+2. The non-smooth ``min`` aggregate: the direction comes from the soft-min ``-tau log sum exp(-h/tau)``
+   (weights ``lam = softmax(-h/tau)``, tau halved when a step stalls), and the bound is the saddle-point
+   one: for any ``lam`` on the simplex, ``max_X min_j h_j <= max_X sum_j lam_j h_j <= sum_j lam_j h_j(x)
+   + g_lam . (s - x)`` with ``g_lam`` the gradient of ``sum_j lam_j h_j``. The reported bound is the
+   smallest over the iterations; it bounds the true (not the smoothed) objective.
+3. Integer schedule: the relaxed ``x`` and the best integer Frank-Wolfe vertices rounded slot by slot
+   (in time order, slew-feasible), repaired to n_min, then a local search of single-slot moves
+   (candidates ranked by first-order gain, accepted on the exact objective; never more missing looks,
+   never a slew conflict).
+4. Fallback: a greedy over slots in time order on the exact marginal objective (also when Frank-Wolfe
+   has no time left).
+
+The integer optimum is <= the relaxed optimum <= the bound, so ``(bound - objective) / |bound|``
+certifies the schedule.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from policies.base import LookInformation, PlanningContext, missing_looks
+from policies.covariance import CovarianceObjective, information, look_gradient, soft_weights
+from policies.myopic import greedy_allocation, repair_min_looks
+from policies.slots import assign_with_minimum_looks, slew_ok, slot_data, to_allocation, to_assignment
+
+_GOLDEN = 0.5 * (np.sqrt(5.0) - 1.0)
+_LINE_SEARCH_STEPS = 30
+_MOVE_CANDIDATES = 64
+"""Single-slot moves evaluated exactly per local-search round (the best by first-order gain)."""
+
+
+@dataclass
+class Solve:
+    """Outcome of :func:`frank_wolfe` (original units of the objective, offset included).
+
+    Attributes:
+        x: relaxed looks ``(M, N, L)``; relaxed: objective at ``x``; bound: certified upper bound.
+        vertices: integer schedules the linear steps found, best first ``(M, N, L)`` bool.
+        iterations: Frank-Wolfe iterations.
+    """
+
+    x: np.ndarray
+    relaxed: float
+    bound: float
+    vertices: list[np.ndarray]
+    iterations: int
+
+
+def _value(objective: CovarianceObjective, lam: np.ndarray, offset: float) -> float:
+    h, _ = objective.per_target(lam)
+    return objective.combine(h) + offset
+
+
+def _line_search(phi: Callable[[float], float]) -> float:
+    """Maximiser in [0, 1] of a concave function (golden section; the end points are candidates)."""
+    a, b = 0.0, 1.0
+    c, d = b - _GOLDEN * (b - a), a + _GOLDEN * (b - a)
+    fc, fd = phi(c), phi(d)
+    for _ in range(_LINE_SEARCH_STEPS):
+        if fc >= fd:
+            b, d, fd = d, c, fc
+            c = b - _GOLDEN * (b - a)
+            fc = phi(c)
+        else:
+            a, c, fc = c, d, fd
+            d = a + _GOLDEN * (b - a)
+            fd = phi(d)
+    best = 0.5 * (a + b)
+    candidates = [(phi(0.0), 0.0), (phi(1.0), 1.0), (phi(best), best)]
+    return max(candidates)[1]
+
+
+def linear_step(ctx: PlanningContext, weights: np.ndarray) -> np.ndarray:
+    """``argmax g . s`` over the schedules with the fewest missing looks ``(M, N, L)`` bool (over all
+    schedules, slew and n_min dropped, when the window has slew conflicts)."""
+    data = slot_data(ctx, np.maximum(weights, 0.0))
+    n_min = ctx.n_min if ctx.conflicts() is None else 0
+    return to_allocation(assign_with_minimum_looks(data.c, data.allowed, data.counted, n_min), ctx.shape)
+
+
+def frank_wolfe(
+    ctx: PlanningContext, objective: CovarianceObjective, *, rel_gap: float, max_iterations: int, deadline: float
+) -> Solve:
+    """Frank-Wolfe on the relaxation (module docstring, steps 1-2)."""
+    info = ctx.look_information
+    assert info is not None
+    offset = objective.offset(info)
+    minimum = objective.aggregate == "min"
+    h, w = objective.per_target(info.prior)
+    start = soft_weights(h, max(float(np.ptp(h)), 1e-300)) if minimum else np.ones(h.size)
+    x = linear_step(ctx, look_gradient(start[:, None, None] * w, info)).astype(np.float64)
+    lam_x = information(x, info)
+    h, w = objective.per_target(lam_x)
+    tau = max(float(np.ptp(h)), 1e-6 * float(np.abs(h).max()), 1e-300)
+    bound = np.inf
+    vertices: list[tuple[float, np.ndarray]] = []
+    it = 0
+    for it in range(1, max_iterations + 1):
+        if minimum:
+            weights = soft_weights(h, tau)
+            g = look_gradient(weights[:, None, None] * w, info)
+            base = float(weights @ h)
+        else:
+            g = look_gradient(w, info)
+            base = float(h.sum())
+        s = linear_step(ctx, g)
+        bound = min(bound, base + float(np.sum(g * (s - x))) + offset)
+        lam_s = information(s, info)
+        if ctx.conflicts() is None:
+            vertices.append((_value(objective, lam_s, offset), s))
+        current = objective.combine(h) + offset
+        if _gap(current, bound) <= rel_gap or time.perf_counter() >= deadline:
+            break
+        step = _line_search(lambda gamma: _value(objective, (1.0 - gamma) * lam_x + gamma * lam_s, offset))
+        if step <= 0.0:
+            if not minimum or tau < 1e-12 * max(float(np.abs(h).max()), 1e-300):
+                break
+            tau *= 0.5
+            continue
+        x = (1.0 - step) * x + step * s
+        lam_x = (1.0 - step) * lam_x + step * lam_s
+        h, w = objective.per_target(lam_x)
+    vertices.sort(key=lambda v: -v[0])
+    return Solve(x, objective.combine(h) + offset, bound, [v for _, v in vertices[:3]], it)
+
+
+def _gap(value: float, bound: float) -> float:
+    if not np.isfinite(bound):
+        return np.inf
+    return max(bound - value, 0.0) / max(abs(bound), 1e-300)
+
+
+def round_schedule(ctx: PlanningContext, scores: np.ndarray) -> np.ndarray:
+    """Each slot to its highest-scoring admissible target in time order (slew-feasible), repaired to n_min."""
+    alloc = greedy_allocation(ctx, scores)
+    return repair_min_looks(alloc, ctx, coefficients=scores)
+
+
+def local_search(ctx: PlanningContext, objective: CovarianceObjective, alloc: np.ndarray, deadline: float) -> np.ndarray:
+    """Single-slot moves that raise the exact objective (for ``min``: the sorted target values,
+    lexicographically) and never add missing looks or slew conflicts."""
+    info = ctx.look_information
+    assert info is not None
+    m, n, l_steps = ctx.shape
+    conf = ctx.conflicts()
+    counted = np.zeros((m, l_steps), bool)
+    counted[:, : ctx.counted_steps()] = True
+    assign = to_assignment(alloc).reshape(m, l_steps)
+    lam = information(alloc, info)
+    h, w = objective.per_target(lam)
+    f = info.factors
+    while time.perf_counter() < deadline:
+        value = objective.combine(h)
+        if objective.aggregate == "min":
+            weights = soft_weights(h, 1e-6 * max(float(np.abs(h).max()), 1e-300) + 1e-3 * float(np.ptp(h)))
+            g = look_gradient(weights[:, None, None] * w, info)
+        else:
+            g = look_gradient(w, info)
+        cur = assign
+        loss = np.where(cur >= 0, np.take_along_axis(g, np.maximum(cur, 0)[:, None, :], axis=1)[:, 0, :], 0.0)
+        score = g - loss[:, None, :]
+        ok = ctx.allowed & (np.arange(n)[None, :, None] != cur[:, None, :])
+        looks = np.bincount(cur[counted & (cur >= 0)], minlength=n)
+        # a counted slot may leave its target only if the target keeps n_min
+        leaving = (cur >= 0) & counted
+        keeps = ~leaving | (looks[np.maximum(cur, 0)] > ctx.n_min)
+        ok &= keeps[:, None, :]
+        score = np.where(ok, score, -np.inf)
+        order = np.argsort(score, axis=None)[::-1][:_MOVE_CANDIDATES]
+        ii, jj, kk = np.unravel_index(order, score.shape)
+        good = np.isfinite(score[ii, jj, kk])
+        ii, jj, kk = ii[good], jj[good], kk[good]
+        if conf is not None and ii.size:
+            fine = slew_ok(assign, ii, kk, jj, conf)
+            ii, jj, kk = ii[fine], jj[fine], kk[fine]
+        if ii.size == 0:
+            break
+        old = assign[ii, kk]
+        fb = f[ii, jj, kk]
+        new_b = lam[jj] + fb @ np.swapaxes(fb, -1, -2)
+        hb, _ = objective.per_target(new_b)
+        h_new = np.broadcast_to(h, (ii.size, n)).copy()
+        rows = np.arange(ii.size)
+        h_new[rows, jj] = hb
+        busy = old >= 0
+        if busy.any():
+            fa = f[ii[busy], old[busy], kk[busy]]
+            ha, _ = objective.per_target(lam[old[busy]] - fa @ np.swapaxes(fa, -1, -2))
+            h_new[rows[busy], old[busy]] = ha
+        tol = 1e-12 * max(abs(value), 1e-300)
+        if objective.aggregate == "sum":
+            totals = h_new.sum(axis=1)
+            best = int(totals.argmax())
+            if not totals[best] > value + tol:
+                break
+        else:  # the sorted target values, lexicographically: ties at the minimum still make progress
+            ranked = np.sort(h_new, axis=1)
+            best = int(np.lexsort(ranked.T[::-1])[-1])
+            diff = ranked[best] - np.sort(h)
+            first = np.flatnonzero(np.abs(diff) > tol)
+            if first.size == 0 or diff[first[0]] < 0:
+                break
+        i, j, k, a = int(ii[best]), int(jj[best]), int(kk[best]), int(old[best])
+        lam[j] = lam[j] + f[i, j, k] @ f[i, j, k].T
+        if a >= 0:
+            lam[a] = lam[a] - f[i, a, k] @ f[i, a, k].T
+        assign[i, k] = j
+        h, w = objective.per_target(lam)
+    return to_allocation(assign.reshape(-1), ctx.shape)
+
+
+def greedy_slots(
+    ctx: PlanningContext, score: Callable[[np.ndarray, int, int, np.ndarray], np.ndarray]
+) -> np.ndarray:
+    """Slots in time order, observers in turn: each takes the admissible target of largest
+    ``score(lam, i, k, candidates)`` given the looks already chosen (``lam``: information ``(N, 6, 6)``
+    at t_eval); an observer with no admissible target idles. Returns ``(M, N, L)`` bool (n_min not repaired)."""
+    info = ctx.look_information
+    assert info is not None
+    m, n, l_steps = ctx.shape
+    conf = ctx.conflicts()
+    alloc = np.zeros(ctx.shape, bool)
+    lam = info.prior.copy()
+    prev = -np.ones(m, np.int64)
+    for k in range(l_steps):
+        for i in range(m):
+            cand = ctx.allowed[i, :, k].copy()
+            if conf is not None and k > 0 and prev[i] >= 0:
+                cand &= ~conf[i, k - 1, prev[i]]
+            if not cand.any():
+                prev[i] = -1
+                continue
+            js = np.nonzero(cand)[0]
+            j = int(js[int(np.argmax(score(lam, i, k, js)))])
+            alloc[i, j, k] = True
+            lam[j] = lam[j] + info.factors[i, j, k] @ info.factors[i, j, k].T
+            prev[i] = j
+    return alloc
+
+
+def marginal_score(objective: CovarianceObjective, info: LookInformation) -> Callable[[np.ndarray, int, int, np.ndarray], np.ndarray]:
+    """The exact objective after adding look (i, j, k), for each candidate target j (the greedy's score)."""
+
+    def score(lam: np.ndarray, i: int, k: int, js: np.ndarray) -> np.ndarray:
+        h, _ = objective.per_target(lam)
+        fb = info.factors[i, js, k]
+        hb, _ = objective.per_target(lam[js] + fb @ np.swapaxes(fb, -1, -2))
+        if objective.aggregate == "sum":
+            return hb - h[js]
+        others = np.broadcast_to(h, (js.size, h.size)).copy()
+        others[np.arange(js.size), js] = hb
+        return others.min(axis=1) + 1e-9 * (hb - h[js])  # ties (another target is the worst): the larger gain
+
+    return score
+
+
+def better(ctx: PlanningContext, objective: CovarianceObjective, a: np.ndarray, b: np.ndarray | None) -> bool:
+    """Whether schedule ``a`` beats ``b``: fewer missing looks, then a larger objective."""
+    if b is None:
+        return True
+    ma, mb = missing_looks(a, ctx), missing_looks(b, ctx)
+    return ma < mb or (ma == mb and objective.value(a, ctx) > objective.value(b, ctx))

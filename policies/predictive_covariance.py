@@ -1,0 +1,148 @@
+"""Predictive covariance-aware tasking (:mod:`policies.covariance` objectives, :mod:`policies.frank_wolfe`
+solves) and the Stone Soup-style ``greedy-covariance`` baseline.
+
+Registered ids: ``predictive-logdet`` (sum of log det), ``predictive-maxmin-logdet`` (worst target's
+log det), ``predictive-position`` (sum of position-covariance traces), ``predictive-minmax-position``
+(largest position-covariance trace), ``greedy-covariance``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from policies.base import PlanningContext, Schedule, deficits
+from policies.covariance import LOGDET_MIN, LOGDET_SUM, POSITION_MAX, POSITION_SUM, CovarianceObjective, look_information
+from policies.frank_wolfe import better, frank_wolfe, greedy_slots, local_search, marginal_score, round_schedule
+from policies.myopic import repair_min_looks
+from policies.result import finish
+
+SOLVERS = ("frank-wolfe", "greedy")
+
+
+@dataclass(frozen=True)
+class PredictiveCovariancePolicy:
+    """Maximise a covariance-aware objective with a certified bound (see :mod:`policies.frank_wolfe`).
+
+    Options:
+        solver: "frank-wolfe" (certified: bound and gap reported) or "greedy" (slots in time order on
+            the exact marginal objective, no bound).
+        time_limit_s: wall-clock limit of the plan, s (Frank-Wolfe takes at most 70% of it; the
+            local searches from the rounded relaxation, the best vertices and the greedy share the rest).
+        rel_gap: relative Frank-Wolfe gap at which the relaxation stops.
+        max_iterations: Frank-Wolfe iterations at most.
+        local_search: improve the rounded schedule by single-slot moves.
+    """
+
+    solver: str = "frank-wolfe"
+    time_limit_s: float = 30.0
+    rel_gap: float = 1e-3
+    max_iterations: int = 100
+    local_search: bool = True
+    objective: ClassVar[CovarianceObjective] = LOGDET_SUM
+
+    def __post_init__(self) -> None:
+        if self.solver not in SOLVERS:
+            raise ValueError(f"solver: {self.solver!r} is not one of {SOLVERS}")
+        if not self.time_limit_s > 0:
+            raise ValueError(f"time_limit_s: must be > 0, got {self.time_limit_s!r}")
+        if not 0 <= self.rel_gap < 1:
+            raise ValueError(f"rel_gap: must be in [0, 1), got {self.rel_gap!r}")
+        if isinstance(self.max_iterations, bool) or int(self.max_iterations) < 1:
+            raise ValueError(f"max_iterations: must be >= 1, got {self.max_iterations!r}")
+
+    def plan(self, ctx: PlanningContext) -> Schedule:
+        """Frank-Wolfe bound, rounding, repair and local search (or the greedy)."""
+        t0 = time.perf_counter()
+        info = look_information(ctx)
+        obj = self.objective
+        if self.solver == "greedy":
+            alloc = greedy_slots(ctx, marginal_score(obj, info))
+            alloc = repair_min_looks(alloc, ctx)
+            value = obj.value(alloc, ctx)
+            return Schedule(
+                alloc, "heuristic", value, relaxed=deficits(alloc, ctx), wall_time_s=time.perf_counter() - t0,
+                backend="greedy", timings={"solve_s": time.perf_counter() - t0},
+            )
+        deadline = t0 + self.time_limit_s
+        fw = frank_wolfe(ctx, obj, rel_gap=self.rel_gap, max_iterations=int(self.max_iterations), deadline=t0 + 0.7 * self.time_limit_s)
+        t1 = time.perf_counter()
+        starts = [round_schedule(ctx, fw.x + 1e-12)] + [repair_min_looks(v, ctx, coefficients=fw.x + 1e-12) for v in fw.vertices]
+        starts.append(repair_min_looks(greedy_slots(ctx, marginal_score(obj, info)), ctx))
+        best = None
+        for n_left, start in zip(range(len(starts), 0, -1), starts):
+            if self.local_search:
+                until = time.perf_counter() + (deadline - time.perf_counter()) / n_left
+                start = local_search(ctx, obj, start, until)
+            if better(ctx, obj, start, best):
+                best = start
+        t2 = time.perf_counter()
+        timings = {"frank_wolfe_s": t1 - t0, "rounding_s": t2 - t1, "iterations": float(fw.iterations), "relaxed": fw.relaxed}
+        return finish(
+            ctx, best, objective=obj, bound=fw.bound, mip_rel_gap=self.rel_gap, timed_out=time.perf_counter() >= deadline,
+            backend="frank-wolfe", t_start=t0, timings=timings,
+        )
+
+
+@dataclass(frozen=True)
+class PredictiveLogdetPolicy(PredictiveCovariancePolicy):
+    """D-optimal: maximise sum_j log det Lambda_j(t_eval) (reported as the mutual information, nats)."""
+
+    objective: ClassVar[CovarianceObjective] = LOGDET_SUM
+
+
+@dataclass(frozen=True)
+class PredictiveMaxMinLogdetPolicy(PredictiveCovariancePolicy):
+    """Max-min D-optimal: maximise the worst target's log det Lambda_j(t_eval)."""
+
+    objective: ClassVar[CovarianceObjective] = LOGDET_MIN
+
+
+@dataclass(frozen=True)
+class PredictivePositionPolicy(PredictiveCovariancePolicy):
+    """A-optimal on position: minimise sum_j tr P_j[:3, :3](t_eval)."""
+
+    objective: ClassVar[CovarianceObjective] = POSITION_SUM
+
+
+@dataclass(frozen=True)
+class PredictiveMinMaxPositionPolicy(PredictiveCovariancePolicy):
+    """Min-max A-optimal on position: minimise max_j tr P_j[:3, :3](t_eval)."""
+
+    objective: ClassVar[CovarianceObjective] = POSITION_MAX
+
+
+def _position_trace(cov: np.ndarray) -> np.ndarray:
+    return np.trace(cov[..., :3, :3], axis1=-2, axis2=-1)
+
+
+@dataclass(frozen=True)
+class GreedyCovariancePolicy:
+    """Stone Soup-style uncertainty-reward greedy: each step, each observer in turn takes the look that
+    most reduces its target's position-covariance trace at the measurement time t_k', given the looks
+    already chosen (covariances from the information at t_eval mapped back by Phi_j(t_k', t_eval));
+    then n_min is repaired with the fewest changes. No options."""
+
+    def plan(self, ctx: PlanningContext) -> Schedule:
+        """Greedy on the position-covariance reduction at the measurement times."""
+        t0 = time.perf_counter()
+        info = look_information(ctx)
+        if info.backward_stms is None:
+            raise ValueError("greedy-covariance needs PlanningContext.look_information.backward_stms")
+        stms = info.backward_stms
+
+        def score(lam: np.ndarray, i: int, k: int, js: np.ndarray) -> np.ndarray:
+            phi = stms[js, k]
+            fb = info.factors[i, js, k]
+            before = phi @ np.linalg.inv(lam[js]) @ np.swapaxes(phi, -1, -2)
+            after = phi @ np.linalg.inv(lam[js] + fb @ np.swapaxes(fb, -1, -2)) @ np.swapaxes(phi, -1, -2)
+            return _position_trace(before) - _position_trace(after)
+
+        alloc = repair_min_looks(greedy_slots(ctx, score), ctx)
+        return Schedule(
+            alloc, "heuristic", float(np.sum(ctx.c_projected[alloc])), relaxed=deficits(alloc, ctx),
+            wall_time_s=time.perf_counter() - t0, backend="greedy-covariance",
+        )

@@ -1,0 +1,203 @@
+"""Covariance-aware objectives and their certified solves: values and gradients against finite
+differences, and every bound >= the exhaustive optimum >= the schedule on tiny windows."""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pytest
+
+from policies.base import LookInformation, PlanningContext, counted_looks, make_policy, slew_violations
+from policies.covariance import (
+    LOGDET_MIN, LOGDET_SUM, POSITION_MAX, POSITION_SUM, criterion_values, information, look_gradient,
+)
+from policies.frank_wolfe import linear_step
+from test_objectives import exhaustive, schedules
+
+OBJECTIVES = {
+    "predictive-logdet": LOGDET_SUM,
+    "predictive-maxmin-logdet": LOGDET_MIN,
+    "predictive-position": POSITION_SUM,
+    "predictive-minmax-position": POSITION_MAX,
+}
+
+
+def random_information(rng: np.random.Generator, m: int, n: int, l_steps: int, look_scale: float = 0.7) -> LookInformation:
+    """Rank-4 look factors and positive definite priors of comparable size (looks matter)."""
+    factors = rng.normal(size=(m, n, l_steps, 6, 4)) * look_scale
+    a = rng.normal(size=(n, 6, 6))
+    prior = a @ np.swapaxes(a, -1, -2) + 0.3 * np.eye(6) * rng.uniform(0.5, 3.0, (n, 1, 1))
+    stms = np.eye(6) + 0.2 * rng.normal(size=(n, l_steps, 6, 6))
+    return LookInformation(factors, prior, stms)
+
+
+def covariance_context(seed: int, m: int = 2, n: int = 3, l_steps: int = 3, **kw) -> PlanningContext:
+    rng = np.random.default_rng(seed)
+    info = random_information(rng, m, n, l_steps)
+    c = np.einsum("mjlar,mjlar->mjl", info.factors, info.factors)
+    return PlanningContext(times=np.arange(l_steps, dtype=float), c_projected=c, look_information=info, **kw)
+
+
+@pytest.mark.parametrize("criterion", ["logdet", "position_trace"])
+def test_criterion_gradient_matches_finite_differences(criterion: str) -> None:
+    rng = np.random.default_rng(1)
+    a = rng.normal(size=(6, 6))
+    lam = a @ a.T + np.eye(6)
+    d = rng.normal(size=(6, 6))
+    d = d + d.T
+    h, w = criterion_values(criterion, lam)
+    eps = 1e-6
+    hp, _ = criterion_values(criterion, lam + eps * d)
+    hm, _ = criterion_values(criterion, lam - eps * d)
+    assert (hp - hm) / (2 * eps) == pytest.approx(float(np.sum(w * d)), rel=1e-6)
+    cov = np.linalg.inv(lam)
+    want = np.linalg.slogdet(lam)[1] if criterion == "logdet" else -np.trace(cov[:3, :3])
+    assert h == pytest.approx(want, rel=1e-12)
+
+
+@pytest.mark.parametrize("objective", list(OBJECTIVES.values()), ids=list(OBJECTIVES))
+def test_look_gradient_matches_finite_differences(objective) -> None:
+    """d/dx_ijk of sum_j lam_j h_j(Lambda_j(x)) (the Frank-Wolfe weights; lam = 1 for sums)."""
+    ctx = covariance_context(3, 2, 3, 4)
+    info = ctx.look_information
+    rng = np.random.default_rng(4)
+    x = rng.random(ctx.shape)
+    lam = np.ones(3) if objective.aggregate == "sum" else rng.dirichlet(np.ones(3))
+    h, w = objective.per_target(information(x, info))
+    g = look_gradient(lam[:, None, None] * w, info)
+    eps = 1e-6
+    for idx in [(0, 0, 0), (1, 2, 3), (0, 1, 2)]:
+        e = np.zeros(ctx.shape)
+        e[idx] = eps
+        hp, _ = objective.per_target(information(x + e, info))
+        hm, _ = objective.per_target(information(x - e, info))
+        assert float(lam @ (hp - hm)) / (2 * eps) == pytest.approx(g[idx], rel=1e-6)
+
+
+def test_reported_values() -> None:
+    ctx = covariance_context(5)
+    info = ctx.look_information
+    alloc = np.zeros(ctx.shape, bool)
+    alloc[0, 1, 0] = alloc[1, 1, 2] = True
+    post = info.prior.copy()
+    for i, j, k in zip(*np.nonzero(alloc)):
+        post[j] += info.factors[i, j, k] @ info.factors[i, j, k].T
+    gains = np.linalg.slogdet(post)[1] - np.linalg.slogdet(info.prior)[1]
+    assert LOGDET_SUM.value(alloc, ctx) == pytest.approx(gains.sum(), rel=1e-12)
+    assert gains[0] == pytest.approx(0.0, abs=1e-12) and gains[1] > 0
+    pos = np.trace(np.linalg.inv(post)[:, :3, :3], axis1=1, axis2=2)
+    assert POSITION_SUM.value(alloc, ctx) == pytest.approx(-pos.sum(), rel=1e-12)
+    assert POSITION_MAX.value(alloc, ctx) == pytest.approx(-pos.max(), rel=1e-12)
+    logdet = np.linalg.slogdet(post)[1]
+    assert LOGDET_MIN.value(alloc, ctx) == pytest.approx(logdet.min() - np.linalg.slogdet(info.prior)[1].min(), rel=1e-12)
+
+
+def test_linear_step_is_the_exact_max_trace_program() -> None:
+    for seed in range(4):
+        ctx = covariance_context(seed, n_min=2)
+        g = np.random.default_rng(seed).random(ctx.shape)
+        s = linear_step(ctx, g)
+        miss = lambda a: int(np.maximum(ctx.n_min - counted_looks(a, ctx), 0).sum())  # noqa: E731
+        best = max(((-miss(a), float(g[a].sum())) for a in schedules(ctx)))
+        assert (-miss(s), float(g[s].sum())) == pytest.approx(best, rel=1e-12)
+
+
+CASES = {
+    "plain": {"n_min": 1},
+    "n_min2": {"n_min": 2},
+    "mask": {"n_min": 1, "allowed": "mask"},
+    "slew": {"n_min": 1, "slew_conflicts": "slew"},
+    "executed": {"n_min": 1, "executed_steps": 1},
+    "infeasible_n_min": {"n_min": 3, "allowed": "mask"},
+}
+
+
+def _case(name: str, seed: int) -> PlanningContext:
+    rng = np.random.default_rng(1000 + seed)
+    kw = {}
+    for key, val in CASES[name].items():
+        if val == "mask":
+            kw[key] = rng.random((2, 3, 3)) < 0.6
+        elif val == "slew":
+            kw[key] = rng.random((2, 3, 3)) < 0.4
+        else:
+            kw[key] = val
+    return covariance_context(seed, **kw)
+
+
+@functools.lru_cache(maxsize=None)
+def _optima(case: str, seed: int) -> dict[str, tuple[int, float]]:
+    """(fewest missing looks, best objective among those) of every objective, over every schedule."""
+    ctx = _case(case, seed)
+    info = ctx.look_information
+    allocs = np.array(list(schedules(ctx)))
+    looks = np.einsum("mjlar,mjlbr->mjlab", info.factors, info.factors)
+    lam = info.prior[None] + np.einsum("qmjl,mjlab->qjab", allocs.astype(float), looks)
+    miss = np.maximum(ctx.n_min - allocs[:, :, :, : ctx.counted_steps()].sum(axis=(1, 3)), 0).sum(axis=1)
+    fewest = miss == miss.min()
+    out = {}
+    for pid, objective in OBJECTIVES.items():
+        h, _ = objective.per_target(lam[fewest])
+        values = h.sum(axis=1) if objective.aggregate == "sum" else h.min(axis=1)
+        out[pid] = (int(miss.min()), float(values.max()) + objective.offset(info))
+    return out
+
+
+def test_vectorised_exhaustive_matches_the_objective_values() -> None:
+    ctx = _case("mask", 1)
+    for pid, objective in OBJECTIVES.items():
+        miss, best = exhaustive(ctx, objective)
+        assert _optima("mask", 1)[pid] == (miss, pytest.approx(best, rel=1e-12))
+
+
+@pytest.mark.parametrize("policy_id", list(OBJECTIVES))
+@pytest.mark.parametrize("case", list(CASES))
+def test_certified_bound_and_schedule_against_exhaustive(policy_id: str, case: str) -> None:
+    """objective <= exhaustive optimum <= bound, the gap as reported, the fewest missing looks."""
+    objective = OBJECTIVES[policy_id]
+    hits = 0
+    for seed in range(4):
+        ctx = _case(case, seed)
+        miss, best = _optima(case, seed)[policy_id]
+        s = make_policy(policy_id, rel_gap=1e-4, max_iterations=60).plan(ctx)
+        assert sum(s.relaxed.values()) == miss
+        assert slew_violations(s.allocation, ctx) == 0 and np.all(ctx.allowed[s.allocation])
+        tol = 1e-9 * max(abs(best), 1.0)
+        assert s.objective <= best + tol
+        assert s.bound >= best - tol
+        assert s.gap == pytest.approx((s.bound - s.objective) / abs(s.bound), abs=1e-12)
+        assert (best - s.objective) / abs(s.bound) <= s.gap + 1e-12
+        assert s.timings["iterations"] >= 1
+        hits += s.objective >= best - tol
+    assert hits >= 2, "rounding and local search should find the optimum of most tiny windows"
+
+
+@pytest.mark.parametrize("policy_id", list(OBJECTIVES))
+def test_greedy_solver_option(policy_id: str) -> None:
+    ctx = _case("plain", 0)
+    s = make_policy(policy_id, solver="greedy").plan(ctx)
+    assert s.status == "heuristic" and s.bound is None and not s.relaxed
+
+
+def test_greedy_covariance_first_look_most_reduces_position_trace() -> None:
+    ctx = covariance_context(8, 1, 3, 2, n_min=0)
+    info = ctx.look_information
+    s = make_policy("greedy-covariance").plan(ctx)
+    phi = info.backward_stms[:, 0]
+    red = []
+    for j in range(3):
+        f = info.factors[0, j, 0]
+        before = phi[j] @ np.linalg.inv(info.prior[j]) @ phi[j].T
+        after = phi[j] @ np.linalg.inv(info.prior[j] + f @ f.T) @ phi[j].T
+        red.append(np.trace(before[:3, :3]) - np.trace(after[:3, :3]))
+    assert s.allocation[0, :, 0].argmax() == int(np.argmax(red))
+
+
+def test_missing_look_information_is_a_user_error() -> None:
+    from sim.errors import UserError
+
+    ctx = PlanningContext(times=np.arange(3.0), c_projected=np.ones((2, 3, 3)))
+    for pid in list(OBJECTIVES) + ["greedy-covariance"]:
+        with pytest.raises(UserError, match="look_information"):
+            make_policy(pid).plan(ctx)
