@@ -272,7 +272,11 @@ class Schedule:
 
 @runtime_checkable
 class Policy(Protocol):
-    """A tasking policy: options are fixed at construction, ``plan`` is called once per window."""
+    """A tasking policy: options are fixed at construction, ``plan`` is called once per window.
+
+    A policy class that sets ``needs_look_information = True`` gets
+    :attr:`PlanningContext.look_information` from the loop (computed only for such policies).
+    """
 
     def plan(self, ctx: PlanningContext) -> Schedule:
         """Allocate the looks of one window."""

@@ -30,6 +30,7 @@ never an ``(M, N, L, 6, 6)`` array.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
@@ -77,6 +78,23 @@ def criterion_values(criterion: Criterion, lam: np.ndarray) -> tuple[np.ndarray,
     if criterion == "position_trace":
         h = -np.trace(cov[..., :3, :3], axis1=-2, axis2=-1)
         return h, cov[..., :, :3] @ cov[..., :3, :]
+    raise ValueError(f"criterion: {criterion!r} is not 'logdet' or 'position_trace'")
+
+
+def segment_values(criterion: Criterion, start: np.ndarray, end: np.ndarray) -> Callable[[float], np.ndarray]:
+    """``gamma -> h((1 - gamma) start + gamma end)`` ``(N,)`` for information matrices ``(N, 6, 6)``, in
+    closed form: with ``start = C C^T`` and ``C^-1 (end - start) C^-T = V diag(mu) V^T``,
+    log det = log det start + sum log(1 + gamma mu), and the position trace is
+    ``sum_i |S C^-T v_i|^2 / (1 + gamma mu_i)``. One eigendecomposition per target, then scalars."""
+    chol = np.linalg.cholesky(start)
+    inv_c = np.linalg.inv(chol)
+    mu, vecs = np.linalg.eigh(inv_c @ (end - start) @ np.swapaxes(inv_c, -1, -2))
+    if criterion == "logdet":
+        base = 2.0 * np.log(np.diagonal(chol, axis1=-2, axis2=-1)).sum(axis=-1)
+        return lambda gamma: base + np.log1p(gamma * mu).sum(axis=-1)
+    if criterion == "position_trace":
+        weight = np.sum((np.swapaxes(inv_c, -1, -2) @ vecs)[:, :3, :] ** 2, axis=1)
+        return lambda gamma: -np.sum(weight / (1.0 + gamma * mu), axis=-1)
     raise ValueError(f"criterion: {criterion!r} is not 'logdet' or 'position_trace'")
 
 

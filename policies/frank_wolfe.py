@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from policies.base import LookInformation, PlanningContext, missing_looks
-from policies.covariance import CovarianceObjective, information, look_gradient, soft_weights
+from policies.covariance import CovarianceObjective, information, look_gradient, segment_values, soft_weights
 from policies.myopic import greedy_allocation, repair_min_looks
 from policies.slots import assign_with_minimum_looks, slew_ok, slot_data, to_allocation, to_assignment
 
@@ -50,7 +50,8 @@ class Solve:
 
     Attributes:
         x: relaxed looks ``(M, N, L)``; relaxed: objective at ``x``; bound: certified upper bound.
-        vertices: integer schedules the linear steps found, best first ``(M, N, L)`` bool.
+        vertices: the best integer schedule the linear steps found ``(M, N, L)`` bool (it may break slew
+            conflicts, which the linear step drops).
         iterations: Frank-Wolfe iterations.
     """
 
@@ -59,11 +60,6 @@ class Solve:
     bound: float
     vertices: list[np.ndarray]
     iterations: int
-
-
-def _value(objective: CovarianceObjective, lam: np.ndarray, offset: float) -> float:
-    h, _ = objective.per_target(lam)
-    return objective.combine(h) + offset
 
 
 def _line_search(phi: Callable[[float], float]) -> float:
@@ -101,42 +97,43 @@ def frank_wolfe(
     assert info is not None
     offset = objective.offset(info)
     minimum = objective.aggregate == "min"
-    h, w = objective.per_target(info.prior)
-    start = soft_weights(h, max(float(np.ptp(h)), 1e-300)) if minimum else np.ones(h.size)
-    x = linear_step(ctx, look_gradient(start[:, None, None] * w, info)).astype(np.float64)
-    lam_x = information(x, info)
+    x = np.zeros(ctx.shape)
+    lam_x = info.prior.copy()
     h, w = objective.per_target(lam_x)
-    tau = max(float(np.ptp(h)), 1e-6 * float(np.abs(h).max()), 1e-300)
+    weights = np.ones(h.size) if not minimum else np.full(h.size, 1.0 / h.size)
     bound = np.inf
-    vertices: list[tuple[float, np.ndarray]] = []
+    best: tuple[float, np.ndarray] | None = None
     it = 0
     for it in range(1, max_iterations + 1):
-        if minimum:
-            weights = soft_weights(h, tau)
-            g = look_gradient(weights[:, None, None] * w, info)
-            base = float(weights @ h)
-        else:
-            g = look_gradient(w, info)
-            base = float(h.sum())
+        g = look_gradient(weights[:, None, None] * w, info)
         s = linear_step(ctx, g)
-        bound = min(bound, base + float(np.sum(g * (s - x))) + offset)
+        bound = min(bound, float(weights @ h) + float(np.sum(g * (s - x))) + offset)
         lam_s = information(s, info)
-        if ctx.conflicts() is None:
-            vertices.append((_value(objective, lam_s, offset), s))
-        current = objective.combine(h) + offset
-        if _gap(current, bound) <= rel_gap or time.perf_counter() >= deadline:
+        value = objective.combine(objective.per_target(lam_s)[0]) + offset
+        if best is None or value > best[0]:
+            best = (value, s)
+        if it > 1 and (_gap(objective.combine(h) + offset, bound) <= rel_gap or time.perf_counter() >= deadline):
             break
-        step = _line_search(lambda gamma: _value(objective, (1.0 - gamma) * lam_x + gamma * lam_s, offset))
-        if step <= 0.0:
-            if not minimum or tau < 1e-12 * max(float(np.abs(h).max()), 1e-300):
-                break
-            tau *= 0.5
-            continue
+        along = segment_values(objective.criterion, lam_x, lam_s)
+        step = 1.0 if it == 1 else _line_search(lambda gamma: float(weights @ along(gamma)))
         x = (1.0 - step) * x + step * s
         lam_x = (1.0 - step) * lam_x + step * lam_s
         h, w = objective.per_target(lam_x)
-    vertices.sort(key=lambda v: -v[0])
-    return Solve(x, objective.combine(h) + offset, bound, [v for _, v in vertices[:3]], it)
+        if minimum:
+            weights = _dual_update(objective, weights, h, it)
+    return Solve(x, objective.combine(h) + offset, bound, [] if best is None else [best[1]], it)
+
+
+_DUAL_STEP = 1.0
+"""Multiplicative-weights step of the target weights (times 1/sqrt(iteration), values scaled)."""
+
+
+def _dual_update(objective: CovarianceObjective, weights: np.ndarray, h: np.ndarray, iteration: int) -> np.ndarray:
+    """Target weights moved towards the poorest targets: ``lam_j *= exp(-eta (h_j - min h) / scale)``
+    (scale 1 nat for log det, the mean |h| for traces)."""
+    scale = 1.0 if objective.criterion == "logdet" else max(float(np.abs(h).mean()), 1e-300)
+    z = weights * np.exp(-_DUAL_STEP / np.sqrt(iteration) * (h - h.min()) / scale)
+    return z / z.sum()
 
 
 def _gap(value: float, bound: float) -> float:

@@ -40,9 +40,10 @@ class PredictiveCovariancePolicy:
     solver: str = "frank-wolfe"
     time_limit_s: float = 30.0
     rel_gap: float = 1e-3
-    max_iterations: int = 100
+    max_iterations: int = 50
     local_search: bool = True
     objective: ClassVar[CovarianceObjective] = LOGDET_SUM
+    needs_look_information: ClassVar[bool] = True
 
     def __post_init__(self) -> None:
         if self.solver not in SOLVERS:
@@ -70,7 +71,7 @@ class PredictiveCovariancePolicy:
         deadline = t0 + self.time_limit_s
         fw = frank_wolfe(ctx, obj, rel_gap=self.rel_gap, max_iterations=int(self.max_iterations), deadline=t0 + 0.7 * self.time_limit_s)
         t1 = time.perf_counter()
-        starts = [round_schedule(ctx, fw.x + 1e-12)] + [repair_min_looks(v, ctx, coefficients=fw.x + 1e-12) for v in fw.vertices]
+        starts = [round_schedule(ctx, fw.x + 1e-12)] + [round_schedule(ctx, v + 1e-12 * fw.x) for v in fw.vertices]
         starts.append(repair_min_looks(greedy_slots(ctx, marginal_score(obj, info)), ctx))
         best = None
         for n_left, start in zip(range(len(starts), 0, -1), starts):
@@ -125,6 +126,8 @@ class GreedyCovariancePolicy:
     most reduces its target's position-covariance trace at the measurement time t_k', given the looks
     already chosen (covariances from the information at t_eval mapped back by Phi_j(t_k', t_eval));
     then n_min is repaired with the fewest changes. No options."""
+
+    needs_look_information: ClassVar[bool] = True
 
     def plan(self, ctx: PlanningContext) -> Schedule:
         """Greedy on the position-covariance reduction at the measurement times."""

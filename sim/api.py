@@ -195,7 +195,7 @@ def run(
     loop = ClosedLoop(
         world=scenario.world,
         filters=FilterBank(scenario.estimators(), scenario.process_noise),
-        planner=Planner(scenario.policy(), scenario.settings.n_min),
+        planner=Planner(scenario.policy(), scenario.settings.n_min, scenario.process_noise),
         settings=scenario.settings,
         feasibility=scenario.feasibility,
         recorders=recorders,

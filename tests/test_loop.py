@@ -161,3 +161,47 @@ def test_mission_end_evaluation_projects_every_plan_to_the_end():
     assert all(r.t_eval == end for r in res.loop.planner)
     window_end = run(_config())
     assert [r.t_eval for r in window_end.loop.planner][0] < end
+
+
+
+@pytest.mark.parametrize("policy", ["predictive-logdet", "predictive-minmax-position", "greedy-covariance"])
+def test_covariance_policies_run_in_the_loop_and_report_bounds(policy):
+    res = run(_config(**{"planner.policy": policy, "run.duration_days": 0.1,
+                         "estimator.process_noise": {"accel_psd_m2_s3": 1e-12}}))
+    assert res.loop.steps_done == res.scenario.world.grid.steps
+    if policy != "greedy-covariance":
+        assert all(r.bound is not None and r.gap is not None and r.bound >= r.objective for r in res.loop.planner)
+
+
+def test_look_information_is_the_projected_information_and_the_noisy_prior():
+    """F F^T = I_ij(t_eval, t_k'), and the prior is (Phi P Phi^T + Q(t_eval - t_filter))^-1."""
+    from types import SimpleNamespace
+
+    from policies.base import make_policy
+    from sim.kernels.information import backward_stm, coefficient_tensor
+    from sim.kernels.process_noise import ProcessNoise
+    from sim.loop.closed_loop import Planner
+    from sim.loop.forecast import Forecast, Track
+
+    rng = np.random.default_rng(5)
+    m, n, l_steps = 2, 3, 4
+    obs, states = rng.normal(size=(m, l_steps, 6)), rng.normal(size=(n, l_steps, 6))
+    stms, eval_stms = np.eye(6) + 0.2 * rng.normal(size=(n, l_steps, 6, 6)), np.eye(6) + 0.2 * rng.normal(size=(n, 6, 6))
+    covs = []
+    tracks = []
+    for j in range(n):
+        a = rng.normal(size=(6, 6)) * 1e-3
+        covs.append(a @ a.T + 1e-8 * np.eye(6))
+        est = SimpleNamespace(time=0.1 * j, covariance=covs[-1])
+        tracks.append(Track(est, 0, states[j], stms[j]))
+    fc = Forecast(states, stms, eval_stms, tracks, 2.0)
+    noise = ProcessNoise(1e-6)
+    planner = Planner(make_policy("predictive-logdet"), 1, noise)
+    sig = np.full((m, 1, 1), 1e-5)
+    info = planner.look_information(obs, fc, sig, 0.01)
+    _, mats = coefficient_tensor(obs, states, stms, eval_stms, sig, 0.01, return_matrices=True)
+    np.testing.assert_allclose(info.factors @ np.swapaxes(info.factors, -1, -2), mats, rtol=1e-9, atol=1e-12 * np.abs(mats).max())
+    np.testing.assert_allclose(info.backward_stms, backward_stm(stms, eval_stms))
+    for j in range(n):
+        want = eval_stms[j] @ covs[j] @ eval_stms[j].T + noise.covariance(2.0 - 0.1 * j)
+        np.testing.assert_allclose(np.linalg.inv(info.prior[j]), want, rtol=1e-8, atol=1e-14)

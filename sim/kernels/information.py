@@ -23,6 +23,7 @@ import numpy as np
 
 from sim.kernels.constants import MU
 from sim.kernels.measurement import (
+    information_factor,
     information_gain,
     information_trace,
     weighted_information_trace,
@@ -188,6 +189,28 @@ def coefficient_tensor(
     gain = information_gain(obs_b, tgt_b, sigma_rad, exposure_tu)
     mats = np.swapaxes(phi, -1, -2)[None] @ gain @ phi[None]
     return np.trace(mats, axis1=-2, axis2=-1), mats
+
+
+def projected_factors(
+    observer_states: np.ndarray,
+    target_states: np.ndarray,
+    backward_stms: np.ndarray,
+    sigma_rad: float | np.ndarray,
+    exposure_tu: float | np.ndarray,
+) -> np.ndarray:
+    """Rank-4 factors ``F = Phi^T G`` ``(M, N, L, 6, 4)`` with ``F F^T = I_ij(t_eval, t_k')``.
+
+    Args:
+        observer_states: ``(M, L, 6)``; target_states: ``(N, L, 6)`` at t_k'.
+        backward_stms: Phi_j(t_k', t_eval) ``(N, L, 6, 6)``.
+        sigma_rad, exposure_tu: scalars or arrays broadcasting against ``(M, N, L)``.
+
+    Memory: 24 floats a look, two thirds of the 6 x 6 matrices (at 20 x 200 x 1000: 768 MB in float64).
+    """
+    obs = _check_states("observer_states", observer_states, 3)
+    tgt = _check_states("target_states", target_states, 3)
+    g = information_factor(obs[:, None], tgt[None], sigma_rad, exposure_tu)
+    return np.einsum("jlba,mjlbr->mjlar", np.asarray(backward_stms, dtype=float), g, optimize=True)
 
 
 def _projected_traces(

@@ -138,6 +138,47 @@ def information_gain(
     return out
 
 
+def information_factor(
+    observer_state: np.ndarray, target_state: np.ndarray, sigma_rad: ArrayLike, exposure_tu: ArrayLike
+) -> np.ndarray:
+    """Rank-4 factor ``G (..., 6, 4)`` with ``G G^T = H^T R^-1 H`` (angles-only information has rank 4).
+
+    With E = (e1, e2) an orthonormal basis of the plane normal to u and omega = E^T w (the line-of-sight
+    rate lies in that plane): ``s1 H11^T H11 + s2 (u^T H2)^T (u^T H2) = r^-2 E (s1 I + s2 omega omega^T) E^T``
+    on position (``u^T H2 = [-w^T / r, 0]``), and ``s2 (E^T H2)^T (E^T H2)`` with
+    ``E^T H2 = [-(rho E^T + omega u^T) / r, E^T / r]``. Columns: ``[E C / r; 0]`` with C the Cholesky
+    factor of ``s1 I + s2 omega omega^T``, then ``sqrt(s2) [-(rho e_a + u omega_a) / r; e_a / r]``.
+    """
+    los = _line_of_sight(observer_state, target_state)
+    s1, s2 = _weights(sigma_rad, exposure_tu)
+    u = np.stack(los.u, axis=-1)
+    w = np.stack(los.w, axis=-1)
+    shape = np.broadcast_shapes(u.shape[:-1], np.shape(s1))
+    u, w = np.broadcast_to(u, shape + (3,)), np.broadcast_to(w, shape + (3,))
+    s1, s2 = np.broadcast_to(s1, shape), np.broadcast_to(s2, shape)
+    inv_r, rho = np.broadcast_to(los.inv_r, shape), np.broadcast_to(los.rho, shape)
+    # e1 from the coordinate axis least aligned with u
+    axis = np.zeros(shape + (3,))
+    least = np.argmin(np.abs(u), axis=-1)
+    np.put_along_axis(axis, least[..., None], 1.0, axis=-1)
+    e1 = axis - np.sum(axis * u, axis=-1, keepdims=True) * u
+    e1 /= np.linalg.norm(e1, axis=-1, keepdims=True)
+    e2 = np.cross(u, e1)
+    om1, om2 = np.sum(e1 * w, axis=-1), np.sum(e2 * w, axis=-1)
+    c11 = np.sqrt(s1 + s2 * om1 * om1)
+    c21 = s2 * om1 * om2 / c11
+    c22 = np.sqrt(np.maximum(s1 + s2 * om2 * om2 - c21 * c21, 0.0))
+    g = np.zeros(shape + (6, 4))
+    r_ = inv_r[..., None]
+    g[..., :3, 0] = (e1 * c11[..., None] + e2 * c21[..., None]) * r_
+    g[..., :3, 1] = e2 * (c22[..., None] * r_)
+    root = np.sqrt(s2)[..., None] * r_
+    for col, (e, om) in enumerate(((e1, om1), (e2, om2)), start=2):
+        g[..., :3, col] = -(rho[..., None] * e + u * om[..., None]) * root
+        g[..., 3:, col] = e * root
+    return g
+
+
 def information_trace(
     observer_state: np.ndarray, target_state: np.ndarray, sigma_rad: ArrayLike, exposure_tu: ArrayLike
 ) -> np.ndarray:

@@ -33,8 +33,9 @@ from typing import Literal, Protocol
 
 import numpy as np
 
-from policies.base import PlanningContext, Policy, Schedule
-from sim.kernels.information import coefficient_tensor, symplectic_inverse
+from policies.base import LookInformation, PlanningContext, Policy, Schedule
+from sim.kernels.information import backward_stm, coefficient_tensor, projected_factors, symplectic_inverse
+from sim.kernels.process_noise import ProcessNoise, process_covariance
 from sim.loop.feasibility import AllowEverything, Execution, FeasibilityModel, PlanView, Previous
 from sim.loop.filter_bank import FilterBank
 from sim.loop.forecast import Forecast, forecast
@@ -90,20 +91,26 @@ def _shift(previous: Schedule | None, executed: int, steps: int) -> np.ndarray |
 
 @dataclass(frozen=True)
 class Coefficients:
-    """A window's tasking coefficients ``(M, N, L)`` (projected to t_eval, and at the measurement) and each
-    target's current information trace projected to t_eval ``(N,)``."""
+    """A window's tasking coefficients ``(M, N, L)`` (projected to t_eval, and at the measurement), each
+    target's current information trace projected to t_eval ``(N,)``, and the looks' information for the
+    policies that ask for it (``needs_look_information``), else None."""
 
     projected: np.ndarray
     measurement: np.ndarray
     prior_trace: np.ndarray
+    look_information: LookInformation | None = None
 
 
 @dataclass
 class Planner:
-    """Plans a window: coefficients along the forecasts, the planning context, the policy's schedule."""
+    """Plans a window: coefficients along the forecasts, the planning context, the policy's schedule.
+
+    ``process_noise``: the filters' Q model, added to each target's covariance propagated to t_eval in
+    the look information."""
 
     policy: Policy
     n_min: int
+    process_noise: ProcessNoise | None = None
 
     def coefficients(self, world: World, steps: np.ndarray, fc: Forecast, view: PlanView,
                      information: np.ndarray) -> Coefficients:
@@ -117,7 +124,25 @@ class Planner:
         c_meas = coefficient_tensor(obs, fc.states, None, None, sig, dt, at_measurement=True)
         back = symplectic_inverse(fc.eval_stms)  # Phi(t_e, t_eval)
         prior = np.trace(np.swapaxes(back, -1, -2) @ information @ back, axis1=-2, axis2=-1)
-        return Coefficients(c_proj, c_meas, np.maximum(prior, 0.0))
+        looks = None
+        if getattr(self.policy, "needs_look_information", False):
+            looks = self.look_information(obs, fc, sig, dt)
+        return Coefficients(c_proj, c_meas, np.maximum(prior, 0.0), looks)
+
+    def look_information(self, obs: np.ndarray, fc: Forecast, sig: np.ndarray, dt: float) -> LookInformation:
+        """Rank-4 look factors projected to t_eval and each filter's covariance propagated there
+        (process noise over the span included), inverted."""
+        back = backward_stm(fc.stms, fc.eval_stms)  # Phi(t_k', t_eval)
+        cov = np.empty((len(fc.tracks), 6, 6))
+        for j, track in enumerate(fc.tracks):
+            phi = fc.eval_stms[j]
+            cov[j] = phi @ track.covariance @ phi.T
+            q = process_covariance(self.process_noise, fc.t_eval - track.time)
+            if q is not None:
+                cov[j] += q
+        prior = np.linalg.inv(0.5 * (cov + np.swapaxes(cov, -1, -2)))
+        prior = 0.5 * (prior + np.swapaxes(prior, -1, -2))
+        return LookInformation(projected_factors(obs, fc.states, back, sig, dt), prior, back)
 
     def context(self, times: np.ndarray, coef: Coefficients, view: PlanView, executed: int,
                 warm_start: np.ndarray | None) -> PlanningContext:
@@ -132,6 +157,7 @@ class Planner:
             slew_conflicts=view.slew_conflicts,
             executed_steps=executed,
             warm_start=warm_start,
+            look_information=coef.look_information,
         )
 
     def plan(self, ctx: PlanningContext) -> Schedule:

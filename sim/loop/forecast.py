@@ -36,13 +36,15 @@ class Forecast:
     """Every target's estimate over one window.
 
     states: ``(N, L, 6)`` at the measurement times; stms: Phi(t_k', t_filter) ``(N, L, 6, 6)``;
-    eval_stms: Phi(t_eval, t_filter) ``(N, 6, 6)``; tracks: one :class:`Track` per target.
+    eval_stms: Phi(t_eval, t_filter) ``(N, 6, 6)``; tracks: one :class:`Track` per target;
+    t_eval: the evaluation time (TU).
     """
 
     states: np.ndarray
     stms: np.ndarray
     eval_stms: np.ndarray
     tracks: list[Track]
+    t_eval: float
 
 
 def forecast(estimators: Sequence[Estimator], first_step: int, times: np.ndarray, t_eval: float) -> Forecast:
@@ -57,4 +59,4 @@ def forecast(estimators: Sequence[Estimator], first_step: int, times: np.ndarray
         assert traj.stms is not None
         states[j], stms[j], eval_stms[j] = traj.states[:-1], traj.stms[:-1], traj.stms[-1]
         tracks.append(Track(est, first_step, states[j], stms[j]))
-    return Forecast(states, stms, eval_stms, tracks)
+    return Forecast(states, stms, eval_stms, tracks, float(t_eval))
