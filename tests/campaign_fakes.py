@@ -48,7 +48,9 @@ def fake_run(config: dict, seed: int, policy: str, out_dir: Path) -> dict:
         "sum_trace": sum(v["info_trace"] for v in vals),
         "min_trace": min(v["info_trace"] for v in vals),
         "max_sigma_max": max(v["info_trace"] for v in vals) / 2,
-        "min_sigma_max": min(v["info_trace"] for v in vals) / 2}}
+        "min_sigma_max": min(v["info_trace"] for v in vals) / 2,
+        # myopic never gets every target into custody on odd seeds
+        "custody_all_days": None if policy == "myopic" and seed % 2 else float(factor * base.max())}}
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=True))
     timings = {"planning_s": 0.01 * factor, "total_s": 0.1, "omp_threads": os.environ.get("OMP_NUM_THREADS")}
     (out_dir / "timings.json").write_text(json.dumps(timings))

@@ -86,6 +86,19 @@ def test_tables_pair_by_seed_index(tmp_path: Path) -> None:
     assert len(read_csv(root / "compare" / "runs.csv")) == 18
 
 
+def test_runs_that_never_reach_custody_are_counted(tmp_path: Path) -> None:
+    root = make_campaign(tmp_path / "n", ["myopic", "predictive-max"], 4)
+    report = compare(root, baseline="myopic", figures=False)
+    rows = {r["policy"]: r for r in read_csv(root / "compare" / "custody_all_days.csv")}
+    never = sum(json.loads((root / f"myopic__s{i:03d}" / "summary.json").read_text())["overall"]["custody_all_days"]
+                is None for i in range(4))
+    assert 0 < never < 4
+    assert (rows["myopic"]["n"], rows["myopic"]["n_absent"]) == (str(4 - never), str(never))
+    assert (rows["predictive-max"]["n"], rows["predictive-max"]["n_absent"]) == ("4", "0")
+    assert rows["predictive-max"]["n_pairs"] == str(4 - never)  # paired only where both reached custody
+    assert "runs: never" in report.markdown
+
+
 def test_grid_points_are_compared_separately(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     root = make_campaign(tmp_path / "g", ["myopic", "predictive-maxmin"], 3, grid={"fake.offset": [0, 3]})
     out = tmp_path / "cmp"

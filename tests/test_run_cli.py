@@ -25,7 +25,8 @@ TINY = {
 TARGET_KEYS = {"pos_sigma_km", "vel_sigma_mps", "pos_err_km", "nees_mean", "nees_median", "looks", "custody_fraction", "info_trace"}
 OVERALL_KEYS = {
     "worst_pos_sigma_km", "mean_pos_sigma_km", "worst_pos_err_km", "nees_mean", "nees_median", "min_custody_fraction",
-    "sum_trace", "min_trace", "max_sigma_max", "min_sigma_max",
+    "sum_trace", "min_trace", "max_sigma_max", "min_sigma_max", "worst_pos_sigma_km_mean", "worst_pos_sigma_km_p95",
+    "custody_all_days", "custody_all_fraction",
 }
 
 

@@ -32,6 +32,8 @@ class Metric:
     label: str
     higher_is_better: bool
     extract: Callable[[dict, dict], float | None]
+    absent: str | None = None
+    """What a run without a value means (e.g. "never"): its runs are counted in the tables."""
 
 
 def _overall(name: str) -> Callable[[dict, dict], float | None]:
@@ -65,6 +67,14 @@ METRICS: tuple[Metric, ...] = (
     Metric("worst_pos_err_km", "worst target position error [km]", False, _overall("worst_pos_err_km")),
     Metric("mean_pos_err_km", "mean target position error [km]", False, _mean_target("pos_err_km")),
     Metric("min_custody_fraction", "min custody fraction", True, _overall("min_custody_fraction")),
+    Metric("worst_pos_sigma_km_mean", "time-averaged worst target position 1-sigma [km]", False,
+           _overall("worst_pos_sigma_km_mean")),
+    Metric("worst_pos_sigma_km_p95", "95th percentile over time of the worst target position 1-sigma [km]", False,
+           _overall("worst_pos_sigma_km_p95")),
+    Metric("custody_all_days", "time until every target is in custody [days]", False, _overall("custody_all_days"),
+           absent="never"),
+    Metric("custody_all_fraction", "share of time with every target in custody", True,
+           _overall("custody_all_fraction")),
     Metric("nees_mean", "mean NEES (6 when consistent)", False, _overall("nees_mean")),
     Metric("nees_median", "median NEES (robust to transient spikes; 6 when consistent)", False, _overall("nees_median")),
     Metric("sum_trace", "sum_j tr(I_j)", True, _overall("sum_trace")),
@@ -113,6 +123,7 @@ class Row:
     stats: Interval
     diff: Interval | None
     ratio: Interval | None
+    absent: int = 0
 
 
 def load_runs(root: Path) -> tuple[list[RunRecord], list[str]]:
@@ -158,10 +169,14 @@ def interval(values: Sequence[float]) -> Interval:
 def compare_metric(records: Iterable[RunRecord], metric: str, baseline: str) -> list[Row]:
     """One row per (policy, grid point) for ``metric``; paired against ``baseline`` per grid point."""
     groups: dict[tuple[str, str], dict[int, float]] = {}
+    absent: dict[tuple[str, str], int] = {}
     for r in records:
         value = r.values[metric]
-        if value is not None:
-            groups.setdefault((r.grid, r.policy), {})[r.seed_index] = value
+        groups.setdefault((r.grid, r.policy), {})
+        if value is None:
+            absent[(r.grid, r.policy)] = absent.get((r.grid, r.policy), 0) + 1
+        else:
+            groups[(r.grid, r.policy)][r.seed_index] = value
     rows = []
     for (grid, policy), by_seed in sorted(groups.items(), key=lambda kv: (kv[0][0], kv[0][1] != baseline)):
         base = groups.get((grid, baseline))
@@ -176,12 +191,12 @@ def compare_metric(records: Iterable[RunRecord], metric: str, baseline: str) -> 
                 ratio = Interval(logs.n, math.exp(logs.mean), math.nan,
                                  math.exp(logs.low) if logs.n > 1 else math.nan,
                                  math.exp(logs.high) if logs.n > 1 else math.nan)
-        rows.append(Row(policy, grid, interval(list(by_seed.values())), diff, ratio))
+        rows.append(Row(policy, grid, interval(list(by_seed.values())), diff, ratio, absent.get((grid, policy), 0)))
     return rows
 
 
 CSV_COLUMNS = ("policy", "grid", "n", "mean", "std", "ci_low", "ci_high", "n_pairs", "diff_mean",
-               "diff_std", "diff_ci_low", "diff_ci_high", "ratio", "ratio_ci_low", "ratio_ci_high")
+               "diff_std", "diff_ci_low", "diff_ci_high", "ratio", "ratio_ci_low", "ratio_ci_high", "n_absent")
 
 
 def rows_to_csv(rows: Sequence[Row]) -> str:
@@ -194,6 +209,7 @@ def rows_to_csv(rows: Sequence[Row]) -> str:
         cells = [row.policy, row.grid, s.n, s.mean, s.std, s.low, s.high]
         cells += [d.n, d.mean, d.std, d.low, d.high] if d else [""] * 5
         cells += [q.mean, q.low, q.high] if q else [""] * 3
+        cells.append(row.absent)
         writer.writerow(["" if isinstance(c, float) and math.isnan(c) else c for c in cells])
     return buf.getvalue()
 
@@ -204,6 +220,8 @@ def rows_to_markdown(metric: Metric, rows: Sequence[Row], baseline: str) -> str:
     better = "higher" if metric.higher_is_better else "lower"
     head = ["policy"] + (["grid"] if with_grid else []) + [
         "n", "mean", "std", "95% CI", f"diff vs {baseline} (paired)", "95% CI", "ratio", "95% CI"]
+    if metric.absent:
+        head.append(f"runs: {metric.absent}")
     lines = [f"### {metric.label} (`{metric.key}`, {better} is better)", "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for row in rows:
@@ -212,6 +230,8 @@ def rows_to_markdown(metric: Metric, rows: Sequence[Row], baseline: str) -> str:
                                                                   _ci(s)]
         cells += [_g(d.mean), _ci(d)] if d else ["-", "-"]
         cells += [_g(q.mean), _ci(q)] if q else ["-", "-"]
+        if metric.absent:
+            cells.append(str(row.absent))
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -368,7 +388,7 @@ def compare(root: Path, baseline: str = "myopic", out: Path | None = None,
              f"baseline {baseline}\n"]
     for metric in METRICS:
         rows = compare_metric(records, metric.key, baseline)
-        if not rows:
+        if not any(row.stats.n for row in rows) and not (metric.absent and any(row.absent for row in rows)):
             continue
         parts.append(rows_to_markdown(metric, rows, baseline))
         path = out / f"{metric.key}.csv"

@@ -78,6 +78,12 @@ def window_count(total_steps: int, execute_steps: int) -> int:
     return -(-int(total_steps) // int(execute_steps))
 
 
+def _iterations(schedule: Schedule) -> int | None:
+    """The solver's iteration count from the schedule's timings (``iterations`` or ``cg_iterations``)."""
+    count = schedule.timings.get("iterations", schedule.timings.get("cg_iterations"))
+    return None if count is None else int(count)
+
+
 def _shift(previous: Schedule | None, executed: int, steps: int) -> np.ndarray | None:
     """The previous schedule's unexecuted tail moved onto the new window ``(M, N, steps)``."""
     if previous is None:
@@ -251,6 +257,7 @@ class ClosedLoop:
                     wall_time_s=float(schedule.wall_time_s),
                     backend=schedule.backend,
                     relaxed=dict(schedule.relaxed),
+                    iterations=_iterations(schedule),
                 )
                 window_record = WindowRecord(window, ex_steps, ctx, schedule, exec_plan, w_means, w_covs,
                                              exec_plan.sum(axis=0), record)

@@ -13,7 +13,8 @@ from sim.loop.feasibility import VisibilityRecord
 
 @dataclass(frozen=True)
 class PlannerRecord:
-    """One window's plan: where it sat and what the solver reported (objective, bound in nondimensional units)."""
+    """One window's plan: where it sat and what the solver reported (objective, bound in nondimensional units;
+    ``iterations``: the solver's iterations (Frank-Wolfe, column generation), None for one-shot solvers)."""
 
     window: int
     start_step: int
@@ -28,6 +29,7 @@ class PlannerRecord:
     wall_time_s: float
     backend: str
     relaxed: dict[int, int]
+    iterations: int | None = None
 
 
 @dataclass(frozen=True)

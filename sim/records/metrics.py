@@ -6,6 +6,11 @@ Definitions (physical units at this edge):
 - ``pos_err_km`` = |r_hat - r_true|; ``nees`` = e^T P^-1 e on the full 6-D error (chi2 with 6 dof
   when the filter is consistent);
 - custody at a step: 3 ``pos_sigma_km`` below the threshold; ``custody_fraction`` = share of steps;
+- operational numbers over the mission (overall): ``worst_pos_sigma_km_mean`` and
+  ``worst_pos_sigma_km_p95``, the time average and the 95th percentile over the steps of the worst
+  target's ``pos_sigma_km``; ``custody_all_days``, the mission time (days from the start) of the first
+  step at which every target is in custody (null when that never happens); ``custody_all_fraction``,
+  the share of steps with every target in custody;
 - ``info_trace`` and the paper's four metrics use the Fisher information of the executed looks,
   sum over looks of Phi(t_k', t_f)^T H^T R^-1 H Phi(t_k', t_f), along the *true* trajectory, projected
   to the end of the mission grid t_f (nondimensional, as in the paper's table).
@@ -43,7 +48,7 @@ SCHEDULE_COLUMNS: tuple[str, ...] = (
 )
 PLANNER_COLUMNS: tuple[str, ...] = (
     "window", "start_step", "steps", "executed_steps", "t_start_tu", "t_eval_tu", "status", "objective",
-    "bound", "gap", "wall_time_s", "backend", "relaxed",
+    "bound", "gap", "wall_time_s", "backend", "relaxed", "iterations",
 )
 VISIBILITY_STEP_COLUMNS: tuple[str, ...] = (
     "step", "time_tu", "time_days", "pairs", "allowed", *REASONS, "planned_refused", "dropped_mask", "dropped_slew",
@@ -157,6 +162,7 @@ def planner_rows(result: LoopResult) -> list[dict[str, Any]]:
             "wall_time_s": r.wall_time_s,
             "backend": r.backend,
             "relaxed": ";".join(f"{j}:{d}" for j, d in sorted(r.relaxed.items())),
+            "iterations": "" if r.iterations is None else r.iterations,
         }
         for r in result.planner
     ]
@@ -255,6 +261,9 @@ def summarize(result: LoopResult, world: World, custody_threshold_km: float) -> 
             "info_trace": float(traces[j]),
         }
     rows = list(targets.values())
+    worst = arr["pos_sigma_km"][:, :done].max(axis=0) if done else np.full(1, np.nan)
+    all_custody = np.all(3.0 * arr["pos_sigma_km"][:, :done] < custody_threshold_km, axis=0)
+    first = int(np.argmax(all_custody)) if all_custody.any() else None
     overall = {
         "worst_pos_sigma_km": max(r["pos_sigma_km"] for r in rows),
         "mean_pos_sigma_km": float(np.mean([r["pos_sigma_km"] for r in rows])),
@@ -266,6 +275,10 @@ def summarize(result: LoopResult, world: World, custody_threshold_km: float) -> 
         "min_trace": float(traces.min()),
         "max_sigma_max": float(sigma_max.max()),
         "min_sigma_max": float(sigma_max.min()),
+        "worst_pos_sigma_km_mean": float(worst.mean()),
+        "worst_pos_sigma_km_p95": float(np.percentile(worst, 95)),
+        "custody_all_days": None if first is None else tu_to_days(float(world.grid.measurement_times[first] - world.grid.t0)),
+        "custody_all_fraction": float(all_custody.mean()) if done else 0.0,
     }
     summary: dict[str, Any] = {"targets": targets, "overall": overall}
     if result.visibility is not None:
