@@ -1,4 +1,4 @@
-"""Run configuration: pydantic v2 schemas, YAML loading, and one-line errors.
+"""Run configuration: the pydantic v2 schema of a run config (YAML reading and errors: :mod:`sim.config.loading`).
 
 A run config has six sections (physical units, converted to nondimensional once, in
 :mod:`sim.api`):
@@ -19,23 +19,17 @@ A run config has six sections (physical units, converted to nondimensional once,
   eclipse, range, target brightness, slewing; see :mod:`sim.kernels.visibility`), every constraint off by
   default; per-target ``diameter_m`` / ``albedo`` overrides by target id.
 
-Unknown keys are errors. Every error raised here is a :class:`~sim.errors.UserError` whose message
-is one line: ``FILE: FIELD: what is wrong; what is valid``.
+Unknown keys are errors; each field declares its type, default, range and unit once, here.
 """
 
 from __future__ import annotations
 
-import copy
 import math
-import types
-import typing
-from pathlib import Path
-from typing import Annotated, Any, Literal, TypeVar, Union
+from typing import Annotated, Any, Literal
 
-import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from sim.kernels.constants import TU_S, days_to_tu
+from sim.kernels.constants import ARCSEC_RAD, TU_S, days_to_tu
 from sim.errors import UserError
 
 
@@ -70,7 +64,7 @@ def _orbit_refs(value: Any) -> Any:
     return value
 
 
-class Scenario(_Section):
+class ScenarioConfig(_Section):
     """Who observes whom, from when."""
 
     observers: list[OrbitRef] = Field(min_length=1, description="Observer spacecraft (known states).")
@@ -95,7 +89,7 @@ class ObserverSensor(_Section):
     sigma_arcsec: float = Field(gt=0, description="Angle noise 1-sigma of this observer, arcsec.")
 
 
-class Sensor(_Section):
+class SensorConfig(_Section):
     """Optical sensor shared by the observers (overrides per observer id)."""
 
     sigma_arcsec: float = Field(default=2.0, gt=0, description="Angle noise 1-sigma, arcsec.")
@@ -129,7 +123,7 @@ class ProcessNoiseConfig(_Section):
     accel_psd_m2_s3: float = Field(ge=0, description="Power spectral density per axis, m^2/s^3.")
 
 
-class Estimator(_Section):
+class EstimatorConfig(_Section):
     """Per-target estimator."""
 
     kind: Literal["ekf", "eif"] = Field(default="ekf", description="Filter: ekf (filterpy adapter) or eif.")
@@ -137,7 +131,7 @@ class Estimator(_Section):
     process_noise: ProcessNoiseConfig | None = Field(default=None, description="Off when absent.")
 
 
-class Planner(_Section):
+class PlannerConfig(_Section):
     """Receding-horizon planning."""
 
     policy: str = Field(default="predictive-maxmin", description="Policy id (see policies.base registry).")
@@ -151,7 +145,7 @@ class Planner(_Section):
     mip_rel_gap: float = Field(default=1e-3, ge=0, description="Relative MIP gap at which a solve stops.")
 
     @model_validator(mode="after")
-    def _execute_within_window(self) -> Planner:
+    def _execute_within_window(self) -> PlannerConfig:
         if self.execute_steps > self.window_steps:
             raise ValueError(
                 f"execute_steps ({self.execute_steps}) must be <= window_steps ({self.window_steps})"
@@ -166,8 +160,8 @@ class TargetOptics(_Section):
     albedo: float | None = Field(default=None, gt=0, le=1, description="Diffuse (Lambert) albedo.")
 
 
-class Visibility(_Section):
-    """Observation feasibility (issue 8); every constraint off (null / false) by default.
+class VisibilityConfig(_Section):
+    """Observation feasibility; every constraint off (null / false) by default.
 
     Converted once into :class:`sim.kernels.visibility.VisibilityModel` (:meth:`model`); with everything off
     the loop never calls the kernel and results equal those of a config without this section.
@@ -220,7 +214,7 @@ class Visibility(_Section):
         return diameters, albedos
 
 
-class Run(_Section):
+class RunSettings(_Section):
     """Seed, duration, output."""
 
     seed: int = Field(default=0, ge=0, description="Seed of the truth and measurement-noise draws.")
@@ -234,7 +228,7 @@ class Run(_Section):
     figures: bool = Field(default=True, description="Write the PNG figures into the run folder.")
 
     @model_validator(mode="after")
-    def _one_duration(self) -> Run:
+    def _one_duration(self) -> RunSettings:
         if (self.duration_days is None) == (self.duration_tu is None):
             raise ValueError("give exactly one of duration_days or duration_tu")
         return self
@@ -248,12 +242,12 @@ class Run(_Section):
 class RunConfig(_Section):
     """A complete closed-loop run."""
 
-    scenario: Scenario
-    sensor: Sensor = Field(default_factory=Sensor)
-    estimator: Estimator = Field(default_factory=Estimator)
-    planner: Planner = Field(default_factory=Planner)
-    run: Run
-    visibility: Visibility = Field(default_factory=Visibility)
+    scenario: ScenarioConfig
+    sensor: SensorConfig = Field(default_factory=SensorConfig)
+    estimator: EstimatorConfig = Field(default_factory=EstimatorConfig)
+    planner: PlannerConfig = Field(default_factory=PlannerConfig)
+    run: RunSettings
+    visibility: VisibilityConfig = Field(default_factory=VisibilityConfig)
 
     @property
     def step_s(self) -> float:
@@ -261,90 +255,78 @@ class RunConfig(_Section):
         return self.sensor.exposure_s + self.sensor.buffer_s
 
 
-# ---------------------------------------------------------------- error messages
+class PaperTableParameters(_Section):
+    """The paper table's scenario and solver parameters (``configs/paper-table.yaml``), physical units;
+    the properties give the nondimensional values the kernels take.
 
-
-def _unwrap(annotation: Any) -> list[Any]:
-    """The classes an annotation may hold (through Optional, list, dict, Annotated)."""
-    origin = typing.get_origin(annotation)
-    if origin is Annotated:
-        return _unwrap(typing.get_args(annotation)[0])
-    if origin in (Union, types.UnionType, list, dict):
-        out: list[Any] = []
-        for arg in typing.get_args(annotation):
-            out.extend(_unwrap(arg))
-        return out
-    return [annotation]
-
-
-def _model_at(loc: tuple[Any, ...], root: type[BaseModel]) -> type[BaseModel] | None:
-    """The schema class below ``root`` holding the last key of ``loc`` (for listing valid keys)."""
-    model: type[BaseModel] = root
-    for part in loc[:-1]:
-        if isinstance(part, int) or part not in model.model_fields:
-            continue
-        candidates = [c for c in _unwrap(model.model_fields[part].annotation) if isinstance(c, type) and issubclass(c, BaseModel)]
-        if not candidates:
-            return None
-        model = candidates[0]
-    return model
-
-
-def _field_path(loc: tuple[Any, ...]) -> str:
-    out = ""
-    for part in loc:
-        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
-    return out or "(top level)"
-
-
-def _describe(error: dict[str, Any], root: type[BaseModel]) -> tuple[str, str]:
-    loc = tuple(p for p in error["loc"] if p not in ("function-after",))
-    kind = error["type"]
-    if kind == "extra_forbidden":
-        model = _model_at(loc, root)
-        valid = ", ".join(model.model_fields) if model is not None else "see the documentation"
-        return _field_path(loc), f"unknown key {loc[-1]!r}; valid keys here: {valid}"
-    msg = error["msg"]
-    if msg.startswith("Value error, "):
-        msg = msg[len("Value error, ") :]
-    if kind == "missing":
-        return _field_path(loc), "required field is missing"
-    got = error.get("input")
-    suffix = "" if isinstance(got, (dict, list)) or got is None else f" (got {got!r})"
-    return _field_path(loc), f"{msg}{suffix}"
-
-
-def format_validation_error(exc: ValidationError, source: str, root: type[BaseModel] | None = None) -> str:
-    """One line naming the file, the field and what is valid (first error, count of the others).
-
-    ``root`` is the schema that was validated (default :class:`RunConfig`), for listing valid keys.
+    Attributes:
+        sigma_arcsec: angle-noise 1-sigma, arcsec.
+        exposure_s: exposure dt, s.  buffer_s: steering buffer eps, s.
+        steps: decision steps L.  t0_tu: window start, TU.  n_min: minimum looks per target.
+        observers, targets: catalog ids.
+        time_limit_s, mip_rel_gap, threads: handed to the predictive policies.
     """
-    errors = exc.errors()
-    field_name, message = _describe(errors[0], root or RunConfig)
-    more = f" (and {len(errors) - 1} more problem(s))" if len(errors) > 1 else ""
-    return f"{source}: {field_name}: {message}{more}"
+
+    sigma_arcsec: float = Field(gt=0, allow_inf_nan=False, description="Angle-noise 1-sigma, arcsec.")
+    exposure_s: float = Field(gt=0, allow_inf_nan=False, description="Exposure dt, s.")
+    buffer_s: float = Field(ge=0, allow_inf_nan=False, description="Steering buffer eps, s.")
+    steps: int = Field(ge=1, description="Decision steps L.")
+    t0_tu: float = Field(default=0.0, allow_inf_nan=False, description="Window start, TU.")
+    n_min: int = Field(default=2, ge=0, description="Minimum looks per target.")
+    observers: tuple[int, ...] = Field(default=(1, 2, 3), min_length=1, description="Catalog observer ids.")
+    targets: tuple[int, ...] = Field(default=(1, 2, 3, 4, 5, 6, 7), min_length=1, description="Catalog target ids.")
+    time_limit_s: float = Field(default=60.0, gt=0, allow_inf_nan=False, description="Solver time limit, s.")
+    mip_rel_gap: float = Field(default=1e-4, ge=0, lt=1, allow_inf_nan=False, description="Relative MIP gap.")
+    threads: int = Field(default=1, ge=1, description="HiGHS threads.")
+
+    @property
+    def sigma_rad(self) -> float:
+        """Angle noise, rad."""
+        return self.sigma_arcsec * ARCSEC_RAD
+
+    @property
+    def exposure_tu(self) -> float:
+        """Exposure, TU."""
+        return self.exposure_s / TU_S
+
+    @property
+    def buffer_tu(self) -> float:
+        """Buffer, TU."""
+        return self.buffer_s / TU_S
+
+    @property
+    def t_l_tu(self) -> float:
+        """Window end t_L = t0 + steps (dt + eps), TU."""
+        return self.t0_tu + self.steps * (self.exposure_tu + self.buffer_tu)
+
+    def to_json(self) -> dict[str, Any]:
+        """Parameters with the derived t_L (TU and days)."""
+        return {
+            "sigma_arcsec": self.sigma_arcsec,
+            "exposure_s": self.exposure_s,
+            "buffer_s": self.buffer_s,
+            "steps": self.steps,
+            "t0_tu": self.t0_tu,
+            "t_L_tu": self.t_l_tu,
+            "horizon_days": (self.t_l_tu - self.t0_tu) * TU_S / 86400.0,
+            "n_min": self.n_min,
+            "observers": list(self.observers),
+            "targets": list(self.targets),
+            "time_limit_s": self.time_limit_s,
+            "mip_rel_gap": self.mip_rel_gap,
+        }
 
 
-# ---------------------------------------------------------------- loading and checks
+# ---------------------------------------------------------------- consistency within one config
 
 
-def _check_references(config: RunConfig, source: str) -> None:
-    """Catalog ids, sensor overrides, policy id and options, and duration against one window."""
-    from sim.orbits.catalog import load_catalog
-    from policies.base import make_policy, policy_ids
+def check_consistency(config: RunConfig, source: str) -> None:
+    """Checks across sections: per-id overrides name ids of the scenario, the mission holds one
+    planning window, a full initial covariance is symmetric positive definite. Raises UserError.
 
-    catalog = load_catalog()
-    for role, refs, rows in (
-        ("observer", config.scenario.observers, catalog.observers),
-        ("target", config.scenario.targets, catalog.targets),
-    ):
-        valid = [r.id for r in rows]
-        for idx, ref in enumerate(refs):
-            if ref.state is None and ref.id not in valid:
-                raise UserError(
-                    f"{source}: scenario.{role}s[{idx}].id: unknown {role} id {ref.id}; valid catalog ids: "
-                    f"{', '.join(map(str, valid))} (or give an explicit `state` and `family`)"
-                )
+    Catalog ids and policy ids are checked where the catalog and the policy registry are composed
+    (:func:`sim.api.check_references`); the schema knows neither.
+    """
     for where, role, ids, refs in (
         ("visibility.targets", "target", config.visibility.targets, config.scenario.targets),
         ("sensor.observers", "observer", config.sensor.observers, config.scenario.observers),
@@ -356,14 +338,6 @@ def _check_references(config: RunConfig, source: str) -> None:
                     f"{source}: {where}.{key}: no {role} with id {key} in the scenario; "
                     f"valid: {', '.join(map(str, present))}"
                 )
-    if config.planner.policy not in policy_ids():
-        raise UserError(
-            f"{source}: planner.policy: unknown policy id {config.planner.policy!r}; valid: {', '.join(policy_ids())}"
-        )
-    try:
-        make_policy(config.planner.policy, **policy_options(config))
-    except UserError as exc:
-        raise UserError(f"{source}: planner.options: {exc}") from None
     window_s = config.planner.window_steps * config.step_s
     duration_s = config.run.duration * TU_S
     if duration_s < window_s:
@@ -382,115 +356,3 @@ def _check_references(config: RunConfig, source: str) -> None:
             raise UserError(
                 f"{source}: estimator.initial.covariance: must be symmetric positive definite (km, m/s units)"
             )
-
-
-def policy_options(config: RunConfig) -> dict[str, Any]:
-    """The chosen policy's options: ``planner.options`` plus the solver limits when the policy takes them.
-
-    Options that belong to another registered policy (e.g. ``backend`` of the predictive ones) are
-    dropped for a policy without them, so one config serves every policy (``--policy``, campaigns);
-    an option no policy knows is kept, and :func:`policies.base.make_policy` rejects it.
-    """
-    from policies.base import policy_ids
-    from policies.base import policy_options as valid_options
-
-    valid = valid_options(config.planner.policy)
-    elsewhere = {name for pid in policy_ids() if pid != config.planner.policy for name in valid_options(pid)}
-    options = {k: v for k, v in config.planner.options.items() if k in valid or k not in elsewhere}
-    for name, value in (("time_limit_s", config.planner.time_limit_s), ("mip_rel_gap", config.planner.mip_rel_gap)):
-        if name in valid and name not in options:
-            options[name] = value
-    return options
-
-
-def config_from_dict(data: Any, source: str = "<config>") -> RunConfig:
-    """Validate a mapping (as read from YAML) into a :class:`RunConfig`; raises UserError."""
-    if not isinstance(data, dict):
-        raise UserError(f"{source}: (top level): expected a mapping with keys {', '.join(RunConfig.model_fields)}")
-    try:
-        config = RunConfig.model_validate(data)
-    except ValidationError as exc:
-        raise UserError(format_validation_error(exc, source)) from None
-    _check_references(config, source)
-    return config
-
-
-def read_yaml(path: Path) -> Any:
-    """The parsed YAML document of ``path``; a UserError naming the file (and line) when unreadable or invalid."""
-    try:
-        text = Path(path).read_text()
-    except OSError as exc:
-        raise UserError(f"{path}: cannot read the file: {exc.strerror or exc}") from None
-    try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        line = f" at line {mark.line + 1}" if mark is not None else ""
-        raise UserError(f"{path}: not valid YAML{line}: {getattr(exc, 'problem', exc)}") from None
-
-
-ModelT = TypeVar("ModelT", bound=BaseModel)
-
-
-def load_yaml_model(path: Path, schema: type[ModelT], expected: str) -> ModelT:
-    """Read ``path`` and validate it against ``schema``; ``expected`` says what a valid file is a mapping of.
-
-    Every problem is a UserError of one line naming the file and the field.
-    """
-    doc = read_yaml(path)
-    if not isinstance(doc, dict):
-        raise UserError(f"{path}: expected a mapping of {expected}")
-    try:
-        return schema.model_validate(doc)
-    except ValidationError as exc:
-        raise UserError(format_validation_error(exc, str(path), schema)) from None
-
-
-def load_config(path: str | Path, overrides: dict[str, Any] | None = None) -> RunConfig:
-    """Read and validate a YAML run config, after applying dotted-path ``overrides`` (e.g. ``{"run.seed": 3}``)."""
-    path = Path(path)
-    source = str(path)
-    data = read_yaml(path)
-    if overrides:
-        data = apply_overrides(data, overrides, source)
-    return config_from_dict(data, source)
-
-
-def apply_overrides(data: Any, overrides: dict[str, Any], source: str = "<config>") -> dict[str, Any]:
-    """A copy of the raw mapping ``data`` with each dotted path set (paths checked against the schema)."""
-    if not isinstance(data, dict):
-        raise UserError(f"{source}: (top level): expected a mapping with keys {', '.join(RunConfig.model_fields)}")
-    out = copy.deepcopy(data)
-    for dotted, value in overrides.items():
-        parts = dotted.split(".")
-        model: type[BaseModel] | None = RunConfig
-        node = out
-        for depth, part in enumerate(parts):
-            if model is not None:
-                if part not in model.model_fields:
-                    raise UserError(
-                        f"{source}: {dotted}: unknown field {part!r}; valid here: {', '.join(model.model_fields)}"
-                    )
-                classes = [
-                    c
-                    for c in _unwrap(model.model_fields[part].annotation)
-                    if isinstance(c, type) and issubclass(c, BaseModel)
-                ]
-                next_model = classes[0] if classes else None
-            else:
-                next_model = None
-            if depth == len(parts) - 1:
-                node[part] = value
-            else:
-                child = node.get(part)
-                if not isinstance(child, dict):
-                    child = {}
-                    node[part] = child
-                node = child
-                model = next_model
-    return out
-
-
-def config_to_yaml(config: RunConfig) -> str:
-    """The resolved config as YAML (every default written out)."""
-    return yaml.safe_dump(config.model_dump(mode="json"), sort_keys=False)
