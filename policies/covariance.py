@@ -54,21 +54,27 @@ def look_information(ctx: PlanningContext) -> LookInformation:
 
 
 def information(x: np.ndarray, info: LookInformation) -> np.ndarray:
-    """Lambda_j(x) ``(N, 6, 6)`` for looks ``x`` ``(M, N, L)`` (bool or float)."""
+    """Lambda_j(x) at t_eval ``(N, 6, 6)`` for looks ``x`` ``(M, N, L)`` (bool or float)."""
     f = info.factors
     scaled = f * np.asarray(x, dtype=np.float64)[..., None, None]
     return info.prior + np.einsum("mjlar,mjlbr->jab", scaled, f, optimize=True)
 
 
 def look_gradient(weight: np.ndarray, info: LookInformation) -> np.ndarray:
-    """``tr(W_j F_ijk F_ijk^T)`` ``(M, N, L)`` for symmetric weights ``W`` ``(N, 6, 6)``."""
+    """``tr(W_jk F_ijk F_ijk^T)`` ``(M, N, L)`` for symmetric weights ``W`` ``(N, 6, 6)`` or ``(N, L, 6, 6)``."""
     f = info.factors
-    fw = np.einsum("mjlar,jab->mjlbr", f, weight, optimize=True)
+    if weight.ndim == 3:
+        fw = np.einsum("mjlar,jab->mjlbr", f, weight, optimize=True)
+    else:
+        fw = np.einsum("mjlar,jlab->mjlbr", f, weight, optimize=True)
     return np.einsum("mjlbr,mjlbr->mjl", fw, f, optimize=True)
 
 
-def criterion_values(criterion: Criterion, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(h ``(...)``, dh/dLambda ``(..., 6, 6)``) of information matrices ``lam`` ``(..., 6, 6)``."""
+def criterion_values(criterion: Criterion, lam: np.ndarray, maps: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(h ``(...)``, dh/dLambda ``(..., 6, 6)``) of information matrices ``lam`` ``(..., 6, 6)``.
+
+    ``maps`` ``(..., 3, 6)``: the position map of the trace criterion (default: the position rows);
+    the window criteria map the information at t_eval back to each step by Phi(t_k', t_eval)[:3]."""
     chol = np.linalg.cholesky(lam)
     cov = np.linalg.inv(lam)
     cov = 0.5 * (cov + np.swapaxes(cov, -1, -2))
@@ -76,16 +82,19 @@ def criterion_values(criterion: Criterion, lam: np.ndarray) -> tuple[np.ndarray,
         h = 2.0 * np.log(np.diagonal(chol, axis1=-2, axis2=-1)).sum(axis=-1)
         return h, cov
     if criterion == "position_trace":
-        h = -np.trace(cov[..., :3, :3], axis1=-2, axis2=-1)
-        return h, cov[..., :, :3] @ cov[..., :3, :]
+        if maps is None:
+            return -np.trace(cov[..., :3, :3], axis1=-2, axis2=-1), cov[..., :, :3] @ cov[..., :3, :]
+        mc = maps @ cov  # (..., 3, 6)
+        return -np.sum(mc * maps, axis=(-2, -1)), np.swapaxes(mc, -1, -2) @ mc
     raise ValueError(f"criterion: {criterion!r} is not 'logdet' or 'position_trace'")
 
 
-def segment_values(criterion: Criterion, start: np.ndarray, end: np.ndarray) -> Callable[[float], np.ndarray]:
-    """``gamma -> h((1 - gamma) start + gamma end)`` ``(N,)`` for information matrices ``(N, 6, 6)``, in
+def segment_values(criterion: Criterion, start: np.ndarray, end: np.ndarray,
+                   maps: np.ndarray | None = None) -> Callable[[float], np.ndarray]:
+    """``gamma -> h((1 - gamma) start + gamma end)`` ``(...)`` for information matrices ``(..., 6, 6)``, in
     closed form: with ``start = C C^T`` and ``C^-1 (end - start) C^-T = V diag(mu) V^T``,
     log det = log det start + sum log(1 + gamma mu), and the position trace is
-    ``sum_i |S C^-T v_i|^2 / (1 + gamma mu_i)``. One eigendecomposition per target, then scalars."""
+    ``sum_i |A C^-T v_i|^2 / (1 + gamma mu_i)`` (A the position map). One eigendecomposition per matrix."""
     chol = np.linalg.cholesky(start)
     inv_c = np.linalg.inv(chol)
     mu, vecs = np.linalg.eigh(inv_c @ (end - start) @ np.swapaxes(inv_c, -1, -2))
@@ -93,7 +102,9 @@ def segment_values(criterion: Criterion, start: np.ndarray, end: np.ndarray) -> 
         base = 2.0 * np.log(np.diagonal(chol, axis1=-2, axis2=-1)).sum(axis=-1)
         return lambda gamma: base + np.log1p(gamma * mu).sum(axis=-1)
     if criterion == "position_trace":
-        weight = np.sum((np.swapaxes(inv_c, -1, -2) @ vecs)[:, :3, :] ** 2, axis=1)
+        back = np.swapaxes(inv_c, -1, -2) @ vecs
+        mapped = back[..., :3, :] if maps is None else maps @ back
+        weight = np.sum(mapped**2, axis=-2)
         return lambda gamma: -np.sum(weight / (1.0 + gamma * mu), axis=-1)
     raise ValueError(f"criterion: {criterion!r} is not 'logdet' or 'position_trace'")
 
@@ -109,36 +120,91 @@ class CovarianceObjective:
     """An aggregate of a per-target criterion of the posterior information (see the module docstring).
 
     Attributes:
-        name: identifier; criterion: "logdet" or "position_trace"; aggregate: "sum" or "min".
+        name: identifier; criterion: "logdet" or "position_trace"; aggregate: "sum" or "min" over targets;
+        over_window: evaluate at every step of the window (each step's posterior from the looks up
+            to it, averaged over the steps) instead of at t_eval only.
     """
 
     name: str
     criterion: Criterion
     aggregate: Aggregate
+    over_window: bool = False
 
-    def per_target(self, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(h ``(N,)``, dh/dLambda ``(N, 6, 6)``)."""
-        return criterion_values(self.criterion, lam)
-
-    def offset(self, info: LookInformation) -> float:
-        """The constant added to the aggregate in the reported value (0 for the traces)."""
-        if self.criterion != "logdet":
-            return 0.0
-        h0, _ = self.per_target(info.prior)
-        return -float(h0.sum()) if self.aggregate == "sum" else -float(h0.min())
-
-    def combine(self, h: np.ndarray) -> float:
-        """The aggregate of per-target values (without the offset)."""
-        return float(h.sum()) if self.aggregate == "sum" else float(h.min())
+    def bind(self, info: LookInformation) -> Evaluator:
+        """The objective's evaluator on one window's look information."""
+        return Evaluator(self, info)
 
     def value(self, allocation: np.ndarray, ctx: PlanningContext) -> float:
         """The reported objective of a schedule (units in the module docstring)."""
-        info = look_information(ctx)
-        h, _ = self.per_target(information(allocation, info))
-        return self.combine(h) + self.offset(info)
+        ev = self.bind(look_information(ctx))
+        return ev.combine(ev.values(ev.information(allocation))[0]) + ev.offset
+
+
+class Evaluator:
+    """An objective on one window: the units it evaluates (target x evaluation step, ``(N, T)``; T = L
+    over the window, 1 at t_eval), their information, values, gradients and segments."""
+
+    def __init__(self, objective: CovarianceObjective, info: LookInformation) -> None:
+        self.objective = objective
+        self.info = info
+        m, n, l_steps = info.factors.shape[:3]
+        self.window = objective.over_window
+        self.units = l_steps if self.window else 1
+        self.maps: np.ndarray | None = None
+        if objective.criterion == "position_trace" and self.window:
+            if info.backward_stms is None:
+                raise ValueError(f"{objective.name}: the window criterion needs look_information.backward_stms")
+            self.maps = info.backward_stms[:, :, :3, :]
+        self.offset = 0.0
+        if objective.criterion == "logdet":
+            self.offset = -self.combine(self.values(np.broadcast_to(info.prior[:, None], (n, self.units, 6, 6)))[0])
+
+    def information(self, x: np.ndarray) -> np.ndarray:
+        """Each unit's information ``(N, T, 6, 6)`` at t_eval (over the window: looks up to that step)."""
+        f = self.info.factors
+        scaled = f * np.asarray(x, dtype=np.float64)[..., None, None]
+        per_step = np.einsum("mjlar,mjlbr->jlab", scaled, f, optimize=True)
+        if self.window:
+            return self.info.prior[:, None] + np.cumsum(per_step, axis=1)
+        return (self.info.prior + per_step.sum(axis=1))[:, None]
+
+    def values(self, lam: np.ndarray, targets: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(h ``(N, T)``, dh/dLambda ``(N, T, 6, 6)``); ``targets`` ``(C,)``: the rows of ``lam`` ``(C, T, 6, 6)``."""
+        maps = self.maps if self.maps is None or targets is None else self.maps[targets]
+        return criterion_values(self.objective.criterion, lam, maps)
+
+    def combine(self, h: np.ndarray) -> float:
+        """The aggregate (offset left out): the mean over units of the sum over targets, or of the minimum."""
+        if self.objective.aggregate == "sum":
+            return float(h.sum()) / self.units
+        return float(h.min(axis=0).sum()) / self.units
+
+    def uniform_weights(self, n: int) -> np.ndarray:
+        """Weights ``(N, T)`` whose weighted sum of h is the aggregate (sum) or bounds it (min)."""
+        if self.objective.aggregate == "sum":
+            return np.full((n, self.units), 1.0 / self.units)
+        return np.full((n, self.units), 1.0 / (n * self.units))
+
+    def gradient(self, weights: np.ndarray, grad: np.ndarray) -> np.ndarray:
+        """d/dx of ``sum weights * h`` ``(M, N, L)``: a look at step k feeds every unit from k on."""
+        w = weights[..., None, None] * grad
+        if self.window:
+            w = np.flip(np.cumsum(np.flip(w, axis=1), axis=1), axis=1)
+            return look_gradient(w, self.info)
+        return look_gradient(w[:, 0], self.info)
+
+    def segment(self, start: np.ndarray, end: np.ndarray) -> Callable[[float], np.ndarray]:
+        """``gamma -> h`` ``(N, T)`` along the segment between two unit informations."""
+        return segment_values(self.objective.criterion, start, end, self.maps)
+
+    def affected(self, k: np.ndarray) -> np.ndarray:
+        """Units a look at step ``k`` ``(C,)`` changes, ``(C, T)`` bool."""
+        if not self.window:
+            return np.ones((k.size, 1), bool)
+        return np.arange(self.units)[None, :] >= k[:, None]
 
 
 LOGDET_SUM = CovarianceObjective("logdet-sum", "logdet", "sum")
 LOGDET_MIN = CovarianceObjective("logdet-min", "logdet", "min")
-POSITION_SUM = CovarianceObjective("position-trace-sum", "position_trace", "sum")
-POSITION_MAX = CovarianceObjective("position-trace-max", "position_trace", "min")
+POSITION_SUM = CovarianceObjective("position-trace-sum", "position_trace", "sum", over_window=True)
+POSITION_MAX = CovarianceObjective("position-trace-max", "position_trace", "min", over_window=True)

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from policies.base import LookInformation, PlanningContext, missing_looks
-from policies.covariance import CovarianceObjective, information, look_gradient, segment_values, soft_weights
+from policies.covariance import CovarianceObjective, Evaluator, criterion_values, soft_weights
 from policies.myopic import greedy_allocation, repair_min_looks
 from policies.slots import assign_with_minimum_looks, slew_ok, slot_data, to_allocation, to_assignment
 
@@ -95,33 +95,34 @@ def frank_wolfe(
     """Frank-Wolfe on the relaxation (module docstring, steps 1-2)."""
     info = ctx.look_information
     assert info is not None
-    offset = objective.offset(info)
+    ev = objective.bind(info)
     minimum = objective.aggregate == "min"
+    n = ctx.shape[1]
     x = np.zeros(ctx.shape)
-    lam_x = info.prior.copy()
-    h, w = objective.per_target(lam_x)
-    weights = np.ones(h.size) if not minimum else np.full(h.size, 1.0 / h.size)
+    lam_x = ev.information(x)
+    h, grad = ev.values(lam_x)
+    weights = ev.uniform_weights(n)
     bound = np.inf
     best: tuple[float, np.ndarray] | None = None
     it = 0
     for it in range(1, max_iterations + 1):
-        g = look_gradient(weights[:, None, None] * w, info)
+        g = ev.gradient(weights, grad)
         s = linear_step(ctx, g)
-        bound = min(bound, float(weights @ h) + float(np.sum(g * (s - x))) + offset)
-        lam_s = information(s, info)
-        value = objective.combine(objective.per_target(lam_s)[0]) + offset
+        bound = min(bound, float(np.sum(weights * h)) + float(np.sum(g * (s - x))) + ev.offset)
+        lam_s = ev.information(s)
+        value = ev.combine(ev.values(lam_s)[0]) + ev.offset
         if best is None or value > best[0]:
             best = (value, s)
-        if it > 1 and (_gap(objective.combine(h) + offset, bound) <= rel_gap or time.perf_counter() >= deadline):
+        if it > 1 and (_gap(ev.combine(h) + ev.offset, bound) <= rel_gap or time.perf_counter() >= deadline):
             break
-        along = segment_values(objective.criterion, lam_x, lam_s)
-        step = 1.0 if it == 1 else _line_search(lambda gamma: float(weights @ along(gamma)))
+        along = ev.segment(lam_x, lam_s)
+        step = 1.0 if it == 1 else _line_search(lambda gamma: float(np.sum(weights * along(gamma))))
         x = (1.0 - step) * x + step * s
         lam_x = (1.0 - step) * lam_x + step * lam_s
-        h, w = objective.per_target(lam_x)
+        h, grad = ev.values(lam_x)
         if minimum:
             weights = _dual_update(objective, weights, h, it)
-    return Solve(x, objective.combine(h) + offset, bound, [] if best is None else [best[1]], it)
+    return Solve(x, ev.combine(h) + ev.offset, bound, [] if best is None else [best[1]], it)
 
 
 _DUAL_STEP = 1.0
@@ -129,11 +130,12 @@ _DUAL_STEP = 1.0
 
 
 def _dual_update(objective: CovarianceObjective, weights: np.ndarray, h: np.ndarray, iteration: int) -> np.ndarray:
-    """Target weights moved towards the poorest targets: ``lam_j *= exp(-eta (h_j - min h) / scale)``
-    (scale 1 nat for log det, the mean |h| for traces)."""
-    scale = 1.0 if objective.criterion == "logdet" else max(float(np.abs(h).mean()), 1e-300)
-    z = weights * np.exp(-_DUAL_STEP / np.sqrt(iteration) * (h - h.min()) / scale)
-    return z / z.sum()
+    """Target weights ``(N, T)`` moved towards each unit column's poorest targets:
+    ``lam_j *= exp(-eta (h_j - min h) / scale)`` (scale 1 nat for log det, the mean |h| for traces);
+    each column keeps its total."""
+    scale = 1.0 if objective.criterion == "logdet" else np.maximum(np.abs(h).mean(axis=0, keepdims=True), 1e-300)
+    z = weights * np.exp(-_DUAL_STEP / np.sqrt(iteration) * (h - h.min(axis=0, keepdims=True)) / scale)
+    return z * (weights.sum(axis=0, keepdims=True) / z.sum(axis=0, keepdims=True))
 
 
 def _gap(value: float, bound: float) -> float:
@@ -148,26 +150,37 @@ def round_schedule(ctx: PlanningContext, scores: np.ndarray) -> np.ndarray:
     return repair_min_looks(alloc, ctx, coefficients=scores)
 
 
+def _totals(ev: Evaluator, h_new: np.ndarray) -> np.ndarray:
+    """The aggregate of each candidate's unit values ``(C, N, T)``."""
+    if ev.objective.aggregate == "sum":
+        return h_new.sum(axis=(1, 2)) / ev.units
+    return h_new.min(axis=1).sum(axis=1) / ev.units
+
+
 def local_search(ctx: PlanningContext, objective: CovarianceObjective, alloc: np.ndarray, deadline: float) -> np.ndarray:
-    """Single-slot moves that raise the exact objective (for ``min``: the sorted target values,
-    lexicographically) and never add missing looks or slew conflicts."""
+    """Single-slot moves that raise the exact objective (for ``min`` at t_eval: the sorted target values,
+    lexicographically; over the window: the aggregate, then the sum of all unit values) and never add
+    missing looks or slew conflicts."""
     info = ctx.look_information
     assert info is not None
+    ev = objective.bind(info)
     m, n, l_steps = ctx.shape
     conf = ctx.conflicts()
     counted = np.zeros((m, l_steps), bool)
     counted[:, : ctx.counted_steps()] = True
     assign = to_assignment(alloc).reshape(m, l_steps)
-    lam = information(alloc, info)
-    h, w = objective.per_target(lam)
+    lam = ev.information(alloc)
+    h, grad = ev.values(lam)
     f = info.factors
+    lexicographic = objective.aggregate == "min" and ev.units == 1
     while time.perf_counter() < deadline:
-        value = objective.combine(h)
+        value = ev.combine(h)
         if objective.aggregate == "min":
-            weights = soft_weights(h, 1e-6 * max(float(np.abs(h).max()), 1e-300) + 1e-3 * float(np.ptp(h)))
-            g = look_gradient(weights[:, None, None] * w, info)
+            weights = np.stack([soft_weights(col, 1e-6 * max(float(np.abs(col).max()), 1e-300) + 1e-3 * float(np.ptp(col)))
+                                for col in h.T], axis=1) / ev.units
         else:
-            g = look_gradient(w, info)
+            weights = ev.uniform_weights(n)
+        g = ev.gradient(weights, grad)
         cur = assign
         loss = np.where(cur >= 0, np.take_along_axis(g, np.maximum(cur, 0)[:, None, :], axis=1)[:, 0, :], 0.0)
         score = g - loss[:, None, :]
@@ -188,36 +201,42 @@ def local_search(ctx: PlanningContext, objective: CovarianceObjective, alloc: np
         if ii.size == 0:
             break
         old = assign[ii, kk]
+        hit = ev.affected(kk)[:, :, None, None]  # (C, T, 1, 1)
         fb = f[ii, jj, kk]
-        new_b = lam[jj] + fb @ np.swapaxes(fb, -1, -2)
-        hb, _ = objective.per_target(new_b)
-        h_new = np.broadcast_to(h, (ii.size, n)).copy()
+        add = (fb @ np.swapaxes(fb, -1, -2))[:, None]
+        hb, _ = ev.values(lam[jj] + np.where(hit, add, 0.0), jj)
+        h_new = np.broadcast_to(h, (ii.size,) + h.shape).copy()
         rows = np.arange(ii.size)
         h_new[rows, jj] = hb
         busy = old >= 0
         if busy.any():
             fa = f[ii[busy], old[busy], kk[busy]]
-            ha, _ = objective.per_target(lam[old[busy]] - fa @ np.swapaxes(fa, -1, -2))
+            sub = (fa @ np.swapaxes(fa, -1, -2))[:, None]
+            ha, _ = ev.values(lam[old[busy]] - np.where(hit[busy], sub, 0.0), old[busy])
             h_new[rows[busy], old[busy]] = ha
         tol = 1e-12 * max(abs(value), 1e-300)
-        if objective.aggregate == "sum":
-            totals = h_new.sum(axis=1)
-            best = int(totals.argmax())
-            if not totals[best] > value + tol:
-                break
-        else:  # the sorted target values, lexicographically: ties at the minimum still make progress
-            ranked = np.sort(h_new, axis=1)
+        totals = _totals(ev, h_new)
+        if lexicographic:  # the sorted target values: ties at the minimum still make progress
+            ranked = np.sort(h_new[:, :, 0], axis=1)
             best = int(np.lexsort(ranked.T[::-1])[-1])
-            diff = ranked[best] - np.sort(h)
+            diff = ranked[best] - np.sort(h[:, 0])
             first = np.flatnonzero(np.abs(diff) > tol)
             if first.size == 0 or diff[first[0]] < 0:
                 break
+        else:
+            spread = h_new.sum(axis=(1, 2))
+            key = np.where(totals > value + tol, 1, np.where(totals >= value - tol, 0, -1))
+            cand = np.flatnonzero(key == key.max())
+            best = int(cand[np.argmax(totals[cand] if key.max() == 1 else spread[cand])])
+            if key[best] < 0 or (key[best] == 0 and not spread[best] > h.sum() + 1e-12 * max(abs(h.sum()), 1e-300)):
+                break
         i, j, k, a = int(ii[best]), int(jj[best]), int(kk[best]), int(old[best])
-        lam[j] = lam[j] + f[i, j, k] @ f[i, j, k].T
+        step_hit = ev.affected(np.array([k]))[0][:, None, None]
+        lam[j] = lam[j] + np.where(step_hit, f[i, j, k] @ f[i, j, k].T, 0.0)
         if a >= 0:
-            lam[a] = lam[a] - f[i, a, k] @ f[i, a, k].T
+            lam[a] = lam[a] - np.where(step_hit, f[i, a, k] @ f[i, a, k].T, 0.0)
         assign[i, k] = j
-        h, w = objective.per_target(lam)
+        h, grad = ev.values(lam)
     return to_allocation(assign.reshape(-1), ctx.shape)
 
 
@@ -251,17 +270,24 @@ def greedy_slots(
 
 
 def marginal_score(objective: CovarianceObjective, info: LookInformation) -> Callable[[np.ndarray, int, int, np.ndarray], np.ndarray]:
-    """The exact objective after adding look (i, j, k), for each candidate target j (the greedy's score)."""
+    """The exact objective after adding look (i, j, k), for each candidate target j (the greedy's score;
+    looks go in time order, so every unit from step k on sees all looks chosen so far)."""
+    ev = objective.bind(info)
 
     def score(lam: np.ndarray, i: int, k: int, js: np.ndarray) -> np.ndarray:
-        h, _ = objective.per_target(lam)
+        units = ev.units - (k if ev.window else 0)
+        maps = None if ev.maps is None else ev.maps[:, ev.units - units:]
+        lam_u = np.broadcast_to(lam[:, None], (lam.shape[0], units, 6, 6))
+        h = criterion_values(objective.criterion, lam_u, maps)[0]
         fb = info.factors[i, js, k]
-        hb, _ = objective.per_target(lam[js] + fb @ np.swapaxes(fb, -1, -2))
+        new = (lam[js] + fb @ np.swapaxes(fb, -1, -2))[:, None]
+        hb = criterion_values(objective.criterion, np.broadcast_to(new, (js.size, units, 6, 6)),
+                              None if maps is None else maps[js])[0]
         if objective.aggregate == "sum":
-            return hb - h[js]
-        others = np.broadcast_to(h, (js.size, h.size)).copy()
+            return (hb - h[js]).sum(axis=1)
+        others = np.broadcast_to(h, (js.size,) + h.shape).copy()
         others[np.arange(js.size), js] = hb
-        return others.min(axis=1) + 1e-9 * (hb - h[js])  # ties (another target is the worst): the larger gain
+        return others.min(axis=1).sum(axis=1) + 1e-9 * (hb - h[js]).sum(axis=1)  # ties: the larger gain
 
     return score
 

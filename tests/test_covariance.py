@@ -9,9 +9,7 @@ import numpy as np
 import pytest
 
 from policies.base import LookInformation, PlanningContext, counted_looks, make_policy, slew_violations
-from policies.covariance import (
-    LOGDET_MIN, LOGDET_SUM, POSITION_MAX, POSITION_SUM, criterion_values, information, look_gradient,
-)
+from policies.covariance import LOGDET_MIN, LOGDET_SUM, POSITION_MAX, POSITION_SUM, criterion_values
 from policies.frank_wolfe import linear_step
 from test_objectives import exhaustive, schedules
 
@@ -58,39 +56,48 @@ def test_criterion_gradient_matches_finite_differences(criterion: str) -> None:
 
 @pytest.mark.parametrize("objective", list(OBJECTIVES.values()), ids=list(OBJECTIVES))
 def test_look_gradient_matches_finite_differences(objective) -> None:
-    """d/dx_ijk of sum_j lam_j h_j(Lambda_j(x)) (the Frank-Wolfe weights; lam = 1 for sums)."""
+    """d/dx_ijk of sum_u w_u h_u(x) over the evaluation units (the Frank-Wolfe weights)."""
     ctx = covariance_context(3, 2, 3, 4)
-    info = ctx.look_information
+    ev = objective.bind(ctx.look_information)
     rng = np.random.default_rng(4)
     x = rng.random(ctx.shape)
-    lam = np.ones(3) if objective.aggregate == "sum" else rng.dirichlet(np.ones(3))
-    h, w = objective.per_target(information(x, info))
-    g = look_gradient(lam[:, None, None] * w, info)
+    weights = rng.random((3, ev.units))
+    h, grad = ev.values(ev.information(x))
+    g = ev.gradient(weights, grad)
     eps = 1e-6
-    for idx in [(0, 0, 0), (1, 2, 3), (0, 1, 2)]:
+    for idx in [(0, 0, 0), (1, 2, 3), (0, 1, 2), (1, 0, 1)]:
         e = np.zeros(ctx.shape)
         e[idx] = eps
-        hp, _ = objective.per_target(information(x + e, info))
-        hm, _ = objective.per_target(information(x - e, info))
-        assert float(lam @ (hp - hm)) / (2 * eps) == pytest.approx(g[idx], rel=1e-6)
+        hp, _ = ev.values(ev.information(x + e))
+        hm, _ = ev.values(ev.information(x - e))
+        assert float(np.sum(weights * (hp - hm))) / (2 * eps) == pytest.approx(g[idx], rel=1e-6)
 
 
 def test_reported_values() -> None:
-    ctx = covariance_context(5)
+    ctx = covariance_context(5, 2, 3, 4)
     info = ctx.look_information
     alloc = np.zeros(ctx.shape, bool)
-    alloc[0, 1, 0] = alloc[1, 1, 2] = True
+    alloc[0, 1, 0] = alloc[1, 1, 2] = alloc[0, 2, 3] = True
     post = info.prior.copy()
     for i, j, k in zip(*np.nonzero(alloc)):
         post[j] += info.factors[i, j, k] @ info.factors[i, j, k].T
     gains = np.linalg.slogdet(post)[1] - np.linalg.slogdet(info.prior)[1]
     assert LOGDET_SUM.value(alloc, ctx) == pytest.approx(gains.sum(), rel=1e-12)
     assert gains[0] == pytest.approx(0.0, abs=1e-12) and gains[1] > 0
-    pos = np.trace(np.linalg.inv(post)[:, :3, :3], axis1=1, axis2=2)
-    assert POSITION_SUM.value(alloc, ctx) == pytest.approx(-pos.sum(), rel=1e-12)
-    assert POSITION_MAX.value(alloc, ctx) == pytest.approx(-pos.max(), rel=1e-12)
     logdet = np.linalg.slogdet(post)[1]
     assert LOGDET_MIN.value(alloc, ctx) == pytest.approx(logdet.min() - np.linalg.slogdet(info.prior)[1].min(), rel=1e-12)
+    # over the window: each step's position covariance from the looks up to it, Phi(t_k', t_eval) P Phi^T
+    traces = np.zeros((4, 3))
+    for k in range(4):
+        lam = info.prior.copy()
+        for i, j, kk in zip(*np.nonzero(alloc)):
+            if kk <= k:
+                lam[j] += info.factors[i, j, kk] @ info.factors[i, j, kk].T
+        for j in range(3):
+            phi = info.backward_stms[j, k]
+            traces[k, j] = np.trace((phi @ np.linalg.inv(lam[j]) @ phi.T)[:3, :3])
+    assert POSITION_SUM.value(alloc, ctx) == pytest.approx(-traces.sum(axis=1).mean(), rel=1e-12)
+    assert POSITION_MAX.value(alloc, ctx) == pytest.approx(-traces.max(axis=1).mean(), rel=1e-12)
 
 
 def test_linear_step_is_the_exact_max_trace_program() -> None:
@@ -133,14 +140,16 @@ def _optima(case: str, seed: int) -> dict[str, tuple[int, float]]:
     info = ctx.look_information
     allocs = np.array(list(schedules(ctx)))
     looks = np.einsum("mjlar,mjlbr->mjlab", info.factors, info.factors)
-    lam = info.prior[None] + np.einsum("qmjl,mjlab->qjab", allocs.astype(float), looks)
+    per_step = np.einsum("qmjl,mjlab->qjlab", allocs.astype(float), looks)
     miss = np.maximum(ctx.n_min - allocs[:, :, :, : ctx.counted_steps()].sum(axis=(1, 3)), 0).sum(axis=1)
     fewest = miss == miss.min()
     out = {}
     for pid, objective in OBJECTIVES.items():
-        h, _ = objective.per_target(lam[fewest])
-        values = h.sum(axis=1) if objective.aggregate == "sum" else h.min(axis=1)
-        out[pid] = (int(miss.min()), float(values.max()) + objective.offset(info))
+        ev = objective.bind(info)
+        steps = np.cumsum(per_step, axis=2) if ev.window else per_step.sum(axis=2, keepdims=True)
+        h, _ = ev.values(info.prior[None, :, None] + steps[fewest])
+        values = h.sum(axis=(1, 2)) if objective.aggregate == "sum" else h.min(axis=1).sum(axis=1)
+        out[pid] = (int(miss.min()), float(values.max()) / ev.units + ev.offset)
     return out
 
 
