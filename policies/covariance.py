@@ -1,8 +1,13 @@
-"""Covariance-aware objectives on each target's posterior information at the evaluation time.
+"""Covariance-aware objectives on each target's posterior information.
 
 Each target's information at t_eval after the looks ``x`` (``(M, N, L)``, 0/1 or relaxed in [0, 1]):
 
     Lambda_j(x) = Lambda0_j + sum_{i,k} x_ijk F_ijk F_ijk^T
+
+and, for the window objectives, at each step tau of the window from the looks up to it,
+``Lambda_j^tau(x) = Lambda0_j + sum_{i, k <= tau} x_ijk F F^T``, whose position covariance at t_tau' is
+``A P A^T`` with ``P = (Lambda_j^tau)^-1`` and ``A = Phi_j(t_tau', t_eval)[:3]`` (Q = 0 inside the window).
+The evaluated *units* are (target, step) pairs, ``(N, T)`` with T = L (window) or 1 (t_eval).
 
 with ``Lambda0_j`` the filter's current information there and ``F F^T = I_ij(t_eval, t_k')`` the looks'
 projected information (:class:`~policies.base.LookInformation`). Process noise Q enters the prior
@@ -15,14 +20,16 @@ Per-target criteria ``h_j`` (concave in ``Lambda_j``, hence in ``x``) and their 
 
 - ``logdet``: log det Lambda_j (D-optimal; the Gaussian entropy reduction up to constants),
   gradient Lambda_j^-1;
-- ``position_trace``: -tr(P_j[:3, :3]) with P_j = Lambda_j^-1 (A-optimal on position, LU^2),
-  gradient P_j S^T S P_j (S selects position).
+- ``position_trace``: -tr(A P A^T) (A-optimal on position, LU^2), gradient P A^T A P.
 
-Aggregates: ``sum`` over targets or ``min`` (the worst target). Reported values: D-sum is the
-mutual information sum_j log det(Lambda0_j^-1 Lambda_j) (nats); D-min is the worst target's
-log det minus the worst prior log det (nats); A-sum is minus the total position-covariance trace and
-A-min minus the largest one (LU^2). The constants do not change the maximiser; they make the relative
-gaps mean something.
+Aggregates over targets: ``sum`` or ``min`` (the worst target), then the mean over the units' steps.
+Registered: D-sum and D-min at t_eval; A-sum and A-min over the window (the time-averaged worst
+target position covariance is what operators read; at t_eval alone a target whose covariance is
+small there but large inside the window is neglected). Reported values: D-sum is the mutual
+information sum_j log det(Lambda0_j^-1 Lambda_j) (nats); D-min is the worst target's log det minus
+the worst prior log det (nats); A-sum is minus the step-averaged total position-covariance trace and
+A-min minus the step-averaged largest one (LU^2). The constants do not change the maximiser; they make
+the relative gaps mean something.
 
 The gradient of a look is ``tr(W_j F F^T) = ||U^T F||^2``, a contraction over ``(M, N, L, 6, r)``:
 never an ``(M, N, L, 6, 6)`` array.

@@ -157,7 +157,8 @@ def _totals(ev: Evaluator, h_new: np.ndarray) -> np.ndarray:
     return h_new.min(axis=1).sum(axis=1) / ev.units
 
 
-def local_search(ctx: PlanningContext, objective: CovarianceObjective, alloc: np.ndarray, deadline: float) -> np.ndarray:
+def local_search(ctx: PlanningContext, objective: CovarianceObjective, alloc: np.ndarray, deadline: float,
+                 max_moves: int = 1_000_000) -> np.ndarray:
     """Single-slot moves that raise the exact objective (for ``min`` at t_eval: the sorted target values,
     lexicographically; over the window: the aggregate, then the sum of all unit values) and never add
     missing looks or slew conflicts."""
@@ -173,7 +174,9 @@ def local_search(ctx: PlanningContext, objective: CovarianceObjective, alloc: np
     h, grad = ev.values(lam)
     f = info.factors
     lexicographic = objective.aggregate == "min" and ev.units == 1
-    while time.perf_counter() < deadline:
+    for _ in range(max_moves):
+        if time.perf_counter() >= deadline:
+            break
         value = ev.combine(h)
         if objective.aggregate == "min":
             weights = np.stack([soft_weights(col, 1e-6 * max(float(np.abs(col).max()), 1e-300) + 1e-3 * float(np.ptp(col)))

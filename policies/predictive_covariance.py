@@ -1,9 +1,10 @@
 """Predictive covariance-aware tasking (:mod:`policies.covariance` objectives, :mod:`policies.frank_wolfe`
 solves) and the Stone Soup-style ``greedy-covariance`` baseline.
 
-Registered ids: ``predictive-logdet`` (sum of log det), ``predictive-maxmin-logdet`` (worst target's
-log det), ``predictive-position`` (sum of position-covariance traces), ``predictive-minmax-position``
-(largest position-covariance trace), ``greedy-covariance``.
+Registered ids: ``predictive-logdet`` (sum of log det at t_eval), ``predictive-maxmin-logdet`` (worst
+target's log det at t_eval), ``predictive-position`` (sum of position-covariance traces, averaged over
+the window's steps), ``predictive-minmax-position`` (largest position-covariance trace, averaged over
+the window's steps), ``greedy-covariance``.
 """
 
 from __future__ import annotations
@@ -30,18 +31,18 @@ class PredictiveCovariancePolicy:
     Options:
         solver: "frank-wolfe" (certified: bound and gap reported) or "greedy" (slots in time order on
             the exact marginal objective, no bound).
-        time_limit_s: wall-clock limit of the plan, s (Frank-Wolfe takes at most 70% of it; the
-            local searches from the rounded relaxation, the best vertices and the greedy share the rest).
+        time_limit_s: wall-clock limit of the plan, s (Frank-Wolfe takes at most 70% of it).
         rel_gap: relative Frank-Wolfe gap at which the relaxation stops.
         max_iterations: Frank-Wolfe iterations at most.
-        local_search: improve the rounded schedule by single-slot moves.
+        max_moves: single-slot moves of the local search from the best of the rounded relaxation,
+            the best linear-step vertex and the greedy (0: no local search).
     """
 
     solver: str = "frank-wolfe"
     time_limit_s: float = 30.0
     rel_gap: float = 1e-3
     max_iterations: int = 50
-    local_search: bool = True
+    max_moves: int = 40
     objective: ClassVar[CovarianceObjective] = LOGDET_SUM
     needs_look_information: ClassVar[bool] = True
 
@@ -54,6 +55,8 @@ class PredictiveCovariancePolicy:
             raise ValueError(f"rel_gap: must be in [0, 1), got {self.rel_gap!r}")
         if isinstance(self.max_iterations, bool) or int(self.max_iterations) < 1:
             raise ValueError(f"max_iterations: must be >= 1, got {self.max_iterations!r}")
+        if isinstance(self.max_moves, bool) or int(self.max_moves) < 0:
+            raise ValueError(f"max_moves: must be >= 0, got {self.max_moves!r}")
 
     def plan(self, ctx: PlanningContext) -> Schedule:
         """Frank-Wolfe bound, rounding, repair and local search (or the greedy)."""
@@ -74,12 +77,11 @@ class PredictiveCovariancePolicy:
         starts = [round_schedule(ctx, fw.x + 1e-12)] + [round_schedule(ctx, v + 1e-12 * fw.x) for v in fw.vertices]
         starts.append(repair_min_looks(greedy_slots(ctx, marginal_score(obj, info)), ctx))
         best = None
-        for n_left, start in zip(range(len(starts), 0, -1), starts):
-            if self.local_search:
-                until = time.perf_counter() + (deadline - time.perf_counter()) / n_left
-                start = local_search(ctx, obj, start, until)
+        for start in starts:
             if better(ctx, obj, start, best):
                 best = start
+        if self.max_moves:
+            best = local_search(ctx, obj, best, deadline, int(self.max_moves))
         t2 = time.perf_counter()
         timings = {"frank_wolfe_s": t1 - t0, "rounding_s": t2 - t1, "iterations": float(fw.iterations), "relaxed": fw.relaxed}
         return finish(
@@ -104,14 +106,14 @@ class PredictiveMaxMinLogdetPolicy(PredictiveCovariancePolicy):
 
 @dataclass(frozen=True)
 class PredictivePositionPolicy(PredictiveCovariancePolicy):
-    """A-optimal on position: minimise sum_j tr P_j[:3, :3](t_eval)."""
+    """A-optimal on position: minimise the window's step average of sum_j tr P_j[:3, :3](t_k')."""
 
     objective: ClassVar[CovarianceObjective] = POSITION_SUM
 
 
 @dataclass(frozen=True)
 class PredictiveMinMaxPositionPolicy(PredictiveCovariancePolicy):
-    """Min-max A-optimal on position: minimise max_j tr P_j[:3, :3](t_eval)."""
+    """Min-max A-optimal on position: minimise the window's step average of max_j tr P_j[:3, :3](t_k')."""
 
     objective: ClassVar[CovarianceObjective] = POSITION_MAX
 
