@@ -47,6 +47,9 @@ class Metric:
     domain: Domain = Domain.POSITIVE
     log_scale: bool = False
     """Draw on a log axis (information metrics span orders of magnitude across policies)."""
+    absent: str | None = None
+    """What a run whose summary holds null means (e.g. "never"): such runs are counted per group, not
+    named as problems, and left out of the statistics and the pairs."""
 
 
 def _overall(name: str) -> Callable[[dict, dict], object]:
@@ -83,6 +86,14 @@ METRICS: tuple[Metric, ...] = (
     Metric("worst_pos_err_km", "worst target position error [km]", False, _overall("worst_pos_err_km")),
     Metric("mean_pos_err_km", "mean target position error [km]", False, _mean_target("pos_err_km")),
     Metric("min_custody_fraction", "smallest custody fraction of any target", True, _overall("min_custody_fraction"), Domain.FRACTION),
+    Metric("worst_pos_sigma_km_mean", "time-averaged worst target position 1-sigma [km]", False,
+           _overall("worst_pos_sigma_km_mean")),
+    Metric("worst_pos_sigma_km_p95", "95th percentile over time of the worst target position 1-sigma [km]", False,
+           _overall("worst_pos_sigma_km_p95")),
+    Metric("custody_all_days", "time until every target is in custody [days]", False, _overall("custody_all_days"),
+           absent="never"),
+    Metric("custody_all_fraction", "share of time with every target in custody", True,
+           _overall("custody_all_fraction"), Domain.FRACTION),
     Metric("nees_mean", "mean NEES (6 when consistent)", False, _overall("nees_mean")),
     Metric("nees_median", "median NEES (robust to transient spikes; 6 when consistent)", False, _overall("nees_median")),
     Metric("sum_trace", "sum over targets of tr(Fisher information) [nondimensional]", True, _overall("sum_trace"),
@@ -140,6 +151,8 @@ class Row:
     stats: Interval
     diff: Interval | None
     ratio: Interval | None
+    absent: int = 0
+    """Runs whose value is null with the metric's ``absent`` meaning (e.g. never in custody)."""
 
 
 def load_runs(root: Path, excluded: list[tuple[str, str]] | None = None) -> tuple[list[RunRecord], list[str]]:
@@ -181,7 +194,7 @@ def load_runs(root: Path, excluded: list[tuple[str, str]] | None = None) -> tupl
         for m in METRICS:
             raw = m.extract(summary, timings)
             values[m.key] = _number(raw)
-            if values[m.key] is None:
+            if values[m.key] is None and not (m.absent and raw is None):
                 problems[m.key] = _why_not_a_value(raw)
         records.append(RunRecord(run["run_id"], run["policy"], str(run.get("grid_label", "")),
                                  int(run["seed_index"]), folder, values, problems))
@@ -204,11 +217,16 @@ def interval(values: Sequence[float], domain: Domain = Domain.REAL) -> Interval:
 def compare_metric(records: Iterable[RunRecord], metric: str, baseline: str) -> list[Row]:
     """One row per (policy, grid point) for ``metric``; paired against ``baseline`` per grid point."""
     domain = next((m.domain for m in METRICS if m.key == metric), Domain.REAL)
+    counts_absent = any(m.absent for m in METRICS if m.key == metric)
     groups: dict[tuple[str, str], dict[int, float]] = {}
+    absent: dict[tuple[str, str], int] = {}
     for r in records:
         value = r.values[metric]
         if value is not None:
             groups.setdefault((r.grid, r.policy), {})[r.seed_index] = value
+        elif counts_absent and metric not in r.problems:
+            groups.setdefault((r.grid, r.policy), {})
+            absent[(r.grid, r.policy)] = absent.get((r.grid, r.policy), 0) + 1
     rows = []
     for (grid, policy), by_seed in sorted(groups.items(), key=lambda kv: (kv[0][0], kv[0][1] != baseline)):
         base = groups.get((grid, baseline))
@@ -219,12 +237,13 @@ def compare_metric(records: Iterable[RunRecord], metric: str, baseline: str) -> 
             b = np.array([base[i] for i in common])
             diff = paired_difference(a, b)
             ratio = paired_ratio(a, b)
-        rows.append(Row(policy, grid, interval(list(by_seed.values()), domain), diff, ratio))
+        rows.append(Row(policy, grid, interval(list(by_seed.values()), domain), diff, ratio,
+                        absent.get((grid, policy), 0)))
     return rows
 
 
 CSV_COLUMNS = ("policy", "grid", "n", "mean", "std", "ci_low", "ci_high", "n_pairs", "diff_mean",
-               "diff_std", "diff_ci_low", "diff_ci_high", "ratio", "ratio_ci_low", "ratio_ci_high", "ci_method")
+               "diff_std", "diff_ci_low", "diff_ci_high", "ratio", "ratio_ci_low", "ratio_ci_high", "ci_method", "n_absent")
 
 
 def rows_to_csv(rows: Sequence[Row]) -> str:
@@ -237,7 +256,7 @@ def rows_to_csv(rows: Sequence[Row]) -> str:
         cells = [row.policy, row.grid, s.n, s.mean, s.std, s.low, s.high]
         cells += [d.n, d.mean, d.std, d.low, d.high] if d else [""] * 5
         cells += [q.mean, q.low, q.high] if q else [""] * 3
-        cells.append(s.method)
+        cells += [s.method, row.absent]
         writer.writerow(["" if isinstance(c, float) and math.isnan(c) else c for c in cells])
     return buf.getvalue()
 
@@ -249,6 +268,8 @@ def rows_to_markdown(metric: Metric, rows: Sequence[Row], baseline: str, dropped
     better = "higher" if metric.higher_is_better else "lower"
     head = ["policy"] + (["grid"] if with_grid else []) + [
         "n", "mean", "std", "95% CI", f"diff vs {baseline} (paired)", "95% CI", "ratio", "95% CI"]
+    if metric.absent:
+        head.append(f"runs: {metric.absent}")
     lines = [f"### {metric.label} (`{metric.key}`, {better} is better)", "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for row in rows:
@@ -257,6 +278,8 @@ def rows_to_markdown(metric: Metric, rows: Sequence[Row], baseline: str, dropped
                                                                   _ci(s)]
         cells += [_g(d.mean), _ci(d)] if d else ["-", "-"]
         cells += [_g(q.mean), _ci(q)] if q else ["-", "-"]
+        if metric.absent:
+            cells.append(str(row.absent))
         lines.append("| " + " | ".join(cells) + " |")
     methods = sorted({row.stats.method for row in rows} - {"none", "constant"})
     if methods:
@@ -431,9 +454,9 @@ def compare(root: Path, baseline: str = "myopic", out: Path | None = None,
         parts.append("Excluded run folders:\n" + "".join(f"- {name}: {why}\n" for name, why in excluded))
     for metric in METRICS:
         rows = compare_metric(records, metric.key, baseline)
-        if not rows:
+        if not any(row.stats.n or row.absent for row in rows):
             continue
-        dropped = [f"{r.run_id} ({r.problems[metric.key]})" for r in records if r.values[metric.key] is None]
+        dropped = [f"{r.run_id} ({r.problems[metric.key]})" for r in records if metric.key in r.problems]
         parts.append(rows_to_markdown(metric, rows, baseline, dropped))
         path = out / f"{metric.key}.csv"
         path.write_text(rows_to_csv(rows))
