@@ -5,10 +5,10 @@ is then an assignment ``a (S,)`` of each slot to a target, or -1 (idle).
 
 :func:`assign_with_minimum_looks` solves, exactly, "maximise the total weight of the looks subject to
 at most one look per slot and at least ``n_min`` counted looks per target (penalised slack when that
-cannot hold)". It starts from each slot's best target (optimal without the minimum looks) and adds
-the missing looks one by one along shortest paths of a min-cost flow whose nodes are the targets
-(moving a slot from target a to target b costs the weight it loses), so each step is a Dijkstra on
-N + 3 nodes whatever the number of slots: milliseconds to a fraction of a second at 20 x 200 x 1000.
+cannot hold)". Starting from each slot's best target (optimal without the minimum looks), it fills
+``n_min`` required looks per target with distinct slots at the least total loss: one sparse
+rectangular assignment (Jonker-Volgenant), exact, on at most ``N * n_min`` x ``N * n_min``
+candidate edges per target whatever the number of slots.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import dijkstra
+from scipy.sparse.csgraph import min_weight_full_bipartite_matching
 
 from policies.base import PlanningContext
 
@@ -113,7 +113,7 @@ def assign_with_minimum_looks(
     Returns:
         The assignment ``(S,)`` int: lexicographically fewest missing looks, then least loss.
 
-    Method: a min-cost flow solved by successive shortest paths (see :func:`_min_looks_flow`).
+    Method: one sparse assignment of required looks to slots (see :func:`_min_looks_matching`).
     """
     s_count, n = weights.shape
     repair = base is not None
@@ -134,81 +134,52 @@ def assign_with_minimum_looks(
     else:
         value = weights[idx].astype(np.float64, copy=True)
     value = np.where(allowed[idx], value, -np.inf)
-    assign[idx] = _min_looks_flow(value, base[idx], have, n_min)
+    assign[idx] = _min_looks_matching(value, base[idx], n_min)
     return assign
 
 
-def _min_looks_flow(value: np.ndarray, start: np.ndarray, have: np.ndarray, n_min: int) -> np.ndarray:
-    """Successive shortest paths for "at least ``n_min`` slots per target, maximum total value".
+def _min_looks_matching(value: np.ndarray, start: np.ndarray, n_min: int) -> np.ndarray:
+    """Exact "at least ``n_min`` slots per target, maximum total value" as one sparse assignment.
 
-    The counted slots ``(S_c,)`` start at ``start`` (a target, or -1 = idle), where each slot has its
-    largest ``value`` ``(S_c, N)`` (-inf = not allowed; idle slots count as value 0 where they are):
-    the min-cost flow of zero demand. Nodes: the N targets, an ``idle`` node, a source joined to
-    every target with more than ``n_min`` slots (and to ``idle``), a sink joined from every target
-    with fewer. Moving slot s from target a to target b is an edge a -> b of cost
-    ``value[s, a] - value[s, b]``; only the cheapest slot of each (a, b) pair matters, so the graph
-    has N + 3 nodes whatever S is. Each augmentation (Dijkstra on reduced costs, Johnson potentials)
-    gives one missing look at the least loss; the loop stops when every target has ``n_min`` or no
-    path is left (the remaining looks are missing). Returns the new slot -> target ``(S_c,)``.
+    The counted slots ``(S_c,)`` start at ``start`` (a target, or -1 = idle), where each slot is worth
+    ``home`` (its value there, 0 when idle); ``value`` ``(S_c, N)`` is -inf where not allowed. Moving
+    slot s to target j loses ``home_s - value_sj >= 0``. Every target gets ``n_min`` *required copies*;
+    a slot filling a copy of j moves to j (or stays, when j is its start) and every other slot keeps
+    its start, so the problem is: fill the ``N * n_min`` copies with distinct slots at the least total
+    loss. Slots beyond the copies never need to move (a required look elsewhere is all a move buys),
+    so this is the original problem. One dummy column per copy (cost above every real matching)
+    makes the fewest missing looks come first. Only each target's ``N * n_min - n_min + 1`` cheapest
+    slots can be needed (the other copies use at most ``N * n_min - 1`` slots, so one of them is
+    free), which bounds the graph by ``N * n_min * min(S_c, N * n_min)`` edges; the sparse
+    Jonker-Volgenant solver (:func:`scipy.sparse.csgraph.min_weight_full_bipartite_matching`) solves
+    it exactly. Returns the new slot -> target ``(S_c,)`` (-1 idle).
     """
     s_c, n = value.shape
-    idle, src, sink = n, n + 1, n + 2
-    cur = np.where(start >= 0, start, idle)
-    home = np.where(start >= 0, value[np.arange(s_c), np.maximum(start, 0)], 0.0)
-    count = np.append(have.astype(np.int64), s_c)  # idle: unlimited supply (its own slots only)
-    cheap = np.full((n + 1, n), np.inf)
-    arg = np.zeros((n + 1, n), np.int64)
-
-    def refresh(a: int, cols: np.ndarray | slice) -> None:
-        mine = np.nonzero(cur == a)[0]
-        if mine.size == 0:
-            cheap[a, cols] = np.inf
-            return
-        cost = home[mine, None] - value[mine][:, cols]
-        best = cost.argmin(axis=0)
-        cheap[a, cols] = cost[best, np.arange(cost.shape[1])]
-        arg[a, cols] = mine[best]
-        if a < n:
-            cheap[a, a] = np.inf
-
-    for a in range(n + 1):
-        refresh(a, slice(None))
-    pi = np.zeros(n + 3)
-    graph = np.full((n + 3, n + 3), np.inf)
-    while True:
-        deficit = count[:n] < n_min
-        if not deficit.any():
-            break
-        surplus = np.append(count[:n] > n_min, bool((cur == idle).any()))
-        graph[:] = np.inf
-        graph[: n + 1, :n] = np.maximum(cheap + pi[: n + 1, None] - pi[None, :n], 0.0)
-        lab = -pi[: n + 1]
-        lab = np.where(surplus, lab - lab[surplus].min(initial=0.0), np.inf)
-        graph[src, : n + 1] = lab
-        graph[np.nonzero(deficit)[0], sink] = np.maximum(pi[:n][deficit] - pi[sink], 0.0)
-        rows, cols = np.nonzero(np.isfinite(graph))
-        edges = sp.csr_matrix((graph[rows, cols] + 1e-300, (rows, cols)), shape=graph.shape)  # keep 0-cost edges
-        dist, pred = dijkstra(edges, indices=src, return_predecessors=True)
-        if not np.isfinite(dist[sink]):
-            break
-        pi += np.minimum(dist, dist[sink])
-        path = [int(pred[sink])]
-        while pred[path[-1]] != src:
-            path.append(int(pred[path[-1]]))
-        path.reverse()  # surplus node ... deficit target
-        moves = [(a, b, int(arg[a, b])) for a, b in zip(path[:-1], path[1:])]
-        for a, b, s in moves:
-            cur[s] = b
-            home[s] = value[s, b]
-        count[path[0]] -= 1
-        count[path[-1]] += 1
-        for a, b, s in moves:
-            lost = np.nonzero(arg[a] == s)[0]
-            if lost.size:
-                refresh(a, lost)
-            cost = home[s] - value[s]
-            better = cost < cheap[b]
-            better[b] = False
-            cheap[b, better] = cost[better]
-            arg[b, better] = s
-    return np.where(cur == idle, -1, cur)
+    rows = np.arange(s_c)
+    held = start >= 0
+    home = np.where(held, value[rows, np.maximum(start, 0)], 0.0)
+    loss = np.maximum(home[:, None] - value, 0.0)  # inf where not allowed
+    loss[rows[held], start[held]] = 0.0
+    keep = min(s_c, n * n_min - n_min + 1)
+    if keep < s_c:
+        cand = np.argpartition(loss, keep - 1, axis=0)[:keep]  # (keep, N) slot ids per target
+    else:
+        cand = np.broadcast_to(rows[:, None], (s_c, n))
+    cand_loss = loss[cand, np.arange(n)[None, :]]
+    finite = np.isfinite(cand_loss)
+    top = float(cand_loss[finite].max(initial=0.0))
+    copies = n * n_min
+    dummy = 2.0 + copies * (1.0 + top)  # one missing look costs more than any real matching
+    kk, jj = np.nonzero(finite)
+    slot = cand[kk, jj]
+    weight = 1.0 + cand_loss[kk, jj]  # > 0: the sparse solver needs nonzero weights
+    copy_rows = (jj[:, None] * n_min + np.arange(n_min)[None, :]).reshape(-1)
+    r = np.concatenate([copy_rows, np.arange(copies)])
+    c = np.concatenate([np.repeat(slot, n_min), s_c + np.arange(copies)])
+    w = np.concatenate([np.repeat(weight, n_min), np.full(copies, dummy)])
+    graph = sp.csr_matrix((w, (r, c)), shape=(copies, s_c + copies))
+    row_ind, col_ind = min_weight_full_bipartite_matching(graph)
+    real = col_ind < s_c
+    out = start.copy()
+    out[col_ind[real]] = row_ind[real] // n_min
+    return out

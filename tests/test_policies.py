@@ -298,6 +298,43 @@ def test_min_looks_flow_equals_exhaustive(repair: bool) -> None:
         assert got[0] == miss and got[1] == pytest.approx(cost, abs=1e-12)
 
 
+def _min_looks_milp(w, allowed, counted, n_min):
+    """(missing looks, cost) of the same problem by scipy's MILP (HiGHS), lexicographic by a penalty."""
+    from scipy.optimize import Bounds, LinearConstraint, milp
+
+    s_count, n = w.shape
+    ss, jj = np.nonzero(allowed)
+    penalty = float(s_count) + 1.0
+    cost = np.concatenate([-w[ss, jj], np.full(n, penalty)])
+    one = np.zeros((s_count, ss.size + n))
+    one[ss, np.arange(ss.size)] = 1.0
+    need = np.zeros((n, ss.size + n))
+    need[jj[counted[ss]], np.nonzero(counted[ss])[0]] = 1.0
+    need[np.arange(n), ss.size + np.arange(n)] = 1.0
+    res = milp(cost, constraints=[LinearConstraint(one, -np.inf, 1.0), LinearConstraint(need, n_min, np.inf)],
+               integrality=np.ones(cost.size), bounds=Bounds(0.0, np.append(np.ones(ss.size), np.full(n, n_min))))
+    miss = int(round(res.x[ss.size:].sum()))
+    return miss, float(res.fun - penalty * miss)
+
+
+def test_min_looks_assignment_equals_milp_where_candidates_are_pruned() -> None:
+    """Instances with many more counted slots than required looks, so only each target's cheapest
+    slots enter the assignment graph; the result must still be the optimum."""
+    from policies.slots import assign_with_minimum_looks
+
+    rng = np.random.default_rng(23)
+    for _ in range(12):
+        s_count, n, n_min = int(rng.integers(20, 80)), int(rng.integers(2, 9)), int(rng.integers(1, 4))
+        w = rng.random((s_count, n)) ** 4
+        w[:, 0] += 1.0  # one popular target, so the others must take slots from it
+        allowed = rng.random((s_count, n)) < 0.7
+        counted = rng.random(s_count) < 0.5
+        a = assign_with_minimum_looks(w, allowed, counted, n_min)
+        got = _min_looks_score(a, w, counted, n_min, None, 0.0)
+        miss, cost = _min_looks_milp(w, allowed, counted, n_min)
+        assert got[0] == miss and got[1] == pytest.approx(cost, rel=1e-9, abs=1e-9)
+
+
 def test_large_window_maxmin_bounds_are_certified(monkeypatch: pytest.MonkeyPatch) -> None:
     """The price/LP path (used above ~1e5 looks) on tiny instances: objective <= optimum <= bound."""
     import policies.maxmin as maxmin
