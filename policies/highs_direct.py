@@ -191,10 +191,12 @@ def solve_program(
     threads: int,
     relax: bool = False,
     start: np.ndarray | None = None,
+    node_limit: int | None = None,
 ) -> HighsResult:
     """Run HiGHS on ``program`` (as an LP with simplex when ``relax``), quietly.
 
-    ``start`` is handed over with ``setSolution`` as the MIP's first incumbent.
+    ``start`` is handed over with ``setSolution`` as the MIP's first incumbent; ``node_limit`` caps
+    the branch-and-bound nodes (the deterministic budget; ``time_limit_s`` is the safety net).
     """
     t0 = time.perf_counter()
     with quiet_stdout():
@@ -205,6 +207,8 @@ def solve_program(
     h.setOptionValue("mip_rel_gap", float(mip_rel_gap))
     h.setOptionValue("mip_abs_gap", 0.0)  # the default 1e-6 is loose next to the scaled objective
     h.setOptionValue("threads", int(threads))
+    if node_limit is not None:
+        h.setOptionValue("mip_max_nodes", int(node_limit))
     if relax:
         h.setOptionValue("solver", "simplex")
     lp = highspy.HighsLp()
@@ -236,7 +240,7 @@ def solve_program(
         ran = h.run() != highspy.HighsStatus.kError
     status = h.modelStatusToString(h.getModelStatus())
     info = h.getInfo()
-    settled = ran and status in ("Optimal", "Time limit reached", "Interrupted by user")
+    settled = ran and status in ("Optimal", "Time limit reached", "Interrupted by user", "Iteration limit reached", "Solution limit reached")
     has_x = settled and info.primal_solution_status == 2
     x = np.array(h.getSolution().col_value) if has_x else None
     objective = float(info.objective_function_value) if has_x else None

@@ -13,10 +13,13 @@ Same constraints as max-trace. HiGHS alone is slow on this MILP beyond small siz
    the poorest target for a slot of another target) until no move raises the poorest target. The
    previous window's schedule (``ctx.warm_start``) is a starting column and incumbent.
 3. When the certified gap is still above ``mip_rel_gap``: the MILP by HiGHS (direct sparse path, or
-   the Pyomo model) with the incumbent handed over by ``setSolution`` and the remaining time; the
+   the Pyomo model) with the incumbent handed over by ``setSolution``, within ``node_limit`` nodes; the
    final bound is the smaller of the column-generation and MIP bounds. The Pyomo path builds and
-   solves the Pyomo model only then (backend "pyomo-skipped" when the heuristics certified the gap),
-   within what is left of ``time_limit_s`` (build and hand-over to HiGHS included).
+   solves the Pyomo model only then (backend "pyomo-skipped" when the heuristics certified the gap).
+
+Budgets are work (:mod:`policies.budget`): ``rounds`` column-generation / price / LP rounds, local
+searches until no move improves (intermediate ones at most ``_POLISH_MOVES_PER_SLOT`` moves per
+slot), ``node_limit`` nodes per MIP; ``time_limit_s`` is only a safety net.
 
 Small windows without slew conflicts (S * N < ``_LP_MIN_SIZE``) replace steps 1-2 by one solve of
 the compact LP over every look (dual simplex, ~5 ms at 3 x 7 x 60): its duals give a certified bound
@@ -29,8 +32,9 @@ Large windows without slew conflicts (S * N >= ``_LP_MIN_SIZE``) replace steps 1
 search, the restricted compact LP and its rounding of :mod:`policies.maxmin_lp` (column generation
 converges too slowly there: 23% certified after 60 s at 20 x 200 x 1000, vs 0.5% in ~26 s).
 
-Without slew conflicts the inner problem is exact; with them it ignores them (a valid, looser bound)
-and the local search keeps every move slew-feasible (swaps are then skipped).
+Without slew conflicts the inner problem is exact; with them it is one longest path per observer
+(:func:`policies.slew_dp.best_paths`, the minimum looks dropped: a valid bound, and slew-feasible
+columns), and the local search keeps every move slew-feasible (swaps are then skipped).
 """
 
 from __future__ import annotations
@@ -43,11 +47,13 @@ import highspy
 import numpy as np
 
 from policies.base import PlanningContext, Schedule
+from policies.budget import DEFAULT_NODE_LIMIT, DEFAULT_ROUNDS, Clock
 from policies.highs_direct import allocation_from, build_program, quiet_stdout, solve_program, start_vector
 from policies.maxmin_lp import RestrictedLP, lagrangian_bound, lp_duals_bound, lp_solve, round_fractions
 from policies.maxtrace import check_options, missing_looks, use_pyomo
 from policies.myopic import greedy_allocation, repair_min_looks
 from policies.result import finish, objective_value
+from policies.slew_dp import best_paths
 from policies.slots import SlotData, assign_with_minimum_looks, assignment_value, slot_data, to_allocation, to_assignment
 
 
@@ -101,7 +107,7 @@ class _Search:
 
     data: SlotData
     conf: np.ndarray | None
-    deadline: float
+    clock: Clock
     bound: float = np.inf
     best_lam: np.ndarray | None = None
     incumbent: np.ndarray | None = None
@@ -113,11 +119,19 @@ class _Search:
         """Best schedule for weights ``lam`` and the Lagrangian bound it certifies."""
         d = self.data
         weights = d.c * lam[None, :]
-        # with slew conflicts, or on large windows (where the exact inner assignment costs seconds),
-        # the inner problem drops the minimum looks: still a relaxation, so the bound stays valid
-        exact = self.conf is None and d.c.size <= _EXACT_PRICING_MAX
-        n_min = d.n_min if exact else 0
-        assign = assign_with_minimum_looks(weights, d.allowed, d.counted, n_min)
+        if self.conf is not None:
+            # slew conflicts: one longest path per observer, the minimum looks dropped (a relaxation,
+            # so the bound stays valid) and every column slew-feasible
+            m, n, l_steps = d.shape
+            paths, _ = best_paths(
+                weights.reshape(m, l_steps, n).transpose(0, 2, 1), d.allowed.reshape(m, l_steps, n).transpose(0, 2, 1), self.conf
+            )
+            assign = paths.reshape(-1)
+        else:
+            # on large windows (where the exact inner assignment costs seconds) the inner problem
+            # drops the minimum looks: still a relaxation, so the bound stays valid
+            n_min = d.n_min if d.c.size <= _EXACT_PRICING_MAX else 0
+            assign = assign_with_minimum_looks(weights, d.allowed, d.counted, n_min)
         value = float(lam @ d.prior + assignment_value(weights, assign).sum())
         if value < self.bound:
             self.bound, self.best_lam = value, lam
@@ -151,17 +165,12 @@ def _slew_ok(assign2d: np.ndarray, obs: np.ndarray, step: np.ndarray, target: np
     return ok
 
 
-_RINS_SHARE = 0.5
-"""Share of the remaining heuristic time given to the neighbourhood MILP."""
 
 _EXACT_PRICING_MAX = 1_000_000
 """Largest S * N for which the column-generation pricing keeps the minimum looks."""
 
-_CG_SHARE = 0.75
-"""Share of the heuristic time for column generation; the rest is kept for the last local search."""
-
-_POLISH_SHARE = 0.1
-"""Share of the remaining time an intermediate local search may take (the final one takes the rest)."""
+_POLISH_MOVES_PER_SLOT = 4
+"""Most moves of an intermediate local search, per slot (the final one runs until no move improves)."""
 
 _LP_MIN_SIZE = 100_000
 """Smallest S * N solved by prices and the restricted LP instead of column generation (no slew)."""
@@ -170,12 +179,14 @@ _SWAP_POOL = 64
 """Swaps considered per step: the poorest target's weakest slots x the slots where it is strongest."""
 
 
-def local_search(data: SlotData, assign: np.ndarray, conf: np.ndarray | None, deadline: float, stop_value: float = np.inf) -> np.ndarray:
+def local_search(
+    data: SlotData, assign: np.ndarray, conf: np.ndarray | None, clock: Clock, moves: int | None = None, stop_value: float = np.inf
+) -> np.ndarray:
     """Raise the poorest target by moves and swaps that keep the counted looks >= n_min where they are.
 
     Every accepted move or swap strictly improves the sorted vector of target values
-    lexicographically, so the search terminates. Stops early at ``deadline`` or once the poorest
-    target reaches ``stop_value`` (scaled).
+    lexicographically, so the search terminates. Stops early after ``moves`` moves (None: no limit),
+    once the poorest target reaches ``stop_value`` (scaled), or when the clock's safety net fires.
     """
     c, allowed, counted, n_min = data.c, data.allowed, data.counted, data.n_min
     m, n, l_steps = data.shape
@@ -183,7 +194,9 @@ def local_search(data: SlotData, assign: np.ndarray, conf: np.ndarray | None, de
     v = _info(data, assign)
     looks = _counted_looks(data, assign)
     slots = np.arange(assign.size)
-    while time.perf_counter() < deadline:
+    done = 0
+    while (moves is None or done < moves) and not clock.expired():
+        done += 1
         j = int(v.argmin())
         if v[j] >= stop_value:
             break
@@ -252,7 +265,9 @@ def _mixture(columns: list[np.ndarray], weights: np.ndarray, data: SlotData) -> 
     return frac
 
 
-def _neighbourhood_mip(ctx: PlanningContext, frac: np.ndarray, incumbent: np.ndarray, deadline: float, gap: float) -> np.ndarray | None:
+def _neighbourhood_mip(
+    ctx: PlanningContext, frac: np.ndarray, incumbent: np.ndarray, node_limit: int, clock: Clock, gap: float
+) -> np.ndarray | None:
     """Relaxation-induced neighbourhood: the MILP restricted to the looks used by the master's mixture
     or by the incumbent (started from the incumbent); returns its best assignment or None."""
     m, n, l_steps = ctx.shape
@@ -263,9 +278,10 @@ def _neighbourhood_mip(ctx: PlanningContext, frac: np.ndarray, incumbent: np.nda
     sub_data = slot_data(sub)
     program = build_program(sub, sub_data, maxmin=True)
     res = solve_program(
-        program, time_limit_s=deadline - time.perf_counter(), mip_rel_gap=gap, threads=1,
-        start=start_vector(program, to_allocation(inc.reshape(-1), ctx.shape), sub_data),
+        program, time_limit_s=clock.left(), mip_rel_gap=gap, threads=1,
+        start=start_vector(program, to_allocation(inc.reshape(-1), ctx.shape), sub_data), node_limit=node_limit,
     )
+    clock.note(res.time_limit_hit)
     if res.x is None:
         return None
     return to_assignment(allocation_from(program, res.x, ctx.shape))
@@ -278,11 +294,11 @@ def _round(columns: list[np.ndarray], weights: np.ndarray, data: SlotData) -> np
     return np.where(data.allowed.any(axis=1) & (frac.max(axis=1) > 0.5), out, -1)
 
 
-def _heuristic_solve(ctx: PlanningContext, data: SlotData, target_gap: float, deadline: float) -> _Search:
+def _heuristic_solve(ctx: PlanningContext, data: SlotData, target_gap: float, rounds: int, node_limit: int, clock: Clock) -> _Search:
     """Column generation bound + rounding, repair and local search (see the module docstring)."""
     n = data.c.shape[1]
     conf = ctx.conflicts()
-    search = _Search(data, conf, deadline)
+    search = _Search(data, conf, clock)
     seen: set[bytes] = set()
 
     def add(assign: np.ndarray) -> None:
@@ -303,13 +319,12 @@ def _heuristic_solve(ctx: PlanningContext, data: SlotData, target_gap: float, de
             scores = pref.reshape(m, l_steps, n_t).transpose(0, 2, 1)
             alloc = repair_min_looks(greedy_allocation(ctx, scores), ctx, coefficients=scores)
             repaired = to_assignment(alloc)
-        now = time.perf_counter()
-        until = deadline if final else min(deadline, now + _POLISH_SHARE * (deadline - now))
-        search.offer(local_search(data, repaired, conf, until, stop_value=search.bound * (1 - target_gap / 2)))
+        moves = None if final else _POLISH_MOVES_PER_SLOT * repaired.size
+        search.offer(local_search(data, repaired, conf, clock, moves, stop_value=search.bound * (1 - target_gap / 2)))
 
     if conf is None and data.c.size >= _LP_MIN_SIZE:
-        return _large_solve(ctx, data, search, improve, target_gap, deadline)
-    if conf is None and _small_solve(ctx, data, search, improve, target_gap, deadline):
+        return _large_solve(ctx, data, search, improve, target_gap, rounds, node_limit)
+    if conf is None and _small_solve(ctx, data, search, improve, target_gap):
         return search
     master = _Master(n)
     lam = np.full(n, 1.0 / n)
@@ -322,10 +337,11 @@ def _heuristic_solve(ctx: PlanningContext, data: SlotData, target_gap: float, de
     improve(assign, lam)
     alpha = 0.7
     polished_at = np.inf
-    cg_deadline = time.perf_counter() + _CG_SHARE * (deadline - time.perf_counter())
     converged = False
     w = np.zeros(0)
-    while time.perf_counter() < cg_deadline:
+    for _ in range(rounds):
+        if clock.expired():
+            break
         z, lam_m, w = master.solve()
         search.iterations += 1
         cg_gap = (search.bound - z) / max(abs(search.bound), 1e-300)
@@ -334,11 +350,12 @@ def _heuristic_solve(ctx: PlanningContext, data: SlotData, target_gap: float, de
             improve(_round(master.columns, w, data), lam_m, final=converged)
             polished_at = cg_gap
             if converged:
-                if search.gap() > target_gap and conf is None and time.perf_counter() < deadline:
-                    budget = min(deadline, time.perf_counter() + _RINS_SHARE * (deadline - time.perf_counter()))
-                    found = _neighbourhood_mip(ctx, _mixture(master.columns, w, data), search.incumbent, budget, target_gap / 4)
+                if search.gap() > target_gap and conf is None and node_limit > 0 and not clock.expired():
+                    found = _neighbourhood_mip(
+                        ctx, _mixture(master.columns, w, data), search.incumbent, node_limit, clock, target_gap / 4
+                    )
                     if found is not None:
-                        search.offer(local_search(data, found, conf, deadline, stop_value=search.bound * (1 - target_gap / 2)))
+                        search.offer(local_search(data, found, conf, clock, stop_value=search.bound * (1 - target_gap / 2)))
                 break
         if search.gap() <= target_gap:
             break
@@ -360,14 +377,14 @@ def _warm_assignment(ctx: PlanningContext, data: SlotData) -> np.ndarray | None:
     return np.where((warm >= 0) & data.allowed[np.arange(warm.size), np.maximum(warm, 0)], warm, -1)
 
 
-def _small_solve(ctx: PlanningContext, data: SlotData, search: _Search, improve, target_gap: float, deadline: float) -> bool:
+def _small_solve(ctx: PlanningContext, data: SlotData, search: _Search, improve, target_gap: float) -> bool:
     """Small windows without slew conflicts: the compact LP over every look (dual simplex, one solve),
     its duals' certified bound, the vertex rounded (few fractional slots) and improved, then the warm
     start. Returns False (the caller goes on with column generation) when the LP gives no duals or
     n_min cannot hold."""
     lp = RestrictedLP(data, solver="simplex")
     lp.cols = data.allowed.copy()
-    out = lp.solve(deadline)
+    out = lp.solve(search.clock)
     if out is None:
         return False
     x, lam, _, mu = out
@@ -390,7 +407,9 @@ def _small_solve(ctx: PlanningContext, data: SlotData, search: _Search, improve,
     return True
 
 
-def _large_solve(ctx: PlanningContext, data: SlotData, search: _Search, improve, target_gap: float, deadline: float) -> _Search:
+def _large_solve(
+    ctx: PlanningContext, data: SlotData, search: _Search, improve, target_gap: float, rounds: int, node_limit: int
+) -> _Search:
     """Large windows without slew conflicts: prices, restricted LP and rounding (:mod:`policies.maxmin_lp`)."""
     warm = _warm_assignment(ctx, data)
     if warm is not None:
@@ -403,8 +422,8 @@ def _large_solve(ctx: PlanningContext, data: SlotData, search: _Search, improve,
         search.iterations += 1
         return search.value, int(search.missing)
 
-    bound, lam = lp_solve(data, deadline, target_gap, offer)
-    if search.gap() > target_gap and time.perf_counter() < deadline and search.incumbent is not None:
+    bound, lam = lp_solve(data, rounds, node_limit, search.clock, target_gap, offer)
+    if search.gap() > target_gap and not search.clock.expired() and search.incumbent is not None:
         improve(search.incumbent, lam, final=True)
     return search
 
@@ -415,60 +434,66 @@ class PredictiveMaxMinPolicy:
 
     Options:
         backend: "auto" (Pyomo up to ``pyomo_max_vars`` look variables, direct above), "pyomo", "direct".
-        time_limit_s: wall-clock limit of the whole plan, s.
+        time_limit_s: wall-clock safety net of the whole plan, s, or None (no cap; results decided by
+            work only, see :mod:`policies.budget`).
         mip_rel_gap: certified relative gap at which the plan stops.
         threads: HiGHS threads.
         pyomo_max_vars: size threshold of ``auto``.
         mip_max_vars: the direct path runs the HiGHS MIP (when the heuristics leave a gap) only up to
             this many look variables; above it, HiGHS stalls at the root (STACK-NOTES).
+        rounds: rounds of column generation / price search / restricted LP per window.
+        node_limit: branch-and-bound nodes of each HiGHS MIP solve.
     """
 
     backend: str = "auto"
-    time_limit_s: float = 60.0
+    time_limit_s: float | None = None
     mip_rel_gap: float = 1e-4
     threads: int = 1
     pyomo_max_vars: int = 20_000
     mip_max_vars: int = 100_000
+    rounds: int = DEFAULT_ROUNDS
+    node_limit: int = DEFAULT_NODE_LIMIT
 
     def __post_init__(self) -> None:
-        check_options(self.backend, self.time_limit_s, self.mip_rel_gap, self.threads, self.pyomo_max_vars)
+        check_options(
+            self.backend, self.time_limit_s, self.mip_rel_gap, self.threads, self.pyomo_max_vars, self.rounds, self.node_limit
+        )
         if int(self.mip_max_vars) < 0:
             raise ValueError(f"mip_max_vars: must be >= 0, got {self.mip_max_vars!r}")
 
     def plan(self, ctx: PlanningContext) -> Schedule:
         """Solve the max-min program of ``ctx``."""
         t0 = time.perf_counter()
-        deadline = t0 + self.time_limit_s
+        clock = Clock(self.time_limit_s, t0)
         data = slot_data(ctx)
         pyomo = use_pyomo(self.backend, ctx, self.pyomo_max_vars)
-        run_mip_at_all = pyomo or int(ctx.allowed.sum()) <= self.mip_max_vars
-        heur_deadline = t0 + (0.5 if run_mip_at_all else 1.0) * self.time_limit_s
-        search = _heuristic_solve(ctx, data, self.mip_rel_gap, heur_deadline)
+        run_mip_at_all = (pyomo or int(ctx.allowed.sum()) <= self.mip_max_vars) and self.node_limit > 0
+        search = _heuristic_solve(ctx, data, self.mip_rel_gap, self.rounds, self.node_limit, clock)
         t1 = time.perf_counter()
         timings = {"heuristic_s": t1 - t0, "cg_iterations": float(search.iterations)}
         alloc = None if search.incumbent is None else to_allocation(search.incumbent, ctx.shape)
         bound = search.bound * data.scale
-        timed_out = time.perf_counter() >= heur_deadline
-        need_mip = search.gap() > self.mip_rel_gap and time.perf_counter() < deadline
-        if pyomo and not search.gap() <= self.mip_rel_gap:
-            return self._plan_pyomo(ctx, data, alloc, bound, t0, deadline, timings)
-        if pyomo:  # the heuristics certified the gap: the Pyomo model would only confirm it
+        need_mip = search.gap() > self.mip_rel_gap and not clock.expired()
+        if pyomo and need_mip and run_mip_at_all:
+            return self._plan_pyomo(ctx, data, alloc, bound, t0, clock, timings)
+        if pyomo and not need_mip:  # the heuristics certified the gap: the Pyomo model would only confirm it
             return finish(
-                ctx, alloc, maxmin=True, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=False,
+                ctx, alloc, maxmin=True, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=clock.fired,
                 backend="pyomo-skipped", t_start=t0, timings=timings,
             )
         if not (need_mip and run_mip_at_all):
             return finish(
-                ctx, alloc, maxmin=True, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=timed_out,
+                ctx, alloc, maxmin=True, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=clock.fired,
                 backend="direct-cg", t_start=t0, timings=timings,
             )
         program = build_program(ctx, data, maxmin=True)
         t2 = time.perf_counter()
         start = None if alloc is None else start_vector(program, alloc, data)
         res = solve_program(
-            program, time_limit_s=deadline - time.perf_counter(), mip_rel_gap=self.mip_rel_gap,
-            threads=self.threads, start=start,
+            program, time_limit_s=clock.left(), mip_rel_gap=self.mip_rel_gap,
+            threads=self.threads, start=start, node_limit=self.node_limit,
         )
+        clock.note(res.time_limit_hit)
         timings.update(build_s=t2 - t1, solve_s=res.solve_s)
         if res.x is not None:
             mip_alloc = allocation_from(program, res.x, ctx.shape)
@@ -477,26 +502,30 @@ class PredictiveMaxMinPolicy:
         if alloc is not None and np.isfinite(res.bound):
             bound = min(bound, (-res.bound + program.penalty * missing_looks(alloc, ctx)) * data.scale)
         return finish(
-            ctx, alloc, maxmin=True, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=res.time_limit_hit,
+            ctx, alloc, maxmin=True, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=clock.fired,
             backend="direct-cg+highs", t_start=t0, timings=timings,
         )
 
-    def _plan_pyomo(self, ctx, data, start, bound, t0, deadline, timings) -> Schedule:
+    def _plan_pyomo(self, ctx, data, start, bound, t0, clock: Clock, timings) -> Schedule:
         from policies.pyomo_model import build_model, solve
 
         t1 = time.perf_counter()
         model = build_model(ctx, data, maxmin=True)
         t2 = time.perf_counter()
         res = solve(
-            model, ctx.shape, time_limit_s=deadline - t2, mip_rel_gap=self.mip_rel_gap, threads=self.threads, start=start
-        )  # the limit covers the hand-over to HiGHS too
+            model, ctx.shape, time_limit_s=clock.left(), mip_rel_gap=self.mip_rel_gap, threads=self.threads, start=start,
+            node_limit=self.node_limit,
+        )
+        clock.note(res.termination == "maxTimeLimit")
         timings.update(build_s=t2 - t1, solve_s=res.solve_s)
         alloc = res.allocation
+        if alloc is None or (start is not None and _better(ctx, start, alloc)):
+            alloc = start
         if alloc is not None and np.isfinite(res.bound):
             bound = min(bound, (res.bound + float(model.penalty.value) * missing_looks(alloc, ctx)) * data.scale)
         return finish(
             ctx, alloc, maxmin=True, bound=bound, mip_rel_gap=self.mip_rel_gap,
-            timed_out=res.termination == "maxTimeLimit", backend="pyomo", t_start=t0, timings=timings,
+            timed_out=clock.fired, backend="pyomo", t_start=t0, timings=timings,
         )
 
 

@@ -23,24 +23,21 @@ O(S N) vectorised flops. Three phases (no slew conflicts):
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 
 import highspy
 import numpy as np
 import scipy.sparse as sp
 
+from policies.budget import Clock
 from policies.highs_direct import quiet_stdout, slack_penalty
 from policies.slots import SlotData
 
 _TEMPERATURE = 0.01
 """Soft split temperature, relative to the mean of the slots' best priced values."""
 
-_PRICE_SHARE = 0.35
-"""Share of the time budget for the tatonnement (phase 1)."""
-
-_PRICE_ITERATIONS = 400
-"""Most tatonnement iterations."""
+_PRICE_ITERATIONS_PER_ROUND = 2
+"""Tatonnement iterations (phase 1) per round of the budget."""
 
 _START_LOOKS = 3
 """Looks per slot (its best priced targets) in the first restricted LP, besides the soft split's."""
@@ -48,8 +45,6 @@ _START_LOOKS = 3
 _INTEGRAL_TOL = 1e-6
 """LP values within this of 0 or 1 count as integral in :func:`fractional_mip`."""
 
-_MIP_SHARE = 0.1
-"""Share of the remaining time one :func:`fractional_mip` may take."""
 
 
 def lagrangian_bound(data: SlotData, lam: np.ndarray) -> float:
@@ -92,8 +87,8 @@ def _soft_split(data: SlotData, masked: np.ndarray, c32: np.ndarray, lam: np.nda
     return x, g, info
 
 
-def price_search(data: SlotData, deadline: float) -> tuple[np.ndarray, float, np.ndarray]:
-    """Phase 1: (best prices ``(N,)``, their bound, the last soft split ``(S, N)``)."""
+def price_search(data: SlotData, iterations: int, clock: Clock) -> tuple[np.ndarray, float, np.ndarray]:
+    """Phase 1, ``iterations`` steps: (best prices ``(N,)``, their bound, the last soft split ``(S, N)``)."""
     s_count, n = data.c.shape
     per_target = max(s_count // max(n, 1), 1)
     kth = np.sort(np.where(data.allowed, data.c, 0.0), axis=0)[-per_target]
@@ -101,13 +96,13 @@ def price_search(data: SlotData, deadline: float) -> tuple[np.ndarray, float, np
     masked = np.where(data.allowed, data.c, -np.inf)
     c32 = data.c.astype(np.float32)
     best, best_lam, x = np.inf, np.full(n, 1.0 / n), None
-    for k in range(_PRICE_ITERATIONS):
+    for k in range(max(int(iterations), 1)):
         lam = np.exp(theta - theta.max())
         lam = np.maximum(lam / lam.sum(), 1e-300)  # > 0: -inf * 0 would be nan
         x, g, info = _soft_split(data, masked, c32, lam)
         if g < best:
             best, best_lam = g, lam
-        if time.perf_counter() >= deadline:
+        if clock.expired():
             break
         log_info = np.log(np.maximum(info, 1e-300))
         theta -= (log_info - log_info.mean()) / np.sqrt(k + 1.0)
@@ -163,7 +158,7 @@ class RestrictedLP:
         self.penalty = slack_penalty(data, maxmin=True)
         self.solver = solver
 
-    def solve(self, deadline: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    def solve(self, clock: Clock) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
         """(x over the looks ``(S, N)``, prices ``(N,)`` >= 0, slot duals ``(S,)``, n_min duals ``(N,)``)."""
         d = self.data
         s_count, n = d.c.shape
@@ -179,10 +174,11 @@ class RestrictedLP:
             else:
                 h.setOptionValue("presolve", "off")
             h.setOptionValue("threads", 1)
-            h.setOptionValue("time_limit", max(deadline - time.perf_counter(), 1e-3))
+            h.setOptionValue("time_limit", clock.left())
             h.passModel(lp)
             h.resetGlobalScheduler(True)
             h.run()
+        clock.note(h.getModelStatus() == highspy.HighsModelStatus.kTimeLimit)
         if h.getInfo().primal_solution_status != 2 or h.getInfo().dual_solution_status != 2:
             return None
         sol = h.getSolution()
@@ -226,17 +222,17 @@ def round_fractions(data: SlotData, x: np.ndarray, lam: np.ndarray) -> np.ndarra
     return np.where(data.allowed.any(axis=1), out, -1)
 
 
-def fractional_mip(data: SlotData, x: np.ndarray, lam: np.ndarray, deadline: float, rel_gap: float) -> np.ndarray:
+def fractional_mip(data: SlotData, x: np.ndarray, lam: np.ndarray, node_limit: int, clock: Clock, rel_gap: float) -> np.ndarray:
     """Round an LP solution ``x`` ``(S, N)`` by a small MIP: slots whose LP value is (nearly) integral keep
     :func:`round_fractions`' target, the others choose among the targets of their LP support, maximising
     the minimum information (the fixed part's information and counted looks as constants) with the
-    missing looks penalised as in the LP. Returns the assignment ``(S,)``; :func:`round_fractions` when
-    the MIP finds no solution by ``deadline``."""
+    missing looks penalised as in the LP, within ``node_limit`` branch-and-bound nodes. Returns the
+    assignment ``(S,)``; :func:`round_fractions` when the MIP finds no solution."""
     s_count, n = data.c.shape
     rounded = round_fractions(data, x, lam)
     free = (x.max(axis=1) < 1.0 - _INTEGRAL_TOL) & (x.sum(axis=1) > _INTEGRAL_TOL)
     cand = free[:, None] & (x > _INTEGRAL_TOL) & data.allowed
-    if not cand.any() or time.perf_counter() >= deadline:
+    if not cand.any() or node_limit == 0 or clock.expired():
         return rounded
     fixed = np.where(free, -1, rounded)
     busy = fixed >= 0
@@ -251,10 +247,12 @@ def fractional_mip(data: SlotData, x: np.ndarray, lam: np.ndarray, deadline: flo
         h.setOptionValue("log_to_console", False)
         h.setOptionValue("threads", 1)
         h.setOptionValue("mip_rel_gap", float(rel_gap))
-        h.setOptionValue("time_limit", max(deadline - time.perf_counter(), 1e-3))
+        h.setOptionValue("mip_max_nodes", int(node_limit))
+        h.setOptionValue("time_limit", clock.left())
         h.passModel(lp)
         h.resetGlobalScheduler(True)
         h.run()
+    clock.note(h.getModelStatus() == highspy.HighsModelStatus.kTimeLimit)
     if h.getInfo().primal_solution_status != 2:
         return rounded
     on = np.array(h.getSolution().col_value)[: ss.size] > 0.5
@@ -277,17 +275,20 @@ def lp_duals_bound(data: SlotData, lam: np.ndarray, mu: np.ndarray, penalty: flo
 
 def lp_solve(
     data: SlotData,
-    deadline: float,
+    rounds: int,
+    node_limit: int,
+    clock: Clock,
     target_gap: float,
     offer: Callable[[np.ndarray, np.ndarray, float, bool], tuple[float, int]],
 ) -> tuple[float, np.ndarray]:
-    """Phases 1-3 until the certified gap is within ``target_gap`` or the deadline.
+    """Phases 1-3 until the certified gap is within ``target_gap``, ``rounds`` (phase 1:
+    ``_PRICE_ITERATIONS_PER_ROUND * rounds`` steps; phases 2-3: ``rounds`` LP rounds) are spent, or
+    the clock's safety net fires. ``node_limit``: nodes of each :func:`fractional_mip`.
 
     ``offer(assign, lam, bound, final)`` improves a rounded schedule (repair + local search), keeps the best
     and returns the incumbent's (value (scaled), missing looks), the fewest possible. Returns (best bound, its prices).
     """
-    t0 = time.perf_counter()
-    lam, bound, x = price_search(data, t0 + _PRICE_SHARE * (deadline - t0))
+    lam, bound, x = price_search(data, _PRICE_ITERATIONS_PER_ROUND * rounds, clock)
     value, missing = offer(round_fractions(data, x, lam), lam, bound, False)
     if _gap(bound, value) <= target_gap:
         return bound, lam
@@ -298,8 +299,10 @@ def lp_solve(
     best_slots = np.argpartition(-np.where(data.allowed, data.c, -1.0), per - 1, axis=0)[:per]
     lp.cols[best_slots, np.arange(n)[None, :]] |= data.allowed[best_slots, np.arange(n)[None, :]]
     best_lam = lam
-    while time.perf_counter() < deadline:
-        out = lp.solve(deadline)
+    for _ in range(max(int(rounds), 1)):
+        if clock.expired():
+            break
+        out = lp.solve(clock)
         if out is None:
             break
         x, lam_lp, sigma, mu = out
@@ -308,8 +311,7 @@ def lp_solve(
             bound, best_lam = g, lam_n
         added = 0 if _gap(bound, value) <= target_gap else lp.price_out(lam_lp, sigma, mu)
         final = added == 0
-        mip_deadline = time.perf_counter() + _MIP_SHARE * max(deadline - time.perf_counter(), 0.0)
-        value, missing = offer(fractional_mip(data, x, best_lam, mip_deadline, target_gap / 4), best_lam, bound, final)
+        value, missing = offer(fractional_mip(data, x, best_lam, node_limit, clock, target_gap / 4), best_lam, bound, final)
         if final or _gap(bound, value) <= target_gap:
             break
     return bound, best_lam

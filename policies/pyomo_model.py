@@ -166,6 +166,7 @@ def solve(
     mip_rel_gap: float,
     threads: int,
     start: np.ndarray | None = None,
+    node_limit: int | None = None,
 ) -> PyomoResult:
     """Solve ``model`` with HiGHS through Pyomo (solver output captured, never printed).
 
@@ -173,6 +174,7 @@ def solve(
     and a reserve for reading the solution back are subtracted from HiGHS's own limit (HiGHS may
     still overrun its limit a little inside a long root LP). ``start`` ``(M, N, L)`` bool is loaded as initial values of ``u`` and handed to HiGHS as the
     MIP's first incumbent (HiGHS checks its feasibility against the model, user rows included).
+    ``node_limit`` caps the branch-and-bound nodes (the deterministic budget).
     """
     t0 = time.perf_counter()
     opt = SolverFactory("highs")
@@ -181,6 +183,8 @@ def solve(
     opt.config.threads = int(threads)
     opt.config.load_solutions = False
     opt.config.raise_exception_on_nonoptimal_result = False
+    if node_limit is not None:
+        opt.config.solver_options = {"mip_max_nodes": int(node_limit)}
     opt.set_instance(model)
     if start is not None:
         _hand_over_start(opt, model, start)

@@ -390,6 +390,7 @@ def test_fractional_mip_rounding_is_feasible_and_exact_when_every_slot_is_free()
     """fractional_mip: with every slot fractional over all its allowed looks it is the whole MIP
     (equals the exhaustive optimum); from the LP vertex it keeps the integral slots and stays feasible."""
     from policies.maxmin import _counted_looks, _info
+    from policies.budget import Clock
     from policies.maxmin_lp import RestrictedLP, fractional_mip
 
     rng = np.random.default_rng(37)
@@ -399,15 +400,15 @@ def test_fractional_mip_rounding_is_feasible_and_exact_when_every_slot_is_free()
         data = slot_data(ctx)
         lam = np.full(ctx.shape[1], 1.0 / ctx.shape[1])
         spread = data.allowed / (data.allowed.sum(axis=1, keepdims=True) + 1.0)
-        a = fractional_mip(data, spread, lam, np.inf, 0.0)
+        a = fractional_mip(data, spread, lam, 10_000, Clock(None), 0.0)
         busy = a >= 0
         assert data.allowed[np.nonzero(busy)[0], a[busy]].all()
         got_miss = int(np.maximum(data.n_min - _counted_looks(data, a), 0).sum())
         assert got_miss == miss and _info(data, a).min() * data.scale == pytest.approx(best, rel=1e-9)
         lp = RestrictedLP(data, solver="simplex")
         lp.cols = data.allowed.copy()
-        x = lp.solve(np.inf)[0]
-        a = fractional_mip(data, x, lam, np.inf, 0.0)
+        x = lp.solve(Clock(None))[0]
+        a = fractional_mip(data, x, lam, 10_000, Clock(None), 0.0)
         busy = a >= 0
         assert data.allowed[np.nonzero(busy)[0], a[busy]].all()
         whole = x.max(axis=1) >= 1 - 1e-6

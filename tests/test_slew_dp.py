@@ -1,0 +1,93 @@
+"""Slew-aware dynamic programs against exhaustive search on tiny instances."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from policies.base import PlanningContext, counted_looks, make_policy, slew_violations
+from policies.slew_dp import best_paths, max_trace_lagrangian, paths_allocation
+
+
+def _path_ok(path, allowed_i, conf_i) -> bool:
+    for k, j in enumerate(path):
+        if j >= 0 and not allowed_i[j, k]:
+            return False
+        if k > 0 and j >= 0 and path[k - 1] >= 0 and conf_i[k - 1, path[k - 1], j]:
+            return False
+    return True
+
+
+@pytest.mark.parametrize("seed", range(30))
+def test_best_paths_equal_exhaustive(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    m, n, l_steps = 2, int(rng.integers(1, 4)), int(rng.integers(1, 5))
+    w = rng.random((m, n, l_steps)) * (rng.random((m, n, l_steps)) < 0.9)
+    allowed = rng.random((m, n, l_steps)) < 0.8
+    conf = rng.random((m, max(l_steps - 1, 0), n, n)) < 0.5
+    paths, values = best_paths(w, allowed, conf)
+    for i in range(m):
+        assert _path_ok(paths[i], allowed[i], conf[i])
+        got = sum(w[i, j, k] for k, j in enumerate(paths[i]) if j >= 0)
+        assert got == pytest.approx(values[i], abs=1e-12)
+        best = max(
+            sum(w[i, j, k] for k, j in enumerate(p) if j >= 0)
+            for p in itertools.product(range(-1, n), repeat=l_steps)
+            if _path_ok(p, allowed[i], conf[i])
+        )
+        assert values[i] == pytest.approx(best, abs=1e-12)
+
+
+def _exhaustive_max_trace(c, allowed, conf, counted_steps, n_min):
+    """(fewest missing looks, best total among those) over every slew-feasible schedule."""
+    m, n, l_steps = c.shape
+    per_obs = [
+        [p for p in itertools.product(range(-1, n), repeat=l_steps) if _path_ok(p, allowed[i], conf[i])] for i in range(m)
+    ]
+    best = None
+    for combo in itertools.product(*per_obs):
+        alloc = paths_allocation(np.array(combo), n)
+        miss = int(np.maximum(n_min - alloc[:, :, :counted_steps].sum(axis=(0, 2)), 0).sum())
+        val = float(c[alloc].sum())
+        if best is None or (-miss, val) > (-best[0], best[1]):
+            best = (miss, val)
+    return best
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_lagrangian_bound_is_certified_and_tight_on_tiny_instances(seed: int) -> None:
+    from policies.myopic import repair_min_looks
+
+    rng = np.random.default_rng(100 + seed)
+    m, n, l_steps = 2, 3, 3
+    c = rng.random((m, n, l_steps)) ** 2
+    allowed = rng.random((m, n, l_steps)) < 0.8
+    conf = rng.random((m, l_steps - 1, n, n)) < 0.4
+    counted, n_min = int(rng.integers(1, l_steps + 1)), int(rng.integers(1, 3))
+    ctx = PlanningContext(times=np.arange(l_steps, dtype=float), c_projected=c, allowed=allowed, slew_conflicts=conf,
+                          n_min=n_min, executed_steps=counted)
+    penalty = float(m * l_steps) + 1.0
+    res = max_trace_lagrangian(c, allowed, conf, ctx.counted_steps(), n_min, penalty,
+                               lambda a: repair_min_looks(a, ctx), rounds=200, rel_gap=0.0)
+    assert slew_violations(res.allocation, ctx) == 0
+    miss, best = _exhaustive_max_trace(c, allowed, conf, ctx.counted_steps(), n_min)
+    assert res.missing >= miss
+    # weak duality: no schedule with the fewest missing looks beats the bound
+    assert best - penalty * miss <= res.bound + 1e-9
+    assert res.value - penalty * res.missing <= best - penalty * miss + 1e-9
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_slew_max_trace_policy_equals_exhaustive(seed: int) -> None:
+    rng = np.random.default_rng(200 + seed)
+    m, n, l_steps = 2, 3, 3
+    c = 10.0 ** rng.uniform(6, 13, (m, n, l_steps))
+    conf = rng.random((m, n, n)) < 0.5
+    ctx = PlanningContext(times=np.arange(l_steps, dtype=float), c_projected=c, slew_conflicts=conf, n_min=2)
+    s = make_policy("predictive-max", backend="direct", mip_rel_gap=0.0).plan(ctx)
+    assert slew_violations(s.allocation, ctx) == 0
+    miss, best = _exhaustive_max_trace(c, ctx.allowed, ctx.conflicts(), ctx.counted_steps(), 2)
+    assert int(np.maximum(2 - counted_looks(s.allocation, ctx), 0).sum()) == miss
+    assert s.objective == pytest.approx(best, rel=1e-9)
