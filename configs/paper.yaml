@@ -22,7 +22,8 @@ planner:
   window_steps: 60         # 6 h planning window
   execute_steps: 20        # re-plan every 2 h
   evaluation: window_end
-  time_limit_s: 5.0
+  # time_limit_s: 60     # optional wall-clock safety net per window, s; results come from the work budgets
+  #                      # (planner.rounds, planner.node_limit), the same on any machine and under any load
   mip_rel_gap: 1.0e-2
 run:
   seed: 0

@@ -12,8 +12,9 @@ A run config has six sections (physical units, converted to nondimensional once,
 - ``estimator``: ``kind`` (ekf | eif), initial 1-sigma ``pos_sigma_km`` / ``vel_sigma_mps`` or a full
   ``covariance`` (km, m/s units), optional ``process_noise``.
 - ``planner``: ``policy`` id and its ``options``, ``window_steps`` W, ``execute_steps`` E,
-  ``evaluation`` (window_end | mission_end), ``time_limit_s`` and ``mip_rel_gap`` (handed to the
-  optimising policies).
+  ``evaluation`` (window_end | mission_end), and for the optimising policies ``mip_rel_gap``, the work
+  budgets ``rounds`` and ``node_limit`` (they decide results) and the optional wall-clock safety net
+  ``time_limit_s``.
 - ``run``: ``seed``, ``duration_days`` or ``duration_tu``, ``output_dir``, ``custody_threshold_km``.
 - ``visibility``: the observation-feasibility model (Sun exclusion, Earth/Moon limbs and occlusion,
   eclipse, range, target brightness, slewing; see :mod:`sim.visibility`), every constraint off by
@@ -147,8 +148,21 @@ class Planner(_Section):
     evaluation: Literal["window_end", "mission_end"] = Field(
         default="window_end", description="Where the plan's information is evaluated."
     )
-    time_limit_s: float = Field(default=10.0, gt=0, description="Solver time limit per window, s.")
+    time_limit_s: float | None = Field(
+        default=None, gt=0,
+        description="Wall-clock safety net per window, s (null: none). Results are decided by the work budgets "
+        "(rounds, node_limit), so a config and seed give the same schedule under any load; a window the cap "
+        "stops has status time_limit in planner.csv and may differ between machines.",
+    )
     mip_rel_gap: float = Field(default=1e-3, ge=0, description="Relative MIP gap at which a solve stops.")
+    rounds: int | None = Field(
+        default=None, ge=1,
+        description="Work budget: rounds of price search / column generation / Lagrangian per window (null: the policy's default, 200).",
+    )
+    node_limit: int | None = Field(
+        default=None, ge=0,
+        description="Work budget: branch-and-bound nodes per MIP solve (null: the policy's default, 2000; 0: no MIP).",
+    )
 
     @model_validator(mode="after")
     def _execute_within_window(self) -> Planner:
@@ -397,7 +411,10 @@ def policy_options(config: RunConfig) -> dict[str, Any]:
     valid = valid_options(config.planner.policy)
     elsewhere = {name for pid in policy_ids() if pid != config.planner.policy for name in valid_options(pid)}
     options = {k: v for k, v in config.planner.options.items() if k in valid or k not in elsewhere}
-    for name, value in (("time_limit_s", config.planner.time_limit_s), ("mip_rel_gap", config.planner.mip_rel_gap)):
+    planner = config.planner
+    limits = {"time_limit_s": planner.time_limit_s, "mip_rel_gap": planner.mip_rel_gap}
+    limits.update({k: v for k, v in (("rounds", planner.rounds), ("node_limit", planner.node_limit)) if v is not None})
+    for name, value in limits.items():
         if name in valid and name not in options:
             options[name] = value
     return options
