@@ -28,7 +28,7 @@ import numpy as np
 
 from policies.base import PlanningContext, make_policy
 from sim.api import build_scenario, run
-from sim.config import load_config
+from sim.config.schema import load_config
 from sim.orbits.catalog import load_catalog
 
 REPO = Path(__file__).resolve().parents[1]
@@ -131,7 +131,7 @@ def loop(args) -> None:
 
 
 def _base_options(cfg) -> dict:
-    from sim.config import policy_options
+    from sim.config.schema import policy_options
 
     return policy_options(cfg)
 
