@@ -118,16 +118,21 @@ def loop(args) -> None:
             t = result.timings
             print(f"{'':<34} timings: " + ", ".join(f"{k} {v:.1f}" for k, v in t.items()), flush=True)
             if args.save:
-                folder = Path(args.save) / f"{m}x{n}-{policy}"
-                folder.mkdir(parents=True, exist_ok=True)
-                for w, (ctx, _) in enumerate(recording.windows):
-                    np.savez_compressed(
-                        folder / f"window-{w:03d}.npz", times=ctx.times, c_projected=ctx.c_projected,
-                        c_measurement=ctx.c_measurement, prior_trace=ctx.prior_trace, allowed=ctx.allowed,
-                        n_min=ctx.n_min, executed_steps=ctx.executed_steps or 0,
-                        warm_start=ctx.warm_start if ctx.warm_start is not None else np.zeros(0, bool),
-                        gap=cfg.planner.mip_rel_gap,
-                    )
+                save_windows(Path(args.save) / f"{m}x{n}-{policy}", recording, cfg.planner.mip_rel_gap)
+
+
+def save_windows(folder: Path, recording: Recording, gap: float) -> None:
+    """Every recorded window's context as ``window-NNN.npz`` in ``folder``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    none = np.zeros(0, bool)
+    for w, (ctx, _) in enumerate(recording.windows):
+        np.savez_compressed(
+            folder / f"window-{w:03d}.npz", times=ctx.times, c_projected=ctx.c_projected,
+            c_measurement=ctx.c_measurement, prior_trace=ctx.prior_trace, allowed=ctx.allowed,
+            n_min=ctx.n_min, executed_steps=ctx.executed_steps or 0,
+            warm_start=none if ctx.warm_start is None else ctx.warm_start,
+            slew_conflicts=none if ctx.slew_conflicts is None else ctx.slew_conflicts, gap=gap,
+        )
 
 
 def _base_options(cfg) -> dict:
@@ -141,11 +146,11 @@ def load_windows(folder: Path) -> tuple[list[PlanningContext], float]:
     out, gap = [], 1e-2
     for path in sorted(folder.glob("window-*.npz")):
         z = np.load(path)
-        warm = z["warm_start"]
+        warm, conf = z["warm_start"], z["slew_conflicts"]
         out.append(PlanningContext(
             times=z["times"], c_projected=z["c_projected"], c_measurement=z["c_measurement"], prior_trace=z["prior_trace"],
             allowed=z["allowed"], n_min=int(z["n_min"]), executed_steps=int(z["executed_steps"]) or None,
-            warm_start=warm if warm.size else None,
+            warm_start=warm if warm.size else None, slew_conflicts=conf if conf.size else None,
         ))
         gap = float(z["gap"])
     return out, gap
@@ -153,7 +158,7 @@ def load_windows(folder: Path) -> tuple[list[PlanningContext], float]:
 
 def replay(args) -> None:
     folder = Path(args.folder)
-    policy = "predictive-maxmin" if folder.name.endswith("predictive-maxmin") else "predictive-max"
+    policy = "predictive-maxmin" if folder.name.endswith("maxmin") else "predictive-max"
     ctxs, gap = load_windows(folder)
     options = {"backend": "direct", "mip_rel_gap": gap, **_options(args.option)}
     pol = make_policy(policy, **options)
@@ -189,6 +194,8 @@ def slew(args) -> None:
         run(scenario)
         summarize(f"realistic {args.days} d {policy}", [s for _, s in recording.windows], cfg.planner.mip_rel_gap,
                   time.perf_counter() - tic)
+        if args.save:
+            save_windows(Path(args.save) / f"realistic-{policy}", recording, cfg.planner.mip_rel_gap)
 
 
 def main() -> None:
@@ -208,6 +215,7 @@ def main() -> None:
     p = sub.add_parser("slew")
     p.add_argument("--days", type=float, default=28.0)
     p.add_argument("--policies", default="predictive-maxmin,predictive-max")
+    p.add_argument("--save", default=None)
     args = parser.parse_args()
     {"loop": loop, "replay": replay, "repair": repair, "slew": slew}[args.cmd](args)
 
