@@ -28,7 +28,7 @@ import numpy as np
 
 from policies.base import PlanningContext, make_policy
 from sim.api import build_scenario, run
-from sim.config.schema import load_config
+from sim.api import load_config
 from sim.orbits.catalog import load_catalog
 
 REPO = Path(__file__).resolve().parents[1]
@@ -136,7 +136,7 @@ def save_windows(folder: Path, recording: Recording, gap: float) -> None:
 
 
 def _base_options(cfg) -> dict:
-    from sim.config.schema import policy_options
+    from sim.api import planner_options as policy_options
 
     return policy_options(cfg)
 

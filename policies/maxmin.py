@@ -42,19 +42,21 @@ from __future__ import annotations
 import dataclasses
 import time
 from dataclasses import dataclass
+from typing import ClassVar
 
 import highspy
 import numpy as np
 
-from policies.base import PlanningContext, Schedule
+from policies.base import PlanningContext, Schedule, missing_looks
 from policies.budget import DEFAULT_NODE_LIMIT, DEFAULT_ROUNDS, Clock
-from policies.highs_direct import allocation_from, build_program, quiet_stdout, slack_penalty, solve_program, start_vector
+from policies.highs_direct import allocation_from, build_program, quiet_stdout, solve_program, start_vector
 from policies.maxmin_lp import RestrictedLP, lagrangian_bound, lp_duals_bound, lp_solve, round_fractions
-from policies.maxtrace import check_options, missing_looks, use_pyomo
 from policies.myopic import greedy_allocation, repair_min_looks
-from policies.result import finish, objective_value
+from policies.objectives import MAX_MIN, Objective
+from policies.result import finish
 from policies.slew_dp import best_paths
 from policies.slots import SlotData, assign_with_minimum_looks, assignment_value, slot_data, to_allocation, to_assignment
+from policies.solver_options import check_options, use_pyomo
 
 
 def _info(data: SlotData, assign: np.ndarray) -> np.ndarray:
@@ -319,7 +321,7 @@ def _neighbourhood_mip(
     used |= to_allocation(incumbent, ctx.shape)
     sub = dataclasses.replace(ctx, allowed=ctx.allowed & used, warm_start=None)
     sub_data = slot_data(sub)
-    program = build_program(sub, sub_data, maxmin=True)
+    program = build_program(sub, MAX_MIN.linear_form(sub_data))
     res = solve_program(
         program, time_limit_s=clock.left(), mip_rel_gap=gap, threads=1,
         start=start_vector(program, to_allocation(inc.reshape(-1), ctx.shape), sub_data), node_limit=node_limit,
@@ -370,7 +372,7 @@ def _heuristic_solve(ctx: PlanningContext, data: SlotData, target_gap: float, ro
     if conf is None and _small_solve(ctx, data, search, improve, target_gap):
         return search
     if conf is not None:
-        search.penalty = slack_penalty(data, maxmin=True)
+        search.penalty = MAX_MIN.linear_form(data).penalty(data.shape)
     master = _Master(n, data.n_min, search.penalty if conf is not None else None)
     lam = np.full(n, 1.0 / n)
     mu = np.zeros(n)
@@ -476,7 +478,7 @@ def _large_solve(
     if warm is not None:
         search.offer(warm)
 
-    def offer(assign: np.ndarray, lam: np.ndarray, bound: float, final: bool) -> float:
+    def offer(assign: np.ndarray, lam: np.ndarray, bound: float, final: bool) -> tuple[float, int]:
         if bound < search.bound:
             search.bound, search.best_lam = bound, lam
         improve(assign, lam, final=final)
@@ -514,6 +516,7 @@ class PredictiveMaxMinPolicy:
     mip_max_vars: int = 100_000
     rounds: int = DEFAULT_ROUNDS
     node_limit: int = DEFAULT_NODE_LIMIT
+    objective: ClassVar[Objective] = MAX_MIN
 
     def __post_init__(self) -> None:
         check_options(
@@ -539,15 +542,15 @@ class PredictiveMaxMinPolicy:
             return self._plan_pyomo(ctx, data, alloc, bound, t0, clock, timings)
         if pyomo and not need_mip:  # the heuristics certified the gap: the Pyomo model would only confirm it
             return finish(
-                ctx, alloc, maxmin=True, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=clock.fired,
+                ctx, alloc, objective=self.objective, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=clock.fired,
                 backend="pyomo-skipped", t_start=t0, timings=timings,
             )
         if not (need_mip and run_mip_at_all):
             return finish(
-                ctx, alloc, maxmin=True, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=clock.fired,
+                ctx, alloc, objective=self.objective, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=clock.fired,
                 backend="direct-cg", t_start=t0, timings=timings,
             )
-        program = build_program(ctx, data, maxmin=True)
+        program = build_program(ctx, self.objective.linear_form(data))
         t2 = time.perf_counter()
         start = None if alloc is None else start_vector(program, alloc, data)
         res = solve_program(
@@ -563,7 +566,7 @@ class PredictiveMaxMinPolicy:
         if alloc is not None and np.isfinite(res.bound):
             bound = min(bound, (-res.bound + program.penalty * missing_looks(alloc, ctx)) * data.scale)
         return finish(
-            ctx, alloc, maxmin=True, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=clock.fired,
+            ctx, alloc, objective=self.objective, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=clock.fired,
             backend="direct-cg+highs", t_start=t0, timings=timings,
         )
 
@@ -571,7 +574,7 @@ class PredictiveMaxMinPolicy:
         from policies.pyomo_model import build_model, solve
 
         t1 = time.perf_counter()
-        model = build_model(ctx, data, maxmin=True)
+        model = build_model(ctx, data, self.objective.linear_form(data), name="predictive-maxmin")
         t2 = time.perf_counter()
         res = solve(
             model, ctx.shape, time_limit_s=clock.left(), mip_rel_gap=self.mip_rel_gap, threads=self.threads, start=start,
@@ -585,7 +588,7 @@ class PredictiveMaxMinPolicy:
         if alloc is not None and np.isfinite(res.bound):
             bound = min(bound, (res.bound + float(model.penalty.value) * missing_looks(alloc, ctx)) * data.scale)
         return finish(
-            ctx, alloc, maxmin=True, bound=bound, mip_rel_gap=self.mip_rel_gap,
+            ctx, alloc, objective=self.objective, bound=bound, mip_rel_gap=self.mip_rel_gap,
             timed_out=clock.fired, backend="pyomo", t_start=t0, timings=timings,
         )
 
@@ -593,4 +596,4 @@ class PredictiveMaxMinPolicy:
 def _better(ctx: PlanningContext, a: np.ndarray, b: np.ndarray) -> bool:
     """Whether schedule ``a`` beats ``b``: fewer missing looks, then a larger minimum."""
     ma, mb = missing_looks(a, ctx), missing_looks(b, ctx)
-    return ma < mb or (ma == mb and objective_value(a, ctx, True) > objective_value(b, ctx, True))
+    return ma < mb or (ma == mb and MAX_MIN.value(a, ctx) > MAX_MIN.value(b, ctx))

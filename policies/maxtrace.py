@@ -15,45 +15,18 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
-from policies.base import PlanningContext, Schedule
-from policies.budget import DEFAULT_NODE_LIMIT, DEFAULT_ROUNDS, Clock, check_budget
-from policies.highs_direct import allocation_from, build_program, slack_penalty, solve_program, start_vector
+from policies.base import PlanningContext, Schedule, missing_looks
+from policies.budget import DEFAULT_NODE_LIMIT, DEFAULT_ROUNDS, Clock
+from policies.highs_direct import allocation_from, build_program, solve_program, start_vector
+from policies.objectives import MAX_TRACE, Objective
 from policies.result import finish
 from policies.slew_dp import max_trace_lagrangian
 from policies.slots import assign_with_minimum_looks, slot_data, to_allocation
-
-BACKENDS = ("auto", "pyomo", "direct")
-
-
-def check_options(
-    backend: str, time_limit_s: float | None, mip_rel_gap: float, threads: int, pyomo_max_vars: int, rounds: int, node_limit: int
-) -> None:
-    """Validate the common options of the predictive policies (ValueError naming the option)."""
-    if backend not in BACKENDS:
-        raise ValueError(f"backend: {backend!r} is not one of {BACKENDS}")
-    check_budget(rounds, node_limit, time_limit_s)
-    if not 0 <= mip_rel_gap < 1:
-        raise ValueError(f"mip_rel_gap: must be in [0, 1), got {mip_rel_gap!r}")
-    if int(threads) < 1:
-        raise ValueError(f"threads: must be >= 1, got {threads!r}")
-    if int(pyomo_max_vars) < 0:
-        raise ValueError(f"pyomo_max_vars: must be >= 0, got {pyomo_max_vars!r}")
-
-
-def use_pyomo(backend: str, ctx: PlanningContext, pyomo_max_vars: int) -> bool:
-    """Pyomo path when asked, or on ``auto`` when the number of look variables is at most ``pyomo_max_vars``."""
-    if backend == "auto":
-        return int(ctx.allowed.sum()) <= pyomo_max_vars
-    return backend == "pyomo"
-
-
-def missing_looks(allocation: np.ndarray, ctx: PlanningContext) -> int:
-    """Total missing counted looks of a schedule."""
-    looks = allocation[:, :, : ctx.counted_steps()].sum(axis=(0, 2))
-    return int(np.maximum(ctx.n_min - looks, 0).sum())
+from policies.solver_options import check_options, use_pyomo
 
 
 @dataclass(frozen=True)
@@ -77,6 +50,7 @@ class PredictiveMaxPolicy:
     pyomo_max_vars: int = 20_000
     rounds: int = DEFAULT_ROUNDS
     node_limit: int = DEFAULT_NODE_LIMIT
+    objective: ClassVar[Objective] = MAX_TRACE
 
     def __post_init__(self) -> None:
         check_options(
@@ -95,35 +69,31 @@ class PredictiveMaxPolicy:
             assign = assign_with_minimum_looks(data.c, data.allowed, data.counted, ctx.n_min)
             alloc = to_allocation(assign, ctx.shape)
             solve_s = time.perf_counter() - t0
-            objective = float(np.sum(ctx.c_projected[alloc]))
             return finish(
-                ctx, alloc, maxmin=False, bound=objective, mip_rel_gap=self.mip_rel_gap, timed_out=False,
+                ctx, alloc, objective=self.objective, bound=self.objective.value(alloc, ctx), mip_rel_gap=self.mip_rel_gap, timed_out=False,
                 backend="direct-assignment", t_start=t0, timings={"build_s": 0.0, "solve_s": solve_s},
             )
         return self._plan_slew(ctx, data, t0, clock)
 
     def _plan_slew(self, ctx: PlanningContext, data, t0: float, clock: Clock) -> Schedule:
         """Slew conflicts, direct path: the Lagrangian dynamic program, then the MIP if the gap stays open."""
-        from policies.myopic import repair_min_looks
-
         m, n, l_steps = ctx.shape
         c = data.c.reshape(m, l_steps, n).transpose(0, 2, 1)
-        penalty = slack_penalty(data, maxmin=False)
+        form = self.objective.linear_form(data)
         lag = max_trace_lagrangian(
-            c, ctx.allowed, ctx.conflicts(), ctx.counted_steps(), ctx.n_min, penalty,
-            lambda a: repair_min_looks(a, ctx, coefficients=c), rounds=self.rounds, rel_gap=self.mip_rel_gap,
+            c, ctx.allowed, ctx.conflicts(), ctx.counted_steps(), ctx.n_min, form.penalty(ctx.shape),
+            rounds=self.rounds, rel_gap=self.mip_rel_gap,
         )
         alloc = lag.allocation
-        bound = (lag.bound + penalty * lag.missing) * data.scale
+        bound = lag.bound * data.scale
         t1 = time.perf_counter()
         timings = {"heuristic_s": t1 - t0, "cg_iterations": float(lag.rounds)}
-        gap_open = (lag.bound - (lag.value - penalty * lag.missing)) > self.mip_rel_gap * abs(lag.bound) + 1e-12
-        if not gap_open or self.node_limit == 0 or clock.expired():
+        if lag.gap <= self.mip_rel_gap or self.node_limit == 0 or clock.expired():
             return finish(
-                ctx, alloc, maxmin=False, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=clock.fired,
+                ctx, alloc, objective=self.objective, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=clock.fired,
                 backend="direct-dp", t_start=t0, timings=timings,
             )
-        program = build_program(ctx, data, maxmin=False)
+        program = build_program(ctx, form)
         t2 = time.perf_counter()
         res = solve_program(
             program, time_limit_s=clock.left(), mip_rel_gap=self.mip_rel_gap, threads=self.threads,
@@ -133,14 +103,14 @@ class PredictiveMaxPolicy:
         timings.update(build_s=t2 - t1, solve_s=res.solve_s)
         if res.x is not None:
             mip_alloc = allocation_from(program, res.x, ctx.shape)
-            if (-missing_looks(mip_alloc, ctx), float(np.sum(ctx.c_projected[mip_alloc]))) > (
-                -missing_looks(alloc, ctx), float(np.sum(ctx.c_projected[alloc]))
+            if (-missing_looks(mip_alloc, ctx), self.objective.value(mip_alloc, ctx)) > (
+                -missing_looks(alloc, ctx), self.objective.value(alloc, ctx)
             ):
                 alloc = mip_alloc
         if np.isfinite(res.bound):
             bound = min(bound, (-res.bound + program.penalty * missing_looks(alloc, ctx)) * data.scale)
         return finish(
-            ctx, alloc, maxmin=False, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=clock.fired,
+            ctx, alloc, objective=self.objective, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=clock.fired,
             backend="direct-dp+highs", t_start=t0, timings=timings,
         )
 
@@ -148,22 +118,23 @@ class PredictiveMaxPolicy:
         from policies.pyomo_model import build_model, solve
 
         relax = not slew
-        model = build_model(ctx, data, maxmin=False, relax=relax)
+        form = self.objective.linear_form(data)
+        model = build_model(ctx, data, form, relax=relax, name="predictive-max")
         t1 = time.perf_counter()
         opts = {"mip_rel_gap": self.mip_rel_gap, "threads": self.threads, "node_limit": self.node_limit}
         res = solve(model, ctx.shape, time_limit_s=clock.left(), **opts)
         if relax and res.allocation is not None and res.fractional > 1e-6:
             relax = False
-            model = build_model(ctx, data, maxmin=False, relax=False)
+            model = build_model(ctx, data, form, relax=False, name="predictive-max")
             res = solve(model, ctx.shape, time_limit_s=clock.left(), **opts)
         clock.note(res.termination == "maxTimeLimit")
         bound = np.inf
         if res.allocation is not None and relax and res.fractional <= 1e-6 and res.termination == "convergenceCriteriaSatisfied":
-            bound = float(np.sum(ctx.c_projected[res.allocation]))  # an LP solved to optimality
+            bound = self.objective.value(res.allocation, ctx)  # an LP solved to optimality
         elif res.allocation is not None and np.isfinite(res.bound):
             bound = (res.bound + float(model.penalty.value) * missing_looks(res.allocation, ctx)) * data.scale
         return finish(
-            ctx, res.allocation, maxmin=False, bound=bound, mip_rel_gap=self.mip_rel_gap,
+            ctx, res.allocation, objective=self.objective, bound=bound, mip_rel_gap=self.mip_rel_gap,
             timed_out=clock.fired, backend="pyomo", t_start=t0,
             timings={"build_s": t1 - t0, "solve_s": res.solve_s},
         )

@@ -82,7 +82,8 @@ class LagrangianResult:
         allocation: best slew-feasible schedule found ``(M, N, L)`` bool.
         value: its total weight.
         missing: its missing counted looks.
-        bound: certified upper bound of ``value - penalty * missing`` over all slew-feasible schedules.
+        bound: certified upper bound of the total weight among schedules with the fewest missing looks.
+        gap: certified relative gap of ``allocation``.
         rounds: subgradient rounds run.
     """
 
@@ -90,7 +91,54 @@ class LagrangianResult:
     value: float
     missing: int
     bound: float
+    gap: float
     rounds: int
+
+
+def repair_with_idling(alloc: np.ndarray, c: np.ndarray, allowed: np.ndarray, conflicts: np.ndarray,
+                       counted_steps: int, need: np.ndarray) -> np.ndarray:
+    """Meet the looks ``need`` ``(N,)`` one look at a time, at the least loss, never creating a conflict.
+
+    A look of target j goes into a counted slot (i, k) where j is allowed; the slot's current look and
+    any neighbouring look (k - 1, k + 1) that would conflict with j are given up (each must belong to
+    a target with looks to spare, or be idle). Stops when every need is met or no such change is left.
+    Returns the repaired allocation ``(M, N, L)`` bool.
+    """
+    m, n, l_steps = c.shape
+    path = np.where(alloc.any(axis=1), alloc.argmax(axis=1), -1)  # (M, L)
+    looks = np.bincount(path[:, :counted_steps][path[:, :counted_steps] >= 0], minlength=n)
+    while True:
+        short = np.nonzero(looks < need)[0]
+        if short.size == 0:
+            break
+        best = None
+        for j in short:
+            for i, k in zip(*np.nonzero(allowed[:, j, :counted_steps])):
+                drop = [k]
+                if k > 0 and path[i, k - 1] >= 0 and conflicts[i, k - 1, path[i, k - 1], j]:
+                    drop.append(k - 1)
+                if k + 1 < l_steps and path[i, k + 1] >= 0 and conflicts[i, k, j, path[i, k + 1]]:
+                    drop.append(k + 1)
+                lost = [path[i, q] for q in drop if path[i, q] >= 0 and q < counted_steps]
+                if path[i, k] == j or any(np.count_nonzero(np.array(lost) == t) > looks[t] - need[t] for t in set(lost)):
+                    continue
+                loss = sum(c[i, path[i, q], q] for q in drop if path[i, q] >= 0) - c[i, j, k]
+                if best is None or loss < best[0]:
+                    best = (loss, i, k, j, drop)
+        if best is None:
+            break
+        _, i, k, j, drop = best
+        for q in drop:
+            if path[i, q] >= 0 and q < counted_steps:
+                looks[path[i, q]] -= 1
+            path[i, q] = -1
+        path[i, k] = j
+        looks[j] += 1
+    return paths_allocation(path, n)
+
+
+_STALL_ROUNDS = 5
+"""Subgradient rounds without a better bound before the step factor halves."""
 
 
 def max_trace_lagrangian(
@@ -100,51 +148,68 @@ def max_trace_lagrangian(
     counted_steps: int,
     n_min: int,
     penalty: float,
-    repair,
     rounds: int,
     rel_gap: float,
 ) -> LagrangianResult:
     """Max-trace with slew conflicts and minimum looks by prices on the minimum looks.
+
+    Looks a target cannot get (fewer allowed counted slots than ``n_min``) are missing in every
+    schedule, so the prices apply to ``need_j = min(n_min, allowed counted slots of j)``; the bound
+    then certifies the total weight among schedules with the fewest missing looks exactly whenever
+    the needs can be met. Step sizes: Polyak towards the best schedule (or 5% below the bound while
+    that one misses needed looks), halved after ``_STALL_ROUNDS`` rounds without a better bound.
 
     Args:
         c: scaled coefficients ``(M, N, L)`` >= 0.
         allowed: ``(M, N, L)`` bool; conflicts: ``(M, L-1, N, N)`` bool.
         counted_steps: leading steps whose looks count towards ``n_min``.
         penalty: cost of one missing look (more than any change of the objective a look can buy).
-        repair: ``allocation -> allocation`` meeting the minimum looks where it can without conflicts.
         rounds: most subgradient rounds (the work budget).
-        rel_gap: stop once ``(bound - (value - penalty * missing)) / bound`` is within it.
+        rel_gap: stop once the certified gap is within it.
     """
     m, n, l_steps = c.shape
     counted = np.zeros(l_steps, bool)
     counted[:counted_steps] = True
+    need = np.minimum(n_min, allowed[:, :, :counted_steps].sum(axis=(0, 2)))
+    unavoidable = int((n_min - need).sum())
     mu = np.zeros(n)
-    best: tuple[float, np.ndarray, float, int] | None = None  # (score, allocation, value, missing)
+    best: tuple[float, np.ndarray, float, int] | None = None  # (score, allocation, value, missing needed looks)
     bound = np.inf
-    step_scale = float(c.max(initial=0.0)) or 1.0
+    theta, stall = 1.0, 0
     done = 0
     for done in range(1, max(int(rounds), 1) + 1):
         paths, values = best_paths(c + mu[None, :, None] * counted[None, None, :], allowed, conflicts)
-        dual = float(values.sum() - n_min * mu.sum() + n_min * np.maximum(mu - penalty, 0.0).sum())
-        bound = min(bound, dual)
+        dual = float(values.sum() - need @ mu + need @ np.maximum(mu - penalty, 0.0))
+        if dual < bound - 1e-12 * abs(dual):
+            bound, stall = dual, 0
+        else:
+            stall += 1
+            if stall >= _STALL_ROUNDS:
+                theta, stall = theta / 2, 0
         alloc = paths_allocation(paths, n)
         looks = alloc[:, :, :counted_steps].sum(axis=(0, 2))
-        for cand in (alloc, repair(alloc)) if (looks < n_min).any() else (alloc,):
+        cands = [alloc]
+        if (looks < need).any():
+            cands.append(repair_with_idling(alloc, c, allowed, conflicts, counted_steps, need))
+        for cand in cands:
             value = float(c[cand].sum())
-            missing = int(np.maximum(n_min - cand[:, :, :counted_steps].sum(axis=(0, 2)), 0).sum())
+            missing = int(np.maximum(need - cand[:, :, :counted_steps].sum(axis=(0, 2)), 0).sum())
             score = value - penalty * missing
             if best is None or score > best[0]:
                 best = (score, cand, value, missing)
         if _gap(bound, best[0]) <= rel_gap:
             break
-        sub = looks - n_min  # a subgradient of D at mu is -(looks - n_min), outside the penalty kink
+        sub = looks - need  # a subgradient of D at mu is -(looks - need), outside the penalty kink
         norm = float(sub @ sub)
         if norm == 0.0:
             break
-        polyak = max(bound - best[0], 1e-9 * step_scale) / norm
-        mu = np.clip(mu - polyak * sub, 0.0, penalty)
+        target = best[0] if best[3] == 0 else bound - 0.05 * abs(bound)
+        step = theta * max(bound - target, 1e-9 * max(abs(bound), 1e-300)) / norm
+        mu = np.clip(mu - step * sub, 0.0, penalty)
     assert best is not None
-    return LagrangianResult(best[1], best[2], best[3], bound, done)
+    score, alloc, value, missing = best
+    certified = bound + penalty * missing  # among schedules with the fewest missing looks
+    return LagrangianResult(alloc, value, missing + unavoidable, certified, _gap(certified, value), done)
 
 
 def _gap(bound: float, score: float) -> float:

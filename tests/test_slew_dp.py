@@ -58,8 +58,6 @@ def _exhaustive_max_trace(c, allowed, conf, counted_steps, n_min):
 
 @pytest.mark.parametrize("seed", range(12))
 def test_lagrangian_bound_is_certified_and_tight_on_tiny_instances(seed: int) -> None:
-    from policies.myopic import repair_min_looks
-
     rng = np.random.default_rng(100 + seed)
     m, n, l_steps = 2, 3, 3
     c = rng.random((m, n, l_steps)) ** 2
@@ -69,14 +67,35 @@ def test_lagrangian_bound_is_certified_and_tight_on_tiny_instances(seed: int) ->
     ctx = PlanningContext(times=np.arange(l_steps, dtype=float), c_projected=c, allowed=allowed, slew_conflicts=conf,
                           n_min=n_min, executed_steps=counted)
     penalty = float(m * l_steps) + 1.0
-    res = max_trace_lagrangian(c, allowed, conf, ctx.counted_steps(), n_min, penalty,
-                               lambda a: repair_min_looks(a, ctx), rounds=200, rel_gap=0.0)
+    res = max_trace_lagrangian(c, allowed, conf, ctx.counted_steps(), n_min, penalty, rounds=200, rel_gap=0.0)
     assert slew_violations(res.allocation, ctx) == 0
     miss, best = _exhaustive_max_trace(c, allowed, conf, ctx.counted_steps(), n_min)
     assert res.missing >= miss
-    # weak duality: no schedule with the fewest missing looks beats the bound
-    assert best - penalty * miss <= res.bound + 1e-9
-    assert res.value - penalty * res.missing <= best - penalty * miss + 1e-9
+    if res.missing == miss:  # weak duality: no schedule with the fewest missing looks beats the bound
+        assert best <= res.bound + 1e-9
+        assert res.value <= best + 1e-9
+        assert res.gap == pytest.approx(max(res.bound - res.value, 0.0) / res.bound)
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_repair_with_idling_meets_needs_without_conflicts(seed: int) -> None:
+    from policies.slew_dp import repair_with_idling
+
+    rng = np.random.default_rng(300 + seed)
+    m, n, l_steps = 2, 4, 6
+    c = rng.random((m, n, l_steps))
+    allowed = rng.random((m, n, l_steps)) < 0.8
+    conf = rng.random((m, l_steps - 1, n, n)) < 0.5
+    paths, _ = best_paths(c, allowed, conf)
+    alloc = paths_allocation(paths, n)
+    need = np.minimum(1, allowed[:, :, :4].sum(axis=(0, 2)))
+    out = repair_with_idling(alloc, c, allowed, conf, 4, need)
+    ctx = PlanningContext(times=np.arange(l_steps, dtype=float), c_projected=c, allowed=allowed, slew_conflicts=conf)
+    assert slew_violations(out, ctx) == 0 and not (out & ~allowed).any()
+    assert out.sum(axis=1).max() <= 1
+    looks = out[:, :, :4].sum(axis=(0, 2))
+    before = alloc[:, :, :4].sum(axis=(0, 2))
+    assert np.maximum(need - looks, 0).sum() <= np.maximum(need - before, 0).sum()
 
 
 @pytest.mark.parametrize("seed", range(8))

@@ -9,8 +9,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from sim.config.schema import RunConfig, config_to_yaml
-from sim.loop.closed_loop import LoopResult
+from sim.config.loading import config_to_yaml
+from sim.config.schema import RunConfig
+from sim.loop.result import LoopResult
 from sim.loop.world import World
 from sim.records.metrics import (
     PLANNER_COLUMNS,
