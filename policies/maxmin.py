@@ -503,7 +503,8 @@ class PredictiveMaxMinPolicy:
         threads: HiGHS threads.
         pyomo_max_vars: size threshold of ``auto``.
         mip_max_vars: the direct path runs the HiGHS MIP (when the heuristics leave a gap) only up to
-            this many look variables; above it, HiGHS stalls at the root (STACK-NOTES).
+            this many look variables; above it, HiGHS stalls at the root (STACK-NOTES), whose work no
+            node limit bounds.
         rounds: rounds of column generation / price search / restricted LP per window.
         node_limit: branch-and-bound nodes of each HiGHS MIP solve.
     """
@@ -513,7 +514,7 @@ class PredictiveMaxMinPolicy:
     mip_rel_gap: float = 1e-4
     threads: int = 1
     pyomo_max_vars: int = 20_000
-    mip_max_vars: int = 100_000
+    mip_max_vars: int = 20_000
     rounds: int = DEFAULT_ROUNDS
     node_limit: int = DEFAULT_NODE_LIMIT
     objective: ClassVar[Objective] = MAX_MIN
