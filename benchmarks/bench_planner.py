@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/bench_planner.py loop [--sizes 3x7,10x100,20x200] [--days 1]
         [--policies predictive-maxmin,predictive-max] [--save DIR] [--option key=value ...]
-    .venv/bin/python benchmarks/bench_planner.py replay DIR [--option key=value ...]
+    .venv/bin/python benchmarks/bench_planner.py replay DIR [--policy ID] [--option key=value ...]
     .venv/bin/python benchmarks/bench_planner.py repair [--sizes 20x100,20x200,20x400,20x800]
     .venv/bin/python benchmarks/bench_planner.py slew [--days 28] [--policies predictive-maxmin,predictive-max]
 
@@ -158,7 +158,7 @@ def load_windows(folder: Path) -> tuple[list[PlanningContext], float]:
 
 def replay(args) -> None:
     folder = Path(args.folder)
-    policy = "predictive-maxmin" if folder.name.endswith("maxmin") else "predictive-max"
+    policy = args.policy or ("predictive-maxmin" if folder.name.endswith("maxmin") else "predictive-max")
     ctxs, gap = load_windows(folder)
     options = {"backend": "direct", "mip_rel_gap": gap, **_options(args.option)}
     pol = make_policy(policy, **options)
@@ -209,6 +209,7 @@ def main() -> None:
     p.add_argument("--option", action="append", default=[], help="policy option key=value (none for None)")
     p = sub.add_parser("replay")
     p.add_argument("folder")
+    p.add_argument("--policy", default=None, help="policy id (default: the one the windows were saved with)")
     p.add_argument("--option", action="append", default=[])
     p = sub.add_parser("repair")
     p.add_argument("--sizes", default="20x100,20x200,20x400,20x800")
