@@ -189,7 +189,7 @@ def max_trace_lagrangian(
         alloc = paths_allocation(paths, n)
         looks = alloc[:, :, :counted_steps].sum(axis=(0, 2))
         cands = [alloc]
-        if (looks < need).any():
+        if (looks < need).any() and stall == 0:  # repair (Python loops) only where the prices improved
             cands.append(repair_with_idling(alloc, c, allowed, conflicts, counted_steps, need))
         for cand in cands:
             value = float(c[cand].sum())
