@@ -6,6 +6,7 @@ import argparse
 import importlib.util
 import os
 import shlex
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -13,12 +14,17 @@ from pathlib import Path
 from sim.errors import UserError
 
 RECORDING_FILE: str = "recording.rrd"
+VIEWER_BIND: str = "127.0.0.1"
+"""Address the viewer's server listens on: loopback, so no other machine can reach it (rerun's own
+default is every interface); ``--bind`` opens it up on request."""
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add ``view``."""
     parser = subparsers.add_parser("view", help="open a run folder's recording.rrd in the rerun viewer")
     parser.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="a run folder written by `cislunar run`")
+    parser.add_argument("--bind", default=VIEWER_BIND, metavar="ADDR",
+                        help=f"address the viewer listens on (default {VIEWER_BIND}; 0.0.0.0 or :: for every interface)")
     parser.set_defaults(handler=view)
 
 
@@ -33,6 +39,20 @@ def rerun_binary() -> Path:
     if candidate.is_file():
         return candidate
     raise UserError("the rerun viewer was not found: install rerun-sdk (pip install rerun-sdk) in this environment")
+
+
+def viewer_command(recording: Path) -> list[str]:
+    """A command that opens ``recording`` in this environment's viewer: ``rerun FILE`` when the ``rerun``
+    on PATH is that viewer, else the viewer's full path, else ``python -m rerun FILE`` with this python."""
+    target = str(recording.resolve())
+    try:
+        binary = rerun_binary()
+    except UserError:
+        return [sys.executable, "-m", "rerun", target]
+    on_path = shutil.which(binary.name)
+    if on_path is not None and Path(on_path).resolve() == binary.resolve():
+        return [binary.name, target]
+    return [str(binary), target]
 
 
 def has_display(environ: dict[str, str] | os._Environ[str] = os.environ, platform: str = sys.platform) -> bool:
@@ -51,8 +71,9 @@ def view(args: argparse.Namespace) -> int:
             "with the recording on"
         )
     if not has_display():
-        print("no display available (DISPLAY and WAYLAND_DISPLAY are unset); on a machine with a display run:")
-        print(f"  rerun {shlex.quote(str(recording.resolve()))}")
+        print("no display available (DISPLAY and WAYLAND_DISPLAY are unset); where there is one, run:")
+        print(f"  {shlex.join(viewer_command(recording))}")
+        print(f"or, with this python: {shlex.join([sys.executable, '-m', 'rerun', str(recording.resolve())])}")
         return 0
-    subprocess.run([str(rerun_binary()), str(recording)], check=False)
+    subprocess.run([str(rerun_binary()), "--bind", args.bind, str(recording)], check=False)
     return 0

@@ -9,6 +9,7 @@ campaign sweeps alike.
 from __future__ import annotations
 
 import copy
+import difflib
 import types
 import typing
 from collections.abc import Iterator
@@ -52,9 +53,11 @@ def _model_at(loc: tuple[Any, ...], root: type[BaseModel]) -> type[BaseModel] | 
 
 
 def _field_path(loc: tuple[Any, ...]) -> str:
+    """``a.b[2].c``; a key that would not print on one line (control characters) is shown quoted."""
     out = ""
     for part in loc:
-        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+        text = str(part) if str(part).isprintable() else repr(str(part))
+        out += f"[{part}]" if isinstance(part, int) else (f".{text}" if out else text)
     return out or "(top level)"
 
 
@@ -64,7 +67,9 @@ def _describe(error: dict[str, Any], root: type[BaseModel]) -> tuple[str, str]:
     if kind == "extra_forbidden":
         model = _model_at(loc, root)
         valid = ", ".join(model.model_fields) if model is not None else "see the documentation"
-        return _field_path(loc), f"unknown key {loc[-1]!r}; valid keys here: {valid}"
+        near = difflib.get_close_matches(str(loc[-1]), list(model.model_fields), n=1) if model is not None else []
+        hint = f"did you mean {near[0]!r}? " if near else ""
+        return _field_path(loc), f"unknown key {loc[-1]!r}; {hint}valid keys here: {valid}"
     msg = error["msg"]
     if msg.startswith("Value error, "):
         msg = msg[len("Value error, ") :]
@@ -80,7 +85,8 @@ def format_validation_error(exc: ValidationError, source: str, root: type[BaseMo
 
     ``root`` is the schema that was validated (default :class:`RunConfig`), for listing valid keys.
     """
-    errors = exc.errors()
+    # A misspelt key shows up twice (unknown key, required field missing): the unknown key names the typo.
+    errors = sorted(exc.errors(), key=lambda e: e["type"] != "extra_forbidden")
     field_name, message = _describe(errors[0], root or RunConfig)
     more = f" (and {len(errors) - 1} more problem(s))" if len(errors) > 1 else ""
     return f"{source}: {field_name}: {message}{more}"
@@ -152,15 +158,18 @@ def config_from_dict(data: Any, source: str = "<config>") -> RunConfig:
 def read_yaml(path: Path) -> Any:
     """The parsed YAML document of ``path``; a UserError naming the file (and line) when unreadable or invalid."""
     try:
-        text = Path(path).read_text()
+        text = Path(path).read_bytes().decode("utf-8")
     except OSError as exc:
         raise UserError(f"{path}: cannot read the file: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise UserError(f"{path}: not a text file (byte {exc.start} is not UTF-8); give a YAML file") from None
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         line = f" at line {mark.line + 1}" if mark is not None else ""
-        raise UserError(f"{path}: not valid YAML{line}: {getattr(exc, 'problem', exc)}") from None
+        problem = str(getattr(exc, "problem", None) or exc).splitlines()[0]
+        raise UserError(f"{path}: not valid YAML{line}: {problem}") from None
 
 
 ModelT = TypeVar("ModelT", bound=BaseModel)
