@@ -3,16 +3,18 @@
 from __future__ import annotations
 
 from policies.base import PlanningContext
+from policies.budget import check_budget
 
 BACKENDS = ("auto", "pyomo", "direct")
 
 
-def check_options(backend: str, time_limit_s: float, mip_rel_gap: float, threads: int, pyomo_max_vars: int) -> None:
+def check_options(
+    backend: str, time_limit_s: float | None, mip_rel_gap: float, threads: int, pyomo_max_vars: int, rounds: int, node_limit: int
+) -> None:
     """Validate the common options of the predictive policies (ValueError naming the option)."""
     if backend not in BACKENDS:
         raise ValueError(f"backend: {backend!r} is not one of {BACKENDS}")
-    if not time_limit_s > 0:
-        raise ValueError(f"time_limit_s: must be > 0, got {time_limit_s!r}")
+    check_budget(rounds, node_limit, time_limit_s)
     if not 0 <= mip_rel_gap < 1:
         raise ValueError(f"mip_rel_gap: must be in [0, 1), got {mip_rel_gap!r}")
     if int(threads) < 1:

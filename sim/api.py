@@ -223,7 +223,10 @@ def planner_options(config: RunConfig) -> dict[str, Any]:
     valid = valid_options(config.planner.policy)
     elsewhere = {name for pid in policy_ids() if pid != config.planner.policy for name in valid_options(pid)}
     options = {k: v for k, v in config.planner.options.items() if k in valid or k not in elsewhere}
-    for name, value in (("time_limit_s", config.planner.time_limit_s), ("mip_rel_gap", config.planner.mip_rel_gap)):
+    planner = config.planner
+    limits = {"time_limit_s": planner.time_limit_s, "mip_rel_gap": planner.mip_rel_gap}
+    limits.update({k: v for k, v in (("rounds", planner.rounds), ("node_limit", planner.node_limit)) if v is not None})
+    for name, value in limits.items():
         if name in valid and name not in options:
             options[name] = value
     return options

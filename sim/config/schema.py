@@ -12,8 +12,9 @@ A run config has six sections (physical units, converted to nondimensional once,
 - ``estimator``: ``kind`` (ekf | ekf-filterpy | eif), initial 1-sigma ``pos_sigma_km`` / ``vel_sigma_mps`` or a full
   ``covariance`` (km, m/s units), optional ``process_noise``.
 - ``planner``: ``policy`` id and its ``options``, ``window_steps`` W, ``execute_steps`` E,
-  ``evaluation`` (window_end | mission_end), ``time_limit_s`` and ``mip_rel_gap`` (handed to the
-  optimising policies).
+  ``evaluation`` (window_end | mission_end), and for the optimising policies ``mip_rel_gap``, the work
+  budgets ``rounds`` and ``node_limit`` (they decide results) and the optional wall-clock safety net
+  ``time_limit_s``.
 - ``run``: ``seed``, ``duration_days`` or ``duration_tu``, ``output_dir``, ``custody_threshold_km``.
 - ``visibility``: the observation-feasibility model (Sun exclusion, Earth/Moon limbs and occlusion,
   eclipse, range, target brightness, slewing; see :mod:`sim.kernels.visibility`), every constraint off by
@@ -176,8 +177,21 @@ class PlannerConfig(_Section):
     evaluation: Literal["window_end", "mission_end"] = Field(
         default="window_end", description="Where the plan's information is evaluated."
     )
-    time_limit_s: Seconds = Field(default=10.0, gt=0, description="Solver time limit per window, s.")
+    time_limit_s: Seconds | None = Field(
+        default=None, gt=0,
+        description="Wall-clock safety net per window, s (null: none). Results are decided by the work budgets "
+        "(rounds, node_limit), so a config and seed give the same schedule under any load; a window the cap "
+        "stops has status time_limit in planner.csv and may differ between machines.",
+    )
     mip_rel_gap: float = Field(default=1e-3, ge=0, lt=1, description="Relative MIP gap at which a solve stops.")
+    rounds: int | None = Field(
+        default=None, ge=1, le=1_000_000,
+        description="Work budget: rounds of price search / column generation / Lagrangian per window (null: the policy's default, 200).",
+    )
+    node_limit: int | None = Field(
+        default=None, ge=0, le=100_000_000,
+        description="Work budget: branch-and-bound nodes per MIP solve (null: the policy's default, 2000; 0: no MIP).",
+    )
 
     @model_validator(mode="after")
     def _execute_within_window(self) -> PlannerConfig:

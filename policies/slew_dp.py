@@ -1,0 +1,218 @@
+"""Slew-aware planning by dynamic programming instead of a general MIP.
+
+With slew conflicts (observer i looking at target j in step k cannot look at j2 in step k+1), one
+observer's schedule is a path through a (step x target-or-idle) graph: its best schedule for given
+look weights is a longest path, found by a Viterbi recursion in ``O(L N^2)`` per observer
+(:func:`best_paths`, vectorised over observers). Observers interact only through the minimum looks,
+so max-trace decomposes once those are priced (:func:`max_trace_lagrangian`): for prices
+``mu_j >= 0`` on "counted looks of j >= n_min",
+
+    D(mu) = sum_i longest_path_i(c + mu [k counted]) - n_min sum_j mu_j + n_min sum_j max(0, mu_j - P)
+
+bounds ``objective - P * missing`` of every slew-feasible schedule (weak duality; ``P`` = the
+penalty of one missing look). Subgradient steps on ``mu`` lower the bound; every path set is
+repaired to the minimum looks (without creating a conflict) and kept if best, so each round
+certifies a gap. Idle is always allowed and breaks any conflict.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def best_paths(weights: np.ndarray, allowed: np.ndarray, conflicts: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """Each observer's best slew-feasible schedule for look ``weights``.
+
+    Args:
+        weights: ``(M, N, L)`` value of a look (idle is worth 0; a look of weight <= 0 is never taken).
+        allowed: ``(M, N, L)`` bool.
+        conflicts: ``(M, L-1, N, N)`` bool (``[i, k, j, j2]``: j in step k excludes j2 in step k+1) or None.
+
+    Returns:
+        (targets ``(M, L)`` int, -1 idle; path values ``(M,)``). Ties go to the lowest target index
+        (idle last), so the result is deterministic.
+    """
+    m, n, l_steps = weights.shape
+    w = np.where(allowed & (weights > 0), weights, -np.inf)
+    obs = np.arange(m)
+    # score[i, j]: best value of steps 0..k ending in target j (column n: idle)
+    score = np.concatenate([w[:, :, 0], np.zeros((m, 1))], axis=1)
+    back = np.zeros((m, l_steps, n + 1), np.int64)
+    for k in range(1, l_steps):
+        best_prev = score.max(axis=1)
+        arg_prev = score.argmax(axis=1)
+        if conflicts is None:
+            into = np.broadcast_to(best_prev[:, None], (m, n)).copy()
+            arg = np.broadcast_to(arg_prev[:, None], (m, n)).copy()
+        else:
+            # trans[i, j_prev, j] = score of j_prev where j_prev -> j is allowed
+            trans = np.where(conflicts[:, k - 1], -np.inf, score[:, :n, None])
+            trans = np.concatenate([trans, np.broadcast_to(score[:, n, None, None], (m, 1, n))], axis=1)
+            arg = trans.argmax(axis=1)
+            into = np.take_along_axis(trans, arg[:, None, :], axis=1)[:, 0, :]
+        back[:, k, :n] = arg
+        back[:, k, n] = arg_prev
+        score = np.concatenate([into + w[:, :, k], best_prev[:, None]], axis=1)
+    state = score.argmax(axis=1)
+    value = score[obs, state]
+    path = np.empty((m, l_steps), np.int64)
+    for k in range(l_steps - 1, -1, -1):
+        path[:, k] = state
+        if k > 0:
+            state = back[obs, k, state]
+    return np.where(path == n, -1, path), value
+
+
+def paths_allocation(paths: np.ndarray, n: int) -> np.ndarray:
+    """Targets per (observer, step) ``(M, L)`` (-1 idle) -> allocation ``(M, N, L)`` bool."""
+    m, l_steps = paths.shape
+    alloc = np.zeros((m, n, l_steps), bool)
+    ii, kk = np.nonzero(paths >= 0)
+    alloc[ii, paths[ii, kk], kk] = True
+    return alloc
+
+
+@dataclass(frozen=True)
+class LagrangianResult:
+    """Outcome of :func:`max_trace_lagrangian` (scaled units).
+
+    Attributes:
+        allocation: best slew-feasible schedule found ``(M, N, L)`` bool.
+        value: its total weight.
+        missing: its missing counted looks.
+        bound: certified upper bound of the total weight among schedules with the fewest missing looks.
+        gap: certified relative gap of ``allocation``.
+        rounds: subgradient rounds run.
+    """
+
+    allocation: np.ndarray
+    value: float
+    missing: int
+    bound: float
+    gap: float
+    rounds: int
+
+
+def repair_with_idling(alloc: np.ndarray, c: np.ndarray, allowed: np.ndarray, conflicts: np.ndarray,
+                       counted_steps: int, need: np.ndarray) -> np.ndarray:
+    """Meet the looks ``need`` ``(N,)`` one look at a time, at the least loss, never creating a conflict.
+
+    A look of target j goes into a counted slot (i, k) where j is allowed; the slot's current look and
+    any neighbouring look (k - 1, k + 1) that would conflict with j are given up (each must belong to
+    a target with looks to spare, or be idle). Stops when every need is met or no such change is left.
+    Returns the repaired allocation ``(M, N, L)`` bool.
+    """
+    m, n, l_steps = c.shape
+    path = np.where(alloc.any(axis=1), alloc.argmax(axis=1), -1)  # (M, L)
+    looks = np.bincount(path[:, :counted_steps][path[:, :counted_steps] >= 0], minlength=n)
+    while True:
+        short = np.nonzero(looks < need)[0]
+        if short.size == 0:
+            break
+        best = None
+        for j in short:
+            for i, k in zip(*np.nonzero(allowed[:, j, :counted_steps])):
+                drop = [k]
+                if k > 0 and path[i, k - 1] >= 0 and conflicts[i, k - 1, path[i, k - 1], j]:
+                    drop.append(k - 1)
+                if k + 1 < l_steps and path[i, k + 1] >= 0 and conflicts[i, k, j, path[i, k + 1]]:
+                    drop.append(k + 1)
+                lost = [path[i, q] for q in drop if path[i, q] >= 0 and q < counted_steps]
+                if path[i, k] == j or any(np.count_nonzero(np.array(lost) == t) > looks[t] - need[t] for t in set(lost)):
+                    continue
+                loss = sum(c[i, path[i, q], q] for q in drop if path[i, q] >= 0) - c[i, j, k]
+                if best is None or loss < best[0]:
+                    best = (loss, i, k, j, drop)
+        if best is None:
+            break
+        _, i, k, j, drop = best
+        for q in drop:
+            if path[i, q] >= 0 and q < counted_steps:
+                looks[path[i, q]] -= 1
+            path[i, q] = -1
+        path[i, k] = j
+        looks[j] += 1
+    return paths_allocation(path, n)
+
+
+_STALL_ROUNDS = 5
+"""Subgradient rounds without a better bound before the step factor halves."""
+
+
+def max_trace_lagrangian(
+    c: np.ndarray,
+    allowed: np.ndarray,
+    conflicts: np.ndarray,
+    counted_steps: int,
+    n_min: int,
+    penalty: float,
+    rounds: int,
+    rel_gap: float,
+) -> LagrangianResult:
+    """Max-trace with slew conflicts and minimum looks by prices on the minimum looks.
+
+    Looks a target cannot get (fewer allowed counted slots than ``n_min``) are missing in every
+    schedule, so the prices apply to ``need_j = min(n_min, allowed counted slots of j)``; the bound
+    then certifies the total weight among schedules with the fewest missing looks exactly whenever
+    the needs can be met. Step sizes: Polyak towards the best schedule (or 5% below the bound while
+    that one misses needed looks), halved after ``_STALL_ROUNDS`` rounds without a better bound.
+
+    Args:
+        c: scaled coefficients ``(M, N, L)`` >= 0.
+        allowed: ``(M, N, L)`` bool; conflicts: ``(M, L-1, N, N)`` bool.
+        counted_steps: leading steps whose looks count towards ``n_min``.
+        penalty: cost of one missing look (more than any change of the objective a look can buy).
+        rounds: most subgradient rounds (the work budget).
+        rel_gap: stop once the certified gap is within it.
+    """
+    m, n, l_steps = c.shape
+    counted = np.zeros(l_steps, bool)
+    counted[:counted_steps] = True
+    need = np.minimum(n_min, allowed[:, :, :counted_steps].sum(axis=(0, 2)))
+    unavoidable = int((n_min - need).sum())
+    mu = np.zeros(n)
+    best: tuple[float, np.ndarray, float, int] | None = None  # (score, allocation, value, missing needed looks)
+    bound = np.inf
+    theta, stall = 1.0, 0
+    done = 0
+    for done in range(1, max(int(rounds), 1) + 1):
+        paths, values = best_paths(c + mu[None, :, None] * counted[None, None, :], allowed, conflicts)
+        dual = float(values.sum() - need @ mu + need @ np.maximum(mu - penalty, 0.0))
+        if dual < bound - 1e-12 * abs(dual):
+            bound, stall = dual, 0
+        else:
+            stall += 1
+            if stall >= _STALL_ROUNDS:
+                theta, stall = theta / 2, 0
+        alloc = paths_allocation(paths, n)
+        looks = alloc[:, :, :counted_steps].sum(axis=(0, 2))
+        cands = [alloc]
+        if (looks < need).any() and stall == 0:  # repair (Python loops) only where the prices improved
+            cands.append(repair_with_idling(alloc, c, allowed, conflicts, counted_steps, need))
+        for cand in cands:
+            value = float(c[cand].sum())
+            missing = int(np.maximum(need - cand[:, :, :counted_steps].sum(axis=(0, 2)), 0).sum())
+            score = value - penalty * missing
+            if best is None or score > best[0]:
+                best = (score, cand, value, missing)
+        if _gap(bound, best[0]) <= rel_gap:
+            break
+        sub = looks - need  # a subgradient of D at mu is -(looks - need), outside the penalty kink
+        norm = float(sub @ sub)
+        if norm == 0.0:
+            break
+        target = best[0] if best[3] == 0 else bound - 0.05 * abs(bound)
+        step = theta * max(bound - target, 1e-9 * max(abs(bound), 1e-300)) / norm
+        mu = np.clip(mu - step * sub, 0.0, penalty)
+    assert best is not None
+    score, alloc, value, missing = best
+    certified = bound + penalty * missing  # among schedules with the fewest missing looks
+    return LagrangianResult(alloc, value, missing + unavoidable, certified, _gap(certified, value), done)
+
+
+def _gap(bound: float, score: float) -> float:
+    if not np.isfinite(bound):
+        return np.inf
+    return max(bound - score, 0.0) / max(abs(bound), 1e-300)
