@@ -52,6 +52,11 @@ def os_error_line(exc: OSError) -> str:
     return f"{' -> '.join(paths)}: {reason}" if paths else reason
 
 
+def one_line(text: str) -> str:
+    """``text`` with every non-printable character escaped, so a message is one line whatever it quotes."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
     parser = build_parser()
@@ -60,10 +65,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.handler(args) or 0)
     except UserError as exc:
-        print(f"cislunar: error: {exc}", file=sys.stderr)
+        print(f"cislunar: error: {one_line(str(exc))}", file=sys.stderr)
         return 2
     except OSError as exc:
-        print(f"cislunar: error: {os_error_line(exc)}", file=sys.stderr)
+        print(f"cislunar: error: {one_line(os_error_line(exc))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("cislunar: interrupted", file=sys.stderr)

@@ -20,7 +20,8 @@ from hypothesis import strategies as st
 from pydantic import BaseModel
 
 from sim import cli
-from sim.config.schema import RunConfig, _unwrap
+from sim.config.loading import _unwrap
+from sim.config.schema import RunConfig
 
 TINY: dict[str, Any] = {
     "scenario": {"observers": [1, 3], "targets": [2, 6]},

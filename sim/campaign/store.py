@@ -26,6 +26,7 @@ from typing import Any, TextIO
 import yaml
 from sim.campaign.spec import RUN_CONFIG_FILE, RunOutcome, RunSpec
 from sim.errors import UserError
+from sim.records.runfolder import write_text_atomic
 
 RUN_FILE = "run.json"
 SUMMARY_FILE = "summary.json"
@@ -140,17 +141,6 @@ def commit_outcome(root: Path, run: RunSpec, outcome: RunOutcome) -> str:
     return record["status"]
 
 
-def write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary sibling and a rename."""
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
-    try:
-        _write_bytes(tmp, text.encode("utf-8"))
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-
-
 def write_index(root: Path, runs: Iterable[RunSpec], status: Mapping[str, str],
                 wall: Mapping[str, float], errors: Mapping[str, str]) -> None:
     """``index.csv``: one row per run with its status, wall time and error."""
@@ -162,7 +152,7 @@ def write_index(root: Path, runs: Iterable[RunSpec], status: Mapping[str, str],
         writer.writerow([run.run_id, run.policy, run.grid_label, run.seed_index, run.seed,
                          status[run.run_id], "" if wall_s is None else f"{wall_s:.3f}",
                          errors.get(run.run_id, "")])
-    write_atomic(root / INDEX_FILE, buf.getvalue())
+    write_text_atomic(root / INDEX_FILE, buf.getvalue())
 
 
 class FolderLock:

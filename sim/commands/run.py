@@ -94,8 +94,7 @@ def _finish_quietly(heartbeat: Any, status: str, error: str) -> None:
 
 def handle(args: argparse.Namespace) -> int:
     """Load, run, write; Ctrl-C writes what was completed and says where."""
-    from sim.api import build_scenario, check_config, run
-    from sim.config.schema import load_config
+    from sim.api import build_scenario, check_config, load_config, run
     from sim.kernels.constants import TU_S
     from sim.loop.closed_loop import window_count
     from sim.records.run_writer import start_run_folder, write_run_folder
