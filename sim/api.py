@@ -42,7 +42,6 @@ from sim.kernels.constants import (
 )
 from sim.kernels.grid import mission_grid
 from sim.kernels.process_noise import ProcessNoise
-from sim.kernels.propagate import PropagationError
 from sim.loop.closed_loop import ClosedLoop, LoopSettings, Planner, Recorder
 from sim.loop.feasibility import (
     AllowEverything,
@@ -54,6 +53,7 @@ from sim.loop.feasibility import (
 from sim.loop.filter_bank import FilterBank
 from sim.loop.result import LoopResult
 from sim.loop.world import Spacecraft, World, build_world
+from sim.kernels.propagate import PropagationError
 from sim.orbits.catalog import load_catalog
 from sim.records.metrics import summarize
 from sim.records.run_writer import write_run_folder
@@ -61,10 +61,7 @@ from sim.records.runfolder import (
     prepare_run_dir,
 )
 
-__all__ = [
-    "RunResult", "Scenario", "build_scenario", "check_config", "check_references", "config_from_dict", "load_config",
-    "planner_options", "run",
-]
+__all__ = ["RunResult", "Scenario", "build_scenario", "check_config", "check_references", "config_from_dict", "load_config", "planner_options", "run"]
 
 # ---------------------------------------------------------------- scenario sanity (before any integration)
 
@@ -147,7 +144,6 @@ def check_world(world: World) -> None:
                     f"scenario.{role}[{idx}] (id {sc.id}): its {'true ' if role == 'targets' else ''}trajectory comes "
                     f"{problem} within the mission; choose another orbit or a shorter mission"
                 )
-
 
 
 @dataclass(frozen=True)

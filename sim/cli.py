@@ -28,6 +28,11 @@ def _version() -> str:
         return "unknown (not installed)"
 
 
+def one_line(message: str) -> str:
+    """``message`` with every character that would break or hide the line (newlines, controls) escaped."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in message)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every registered subcommand."""
     parser = argparse.ArgumentParser(
@@ -50,11 +55,6 @@ def os_error_line(exc: OSError) -> str:
     reason = exc.strerror or str(exc)
     paths = [str(p) for p in (exc.filename, exc.filename2) if p is not None]
     return f"{' -> '.join(paths)}: {reason}" if paths else reason
-
-
-def one_line(text: str) -> str:
-    """``text`` with every non-printable character escaped, so a message is one line whatever it quotes."""
-    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
 def main(argv: list[str] | None = None) -> int:

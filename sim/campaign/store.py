@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 import yaml
+
 from sim.campaign.spec import RUN_CONFIG_FILE, RunOutcome, RunSpec
 from sim.errors import UserError
 from sim.records.runfolder import write_text_atomic

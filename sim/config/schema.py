@@ -19,10 +19,11 @@ A run config has six sections (physical units, converted to nondimensional once,
   eclipse, range, target brightness, slewing; see :mod:`sim.kernels.visibility`), every constraint off by
   default; per-target ``diameter_m`` / ``albedo`` overrides by target id.
 
-Unknown keys are errors; each field declares its type, default, range and unit once, here. Every
-float must be finite (``.inf`` and ``.nan`` are refused in every section, lists included) and lie in
-the physical range declared with its field (e.g. ``sigma_arcsec`` in [0.001, 3600]); scenario sanity
-that needs the whole scenario (exposure, start time, states inside a body) is checked in :mod:`sim.api`.
+Unknown keys are errors. Every float must be finite (``.inf`` and ``.nan`` are refused everywhere)
+and lie in the physical range declared with its field below (e.g. ``sigma_arcsec`` in [0.001,
+3600]); scenario sanity that needs the whole config (exposure, start time, states inside a body)
+is checked in :mod:`sim.api`. Every error raised here is a :class:`~sim.errors.UserError` whose
+message is one line: ``FILE: FIELD: what is wrong; what is valid``.
 """
 
 from __future__ import annotations
@@ -92,7 +93,7 @@ class ScenarioConfig(_Section):
     observers: list[OrbitRef] = Field(min_length=1, description="Observer spacecraft (known states).")
     targets: list[OrbitRef] = Field(min_length=1, description="Target spacecraft (estimated).")
     start_tu: float = Field(
-        default=0.0, description="Scenario start time t0, TU (orbit phases refer to t = 0; bounded by sim.api.MAX_START_TU)."
+        default=0.0, description="Scenario start time t0, TU (orbit phases refer to t = 0; bounded in sim.api)."
     )
 
     _refs = field_validator("observers", "targets", mode="before")(_orbit_refs)
@@ -137,7 +138,8 @@ class InitialUncertainty(_Section):
         default=None,
         min_length=6,
         max_length=6,
-        description="Full 6x6 covariance in km and m/s (km^2, km m/s, (m/s)^2); replaces the sigmas.",
+        description="Full 6x6 covariance in km and m/s (km^2, km m/s, (m/s)^2); replaces the sigmas (its "
+        "1-sigmas within the sigmas' ranges).",
     )
     draw_error: bool = Field(
         default=True,
