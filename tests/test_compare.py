@@ -84,6 +84,7 @@ def test_tables_pair_by_seed_index(tmp_path: Path) -> None:
                        "predictive-maxmin": pytest.approx(0.005)}
     assert "### worst target position 1-sigma [km]" in report.markdown
     assert "| predictive-maxmin | 6 |" in report.markdown and "6 failed" in report.markdown
+    assert "Failed runs (the error is in each one's failed.json): boom__s000, boom__s001" in report.markdown
     names = {p.name for p in report.files}
     assert {"box-worst_pos_sigma_km.png", "worst-sigma-bands.png", "runs.csv", "min_trace.csv"} <= names
     assert all(p.stat().st_size > 0 for p in report.files)

@@ -378,6 +378,20 @@ def test_pool_workers_end_with_a_killed_parent_and_remove_their_temp_folders(tmp
                 os.kill(pid, signal.SIGKILL)
 
 
+def test_orphan_temp_folders_of_dead_workers_are_removed(tmp_path) -> None:
+    from sim.campaign.worker import remove_orphan_folders
+
+    dead = subprocess.Popen(["true"])
+    dead.wait()
+    orphan = tmp_path / f"cislunar-myopic__s000-pid{dead.pid}-abc123"
+    live = tmp_path / f"cislunar-myopic__s001-pid{os.getpid()}-def456"
+    other = tmp_path / "cislunar-unrelated"
+    for folder in (orphan, live, other):
+        (folder / "run").mkdir(parents=True)
+    remove_orphan_folders(tmp_path)
+    assert not orphan.exists() and live.exists() and other.exists()
+
+
 def test_address_is_validated_before_anything_is_written(tmp_path, capsys) -> None:
     camp, out = _fake_campaign(tmp_path), tmp_path / "out"
     assert cli.main(["campaign", str(camp), "--out", str(out), "--executor", "dask", "--address", "notahost"]) == 2

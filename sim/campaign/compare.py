@@ -429,6 +429,8 @@ def compare(root: Path, baseline: str = "myopic", out: Path | None = None,
              f"baseline {baseline}\n"]
     if excluded:
         parts.append("Excluded run folders:\n" + "".join(f"- {name}: {why}\n" for name, why in excluded))
+    if failed:
+        parts.append(f"Failed runs (the error is in each one's failed.json): {', '.join(sorted(failed))}\n")
     for metric in METRICS:
         rows = compare_metric(records, metric.key, baseline)
         if not rows:

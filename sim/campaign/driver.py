@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import shutil
 import sys
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +28,7 @@ from sim.campaign.store import (
     run_status,
     write_index,
 )
+from sim.campaign.worker import remove_orphan_folders
 from sim.records.runfolder import write_text_atomic
 
 INDEX_EVERY_S = 1.0
@@ -96,6 +98,7 @@ def run_campaign(campaign: Campaign, executor: str = "local", workers: int = 1,
     stream = stream if stream is not None else sys.stderr
     root = campaign.root
     root.mkdir(parents=True, exist_ok=True)
+    remove_orphan_folders(Path(tempfile.gettempdir()))  # left by workers killed on this host
     with FolderLock(root):
         shutil.rmtree(root / PARTIAL_DIR, ignore_errors=True)
         def warn(message: str) -> None:

@@ -9,6 +9,9 @@ from __future__ import annotations
 import copy
 import importlib
 import json
+import os
+import re
+import shutil
 import time
 import traceback
 from pathlib import Path
@@ -47,6 +50,25 @@ def resolve_runner(ref: str) -> RunFunction:
     return fn
 
 
+ORPHAN_PATTERN = re.compile(r"^cislunar-.*-pid(\d+)-[^-]+$")
+"""Name of a run's private temporary folder: ``cislunar-<run-id>-pid<worker pid>-<random>``."""
+
+
+def remove_orphan_folders(tmpdir: Path) -> None:
+    """Remove the private folders of runs whose worker process is gone (killed before it could clean up,
+    e.g. a Dask worker after a kill -9 of the campaign); the pid in the name says whose folder it is."""
+    for folder in tmpdir.glob("cislunar-*-pid*-*"):
+        match = ORPHAN_PATTERN.match(folder.name)
+        if match is None or not folder.is_dir():
+            continue
+        try:
+            os.kill(int(match.group(1)), 0)
+        except ProcessLookupError:
+            shutil.rmtree(folder, ignore_errors=True)
+        except (PermissionError, OverflowError):
+            continue
+
+
 def execute_task(runner: str, run: RunSpec) -> RunOutcome:
     """Run one campaign run in a private temporary folder; never raises.
 
@@ -58,7 +80,8 @@ def execute_task(runner: str, run: RunSpec) -> RunOutcome:
     start = time.perf_counter()
     try:
         fn = resolve_runner(runner)
-        with tempfile.TemporaryDirectory(prefix=f"cislunar-{run.run_id[:40]}-") as tmp:
+        remove_orphan_folders(Path(tempfile.gettempdir()))
+        with tempfile.TemporaryDirectory(prefix=f"cislunar-{run.run_id[:40]}-pid{os.getpid()}-") as tmp:
             out_dir = Path(tmp) / "run"
             out_dir.mkdir()
             summary = fn(copy.deepcopy(run.config), run.seed, run.policy, out_dir)
