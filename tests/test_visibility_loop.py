@@ -78,7 +78,7 @@ def test_all_off_is_bit_for_bit_the_run_without_the_model_and_skips_the_kernel(t
 
 
 def test_non_binding_constraints_run_the_kernel_and_change_nothing(tmp_path):
-    data = _with(TINY, {"sun_exclusion_deg": 0.0, "max_range_km": 1.0e9, "limiting_magnitude": 99.0})
+    data = _with(TINY, {"sun_exclusion_deg": 0.0, "max_range_km": 1.0e7, "limiting_magnitude": 40.0})  # the schema maxima
     scen = build_scenario(config_from_dict(data))
     assert isinstance(scen.feasibility, Realism)
     with_model = run(scen)
