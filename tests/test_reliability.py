@@ -187,7 +187,7 @@ def test_manifest_is_written_last_and_says_complete(tmp_path, monkeypatch) -> No
 
 
 def test_sigterm_in_a_real_process_is_handled_like_ctrl_c(tmp_path) -> None:
-    cfg = _config(tmp_path, {"run.duration_days": 2.0})
+    cfg = _config(tmp_path, {"run.duration_days": 28.0, "planner.policy": "predictive-max"})  # minutes: stopped early
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "sim.cli", "run", str(cfg), "--out", str(out)], cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -197,7 +197,8 @@ def test_sigterm_in_a_real_process_is_handled_like_ctrl_c(tmp_path) -> None:
             time.sleep(0.1)
         running = json.loads((out / "manifest.json").read_text())
         assert running["process"]["pid"] == proc.pid
-        time.sleep(2.0)
+        time.sleep(1.5)
+        assert proc.poll() is None
         proc.send_signal(signal.SIGTERM)
         _, err = proc.communicate(timeout=120)
     finally:
@@ -422,3 +423,13 @@ def test_the_messages_the_issue_found_wrong(tmp_path, capsys) -> None:
     help_text = subprocess.run([sys.executable, "-m", "sim.cli", "compare", "--help"], cwd=ROOT, capture_output=True,
                                text=True, timeout=60).stdout
     assert "95% CI" in help_text and "%%" not in help_text
+
+
+def test_a_loop_interrupted_before_its_first_window_has_an_empty_result() -> None:
+    """Ctrl-C or SIGTERM during the first window: an empty, interrupted result, not a crash."""
+    import numpy as np
+
+    from sim.loop.result import History
+
+    result = History(2, 3, 10).result(np.zeros((3, 6, 6)), {}, True, None)
+    assert result.steps_done == 0 and result.interrupted and result.means.shape == (3, 0, 6)

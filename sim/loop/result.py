@@ -153,7 +153,7 @@ class History:
                visibility: VisibilityRecord | None) -> LoopResult:
         """The :class:`LoopResult` over every kept window."""
         done = self.done
-        parts = list(zip(*self._looks)) if self._looks else [np.zeros(0, dtype=np.int64)] * 3 + [np.zeros(0)] * 2
+        parts = list(zip(*self._looks)) if self._looks else [[np.zeros(0, dtype=np.int64)]] * 3 + [[np.zeros(0)]] * 2
         step, observer, target, info, info_meas = (np.concatenate(p) for p in parts)
         shape = (self.m, self.n, done)
         return LoopResult(
