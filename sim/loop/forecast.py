@@ -20,7 +20,8 @@ class Forecast:
 
     states: ``(N, L, 6)`` at the measurement times; stms: Phi(t_k', t_filter) ``(N, L, 6, 6)``;
     eval_stms: Phi(t_eval, t_filter) ``(N, 6, 6)``; epochs: the filters' epochs t_filter ``(N,)``;
-    covariances: the filters' covariances at those epochs ``(N, 6, 6)``.
+    covariances: the filters' covariances at those epochs ``(N, 6, 6)``;
+    t_eval: the evaluation time (TU).
     """
 
     states: np.ndarray
@@ -28,6 +29,7 @@ class Forecast:
     eval_stms: np.ndarray
     epochs: np.ndarray
     covariances: np.ndarray
+    t_eval: float
 
 
 def forecast(filters: Filters, times: np.ndarray, t_eval: float) -> Forecast:
@@ -37,4 +39,4 @@ def forecast(filters: Filters, times: np.ndarray, t_eval: float) -> Forecast:
     assert stms is not None
     # contiguous copies: the coefficient kernels' sums run in the same order as on one target's arrays
     return Forecast(np.ascontiguousarray(states[:, :-1]), np.ascontiguousarray(stms[:, :-1]),
-                    np.ascontiguousarray(stms[:, -1]), epochs, filters.covariances)
+                    np.ascontiguousarray(stms[:, -1]), epochs, filters.covariances, float(t_eval))

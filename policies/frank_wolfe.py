@@ -1,0 +1,303 @@
+"""Certified solves of the covariance-aware objectives: Frank-Wolfe, rounding, local search, greedy.
+
+The objectives of :mod:`policies.covariance` are concave in the relaxed looks ``x`` (``(M, N, L)`` in
+[0, 1]). Over the convex hull X of the schedules with the fewest missing looks:
+
+1. Frank-Wolfe. The linear step ``s = argmax_{s in X} g . s`` for gradient weights ``g >= 0`` is the
+   max-trace program with weights ``g``, solved exactly by :func:`policies.slots.assign_with_minimum_looks`
+   (with slew conflicts it drops the slew rows and n_min: a superset of X, so the bound stays valid).
+   Concavity gives, for every iterate, ``max_X f <= f(x) + g . (s - x)`` (the Frank-Wolfe gap); the
+   best such value is the reported bound. Exact line search along ``s - x`` (the information is affine
+   in ``x``, so only ``N`` 6 x 6 matrices are re-evaluated).
+2. The non-smooth ``min`` aggregate: the direction comes from the soft-min ``-tau log sum exp(-h/tau)``
+   (weights ``lam = softmax(-h/tau)``, tau halved when a step stalls), and the bound is the saddle-point
+   one: for any ``lam`` on the simplex, ``max_X min_j h_j <= max_X sum_j lam_j h_j <= sum_j lam_j h_j(x)
+   + g_lam . (s - x)`` with ``g_lam`` the gradient of ``sum_j lam_j h_j``. The reported bound is the
+   smallest over the iterations; it bounds the true (not the smoothed) objective.
+3. Integer schedule: the relaxed ``x`` and the best integer Frank-Wolfe vertices rounded slot by slot
+   (in time order, slew-feasible), repaired to n_min, then a local search of single-slot moves
+   (candidates ranked by first-order gain, accepted on the exact objective; never more missing looks,
+   never a slew conflict).
+4. Fallback: a greedy over slots in time order on the exact marginal objective (also when Frank-Wolfe
+   has no time left).
+
+The integer optimum is <= the relaxed optimum <= the bound, so ``(bound - objective) / |bound|``
+certifies the schedule.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from policies.base import LookInformation, PlanningContext, missing_looks
+from policies.covariance import CovarianceObjective, Evaluator, criterion_values, soft_weights
+from policies.myopic import greedy_allocation, repair_min_looks
+from policies.slots import assign_with_minimum_looks, slew_ok, slot_data, to_allocation, to_assignment
+
+_GOLDEN = 0.5 * (np.sqrt(5.0) - 1.0)
+_LINE_SEARCH_STEPS = 30
+_MOVE_CANDIDATES = 64
+"""Single-slot moves evaluated exactly per local-search round (the best by first-order gain)."""
+
+
+@dataclass
+class Solve:
+    """Outcome of :func:`frank_wolfe` (original units of the objective, offset included).
+
+    Attributes:
+        x: relaxed looks ``(M, N, L)``; relaxed: objective at ``x``; bound: certified upper bound.
+        vertices: the best integer schedule the linear steps found ``(M, N, L)`` bool (it may break slew
+            conflicts, which the linear step drops).
+        iterations: Frank-Wolfe iterations.
+    """
+
+    x: np.ndarray
+    relaxed: float
+    bound: float
+    vertices: list[np.ndarray]
+    iterations: int
+
+
+def _line_search(phi: Callable[[float], float]) -> float:
+    """Maximiser in [0, 1] of a concave function (golden section; the end points are candidates)."""
+    a, b = 0.0, 1.0
+    c, d = b - _GOLDEN * (b - a), a + _GOLDEN * (b - a)
+    fc, fd = phi(c), phi(d)
+    for _ in range(_LINE_SEARCH_STEPS):
+        if fc >= fd:
+            b, d, fd = d, c, fc
+            c = b - _GOLDEN * (b - a)
+            fc = phi(c)
+        else:
+            a, c, fc = c, d, fd
+            d = a + _GOLDEN * (b - a)
+            fd = phi(d)
+    best = 0.5 * (a + b)
+    candidates = [(phi(0.0), 0.0), (phi(1.0), 1.0), (phi(best), best)]
+    return max(candidates)[1]
+
+
+def linear_step(ctx: PlanningContext, weights: np.ndarray) -> np.ndarray:
+    """``argmax g . s`` over the schedules with the fewest missing looks ``(M, N, L)`` bool (over all
+    schedules, slew and n_min dropped, when the window has slew conflicts)."""
+    data = slot_data(ctx, np.maximum(weights, 0.0))
+    n_min = ctx.n_min if ctx.conflicts() is None else 0
+    return to_allocation(assign_with_minimum_looks(data.c, data.allowed, data.counted, n_min), ctx.shape)
+
+
+def frank_wolfe(
+    ctx: PlanningContext, objective: CovarianceObjective, *, rel_gap: float, max_iterations: int, deadline: float
+) -> Solve:
+    """Frank-Wolfe on the relaxation (module docstring, steps 1-2)."""
+    info = ctx.look_information
+    assert info is not None
+    ev = objective.bind(info)
+    minimum = objective.aggregate == "min"
+    n = ctx.shape[1]
+    x = np.zeros(ctx.shape)
+    lam_x = ev.information(x)
+    h, grad = ev.values(lam_x)
+    weights = ev.uniform_weights(n)
+    bound = np.inf
+    best: tuple[float, np.ndarray] | None = None
+    it = 0
+    for it in range(1, max_iterations + 1):
+        g = ev.gradient(weights, grad)
+        s = linear_step(ctx, g)
+        bound = min(bound, float(np.sum(weights * h)) + float(np.sum(g * (s - x))) + ev.offset)
+        lam_s = ev.information(s)
+        value = ev.combine(ev.values(lam_s)[0]) + ev.offset
+        if best is None or value > best[0]:
+            best = (value, s)
+        if it > 1 and (_gap(ev.combine(h) + ev.offset, bound) <= rel_gap or time.perf_counter() >= deadline):
+            break
+        along = ev.segment(lam_x, lam_s)
+        step = 1.0 if it == 1 else _line_search(lambda gamma: float(np.sum(weights * along(gamma))))
+        x = (1.0 - step) * x + step * s
+        lam_x = (1.0 - step) * lam_x + step * lam_s
+        h, grad = ev.values(lam_x)
+        if minimum:
+            weights = _dual_update(objective, weights, h, it)
+    return Solve(x, ev.combine(h) + ev.offset, bound, [] if best is None else [best[1]], it)
+
+
+_DUAL_STEP = 1.0
+"""Multiplicative-weights step of the target weights (times 1/sqrt(iteration), values scaled)."""
+
+
+def _dual_update(objective: CovarianceObjective, weights: np.ndarray, h: np.ndarray, iteration: int) -> np.ndarray:
+    """Target weights ``(N, T)`` moved towards each unit column's poorest targets:
+    ``lam_j *= exp(-eta (h_j - min h) / scale)`` (scale 1 nat for log det, the mean |h| for traces);
+    each column keeps its total."""
+    scale = 1.0 if objective.criterion == "logdet" else np.maximum(np.abs(h).mean(axis=0, keepdims=True), 1e-300)
+    z = weights * np.exp(-_DUAL_STEP / np.sqrt(iteration) * (h - h.min(axis=0, keepdims=True)) / scale)
+    return z * (weights.sum(axis=0, keepdims=True) / z.sum(axis=0, keepdims=True))
+
+
+def _gap(value: float, bound: float) -> float:
+    if not np.isfinite(bound):
+        return np.inf
+    return max(bound - value, 0.0) / max(abs(bound), 1e-300)
+
+
+def round_schedule(ctx: PlanningContext, scores: np.ndarray) -> np.ndarray:
+    """Each slot to its highest-scoring admissible target in time order (slew-feasible), repaired to n_min."""
+    alloc = greedy_allocation(ctx, scores)
+    return repair_min_looks(alloc, ctx, coefficients=scores)
+
+
+def _totals(ev: Evaluator, h_new: np.ndarray) -> np.ndarray:
+    """The aggregate of each candidate's unit values ``(C, N, T)``."""
+    if ev.objective.aggregate == "sum":
+        return h_new.sum(axis=(1, 2)) / ev.units
+    return h_new.min(axis=1).sum(axis=1) / ev.units
+
+
+def local_search(ctx: PlanningContext, objective: CovarianceObjective, alloc: np.ndarray, deadline: float,
+                 max_moves: int = 1_000_000) -> np.ndarray:
+    """Single-slot moves that raise the exact objective (for ``min`` at t_eval: the sorted target values,
+    lexicographically; over the window: the aggregate, then the sum of all unit values) and never add
+    missing looks or slew conflicts."""
+    info = ctx.look_information
+    assert info is not None
+    ev = objective.bind(info)
+    m, n, l_steps = ctx.shape
+    conf = ctx.conflicts()
+    counted = np.zeros((m, l_steps), bool)
+    counted[:, : ctx.counted_steps()] = True
+    assign = to_assignment(alloc).reshape(m, l_steps)
+    lam = ev.information(alloc)
+    h, grad = ev.values(lam)
+    f = info.factors
+    lexicographic = objective.aggregate == "min" and ev.units == 1
+    for _ in range(max_moves):
+        if time.perf_counter() >= deadline:
+            break
+        value = ev.combine(h)
+        if objective.aggregate == "min":
+            weights = np.stack([soft_weights(col, 1e-6 * max(float(np.abs(col).max()), 1e-300) + 1e-3 * float(np.ptp(col)))
+                                for col in h.T], axis=1) / ev.units
+        else:
+            weights = ev.uniform_weights(n)
+        g = ev.gradient(weights, grad)
+        cur = assign
+        loss = np.where(cur >= 0, np.take_along_axis(g, np.maximum(cur, 0)[:, None, :], axis=1)[:, 0, :], 0.0)
+        score = g - loss[:, None, :]
+        ok = ctx.allowed & (np.arange(n)[None, :, None] != cur[:, None, :])
+        looks = np.bincount(cur[counted & (cur >= 0)], minlength=n)
+        # a counted slot may leave its target only if the target keeps n_min
+        leaving = (cur >= 0) & counted
+        keeps = ~leaving | (looks[np.maximum(cur, 0)] > ctx.n_min)
+        ok &= keeps[:, None, :]
+        score = np.where(ok, score, -np.inf)
+        order = np.argsort(score, axis=None)[::-1][:_MOVE_CANDIDATES]
+        ii, jj, kk = np.unravel_index(order, score.shape)
+        good = np.isfinite(score[ii, jj, kk])
+        ii, jj, kk = ii[good], jj[good], kk[good]
+        if conf is not None and ii.size:
+            fine = slew_ok(assign, ii, kk, jj, conf)
+            ii, jj, kk = ii[fine], jj[fine], kk[fine]
+        if ii.size == 0:
+            break
+        old = assign[ii, kk]
+        hit = ev.affected(kk)[:, :, None, None]  # (C, T, 1, 1)
+        fb = f[ii, jj, kk]
+        add = (fb @ np.swapaxes(fb, -1, -2))[:, None]
+        hb, _ = ev.values(lam[jj] + np.where(hit, add, 0.0), jj)
+        h_new = np.broadcast_to(h, (ii.size,) + h.shape).copy()
+        rows = np.arange(ii.size)
+        h_new[rows, jj] = hb
+        busy = old >= 0
+        if busy.any():
+            fa = f[ii[busy], old[busy], kk[busy]]
+            sub = (fa @ np.swapaxes(fa, -1, -2))[:, None]
+            ha, _ = ev.values(lam[old[busy]] - np.where(hit[busy], sub, 0.0), old[busy])
+            h_new[rows[busy], old[busy]] = ha
+        tol = 1e-12 * max(abs(value), 1e-300)
+        totals = _totals(ev, h_new)
+        if lexicographic:  # the sorted target values: ties at the minimum still make progress
+            ranked = np.sort(h_new[:, :, 0], axis=1)
+            best = int(np.lexsort(ranked.T[::-1])[-1])
+            diff = ranked[best] - np.sort(h[:, 0])
+            first = np.flatnonzero(np.abs(diff) > tol)
+            if first.size == 0 or diff[first[0]] < 0:
+                break
+        else:
+            spread = h_new.sum(axis=(1, 2))
+            key = np.where(totals > value + tol, 1, np.where(totals >= value - tol, 0, -1))
+            cand = np.flatnonzero(key == key.max())
+            best = int(cand[np.argmax(totals[cand] if key.max() == 1 else spread[cand])])
+            if key[best] < 0 or (key[best] == 0 and not spread[best] > h.sum() + 1e-12 * max(abs(h.sum()), 1e-300)):
+                break
+        i, j, k, a = int(ii[best]), int(jj[best]), int(kk[best]), int(old[best])
+        step_hit = ev.affected(np.array([k]))[0][:, None, None]
+        lam[j] = lam[j] + np.where(step_hit, f[i, j, k] @ f[i, j, k].T, 0.0)
+        if a >= 0:
+            lam[a] = lam[a] - np.where(step_hit, f[i, a, k] @ f[i, a, k].T, 0.0)
+        assign[i, k] = j
+        h, grad = ev.values(lam)
+    return to_allocation(assign.reshape(-1), ctx.shape)
+
+
+def greedy_slots(
+    ctx: PlanningContext, score: Callable[[np.ndarray, int, int, np.ndarray], np.ndarray]
+) -> np.ndarray:
+    """Slots in time order, observers in turn: each takes the admissible target of largest
+    ``score(lam, i, k, candidates)`` given the looks already chosen (``lam``: information ``(N, 6, 6)``
+    at t_eval); an observer with no admissible target idles. Returns ``(M, N, L)`` bool (n_min not repaired)."""
+    info = ctx.look_information
+    assert info is not None
+    m, n, l_steps = ctx.shape
+    conf = ctx.conflicts()
+    alloc = np.zeros(ctx.shape, bool)
+    lam = info.prior.copy()
+    prev = -np.ones(m, np.int64)
+    for k in range(l_steps):
+        for i in range(m):
+            cand = ctx.allowed[i, :, k].copy()
+            if conf is not None and k > 0 and prev[i] >= 0:
+                cand &= ~conf[i, k - 1, prev[i]]
+            if not cand.any():
+                prev[i] = -1
+                continue
+            js = np.nonzero(cand)[0]
+            j = int(js[int(np.argmax(score(lam, i, k, js)))])
+            alloc[i, j, k] = True
+            lam[j] = lam[j] + info.factors[i, j, k] @ info.factors[i, j, k].T
+            prev[i] = j
+    return alloc
+
+
+def marginal_score(objective: CovarianceObjective, info: LookInformation) -> Callable[[np.ndarray, int, int, np.ndarray], np.ndarray]:
+    """The exact objective after adding look (i, j, k), for each candidate target j (the greedy's score;
+    looks go in time order, so every unit from step k on sees all looks chosen so far)."""
+    ev = objective.bind(info)
+
+    def score(lam: np.ndarray, i: int, k: int, js: np.ndarray) -> np.ndarray:
+        units = ev.units - (k if ev.window else 0)
+        maps = None if ev.maps is None else ev.maps[:, ev.units - units:]
+        lam_u = np.broadcast_to(lam[:, None], (lam.shape[0], units, 6, 6))
+        h = criterion_values(objective.criterion, lam_u, maps)[0]
+        fb = info.factors[i, js, k]
+        new = (lam[js] + fb @ np.swapaxes(fb, -1, -2))[:, None]
+        hb = criterion_values(objective.criterion, np.broadcast_to(new, (js.size, units, 6, 6)),
+                              None if maps is None else maps[js])[0]
+        if objective.aggregate == "sum":
+            return (hb - h[js]).sum(axis=1)
+        others = np.broadcast_to(h, (js.size,) + h.shape).copy()
+        others[np.arange(js.size), js] = hb
+        return others.min(axis=1).sum(axis=1) + 1e-9 * (hb - h[js]).sum(axis=1)  # ties: the larger gain
+
+    return score
+
+
+def better(ctx: PlanningContext, objective: CovarianceObjective, a: np.ndarray, b: np.ndarray | None) -> bool:
+    """Whether schedule ``a`` beats ``b``: fewer missing looks, then a larger objective."""
+    if b is None:
+        return True
+    ma, mb = missing_looks(a, ctx), missing_looks(b, ctx)
+    return ma < mb or (ma == mb and objective.value(a, ctx) > objective.value(b, ctx))
