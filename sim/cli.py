@@ -68,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"cislunar: error: {one_line(str(exc))}", file=sys.stderr)
         return 2
     except OSError as exc:
-        print(f"cislunar: error: {os_error_line(exc)}", file=sys.stderr)
+        print(f"cislunar: error: {one_line(os_error_line(exc))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("cislunar: interrupted", file=sys.stderr)

@@ -94,12 +94,19 @@ def test_coverage_on_skewed_positive_samples_is_near_nominal() -> None:
     assert 0.82 <= np.mean(hits) <= 0.99
 
 
-def test_fraction_coverage_is_at_least_nominal_for_bounded_values() -> None:
-    """Wilson over runs is conservative for values in [0, 1] (variance <= p (1 - p))."""
+def test_fraction_interval_uses_the_spread_and_stays_wide_without_it() -> None:
+    tight = mean_interval([0.98, 0.985, 0.975, 0.981, 0.979, 0.983] * 3, Domain.FRACTION)
+    assert 0.975 < tight.low < tight.mean < tight.high < 0.99  # informative when runs agree
+    flat = mean_interval([1.0, 1.0, 1.0], Domain.FRACTION)
+    assert flat.high == 1.0 and flat.low < 0.6  # three identical runs say little about the mean
+
+
+def test_fraction_coverage_is_near_nominal_for_bounded_values() -> None:
+    """Beta(8, 2) fractions (mean 0.8), 12 runs: the interval covers the mean about 95% of the time."""
     rng = np.random.default_rng(3)
     hits = []
     for _ in range(300):
         x = rng.beta(8.0, 2.0, 12)
         got = mean_interval(x, Domain.FRACTION)
         hits.append(got.low <= 0.8 <= got.high)
-    assert np.mean(hits) >= 0.93
+    assert 0.9 <= np.mean(hits) <= 0.99

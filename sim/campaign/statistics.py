@@ -7,9 +7,12 @@ Here each metric declares its :class:`Domain` and gets an interval of its mean t
 - ``positive`` (> 0: km, s, NEES, information traces): bias-corrected and accelerated (BCa)
   bootstrap of the arithmetic mean (:func:`scipy.stats.bootstrap`), which lies within the sample's
   range, hence above zero;
-- ``fraction`` (in [0, 1]: custody): the Wilson score interval of the mean fraction with the number
-  of runs as trials. A quantity in [0, 1] with mean p has variance at most p (1 - p), so this is
-  the widest (binomial) case: honest for small campaigns, never outside [0, 1];
+- ``fraction`` (in [0, 1]: custody): the Wilson score interval of the mean fraction, with the runs'
+  spread as an effective number of trials n_eff = n p (1 - p) / s^2 (the binomial count whose
+  variance matches the sample's; a per-run fraction averages many steps, so n_eff >= n) and the
+  Student-t quantile for n - 1 degrees of freedom. A quantity in [0, 1] with mean p has variance at
+  most p (1 - p), so n_eff is never below n, and without spread (s = 0) the plain Wilson interval
+  over n runs is used: never outside [0, 1], honest for small campaigns;
 - ``real`` (any sign: paired differences): the BCa bootstrap of the mean.
 
 Paired comparisons stay paired: the differences (and log ratios) are taken per seed index first,
@@ -79,17 +82,24 @@ def mean_interval(values: Sequence[float], domain: Domain = Domain.REAL) -> Inte
         return Interval(1, mean, math.nan, math.nan, math.nan, "none")
     std = float(x.std(ddof=1))
     if domain is Domain.FRACTION:
-        low, high = wilson(mean, n)
+        from scipy import stats
+
+        spread = std * std
+        n_eff = max(float(n), n * mean * (1.0 - mean) / spread) if spread > 0 else float(n)
+        z = float(stats.t.ppf(0.5 + LEVEL / 2, n - 1))
+        low, high = wilson(mean, n_eff, z=z)
         return Interval(n, mean, std, low, high, "wilson")
     low, high, method = _bootstrap_mean(x)
     return Interval(n, mean, std, low, high, method)
 
 
-def wilson(p: float, n: int, level: float = LEVEL) -> tuple[float, float]:
-    """Wilson score interval of a proportion ``p`` observed over ``n`` trials; inside [0, 1]."""
+def wilson(p: float, n: float, level: float = LEVEL, z: float | None = None) -> tuple[float, float]:
+    """Wilson score interval of a proportion ``p`` observed over ``n`` (effective) trials; inside [0, 1].
+
+    ``z`` is the quantile (default: the normal one for ``level``)."""
     from scipy import stats
 
-    z = float(stats.norm.ppf(0.5 + level / 2))
+    z = float(stats.norm.ppf(0.5 + level / 2)) if z is None else float(z)
     denom = 1.0 + z * z / n
     centre = (p + z * z / (2 * n)) / denom
     half = z * math.sqrt(max(p * (1.0 - p), 0.0) / n + z * z / (4 * n * n)) / denom

@@ -4,9 +4,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 
 from sim.errors import UserError
+
+MAX_HORIZON_TU: float = 100.0
+"""Longest deformation horizon, TU (~1.2 years): the flow's STMs are integrated over it on the step grid."""
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -43,10 +47,17 @@ def run_deformation(args: argparse.Namespace) -> int:
     from sim.orbits.catalog import load_catalog
 
     for name in ("horizon_tu", "exposure_s", "sigma_arcsec", "sample_sigma"):
-        if not getattr(args, name) > 0.0:
-            raise UserError(f"analyze deformation: --{name.replace('_', '-')} must be positive")
-    if not args.buffer_s >= 0.0:
-        raise UserError("analyze deformation: --buffer-s must be non-negative")
+        value = getattr(args, name)
+        if not (math.isfinite(value) and value > 0.0):
+            raise UserError(f"analyze deformation: --{name.replace('_', '-')} must be a positive finite number (got {value})")
+    if not (math.isfinite(args.buffer_s) and args.buffer_s >= 0.0):
+        raise UserError(f"analyze deformation: --buffer-s must be a non-negative finite number (got {args.buffer_s})")
+    from sim.api import MAX_START_TU
+
+    if not (math.isfinite(args.t0_tu) and abs(args.t0_tu) <= MAX_START_TU):
+        raise UserError(f"analyze deformation: --t0-tu must be a finite start within +-{MAX_START_TU:g} TU (got {args.t0_tu})")
+    if args.horizon_tu > MAX_HORIZON_TU:
+        raise UserError(f"analyze deformation: --horizon-tu must be at most {MAX_HORIZON_TU:g} TU (got {args.horizon_tu:g})")
     if args.samples < 2:
         raise UserError("analyze deformation: --samples must be at least 2")
     catalog = load_catalog()
