@@ -9,7 +9,7 @@ A run config has six sections (physical units, converted to nondimensional once,
 - ``sensor``: angle noise ``sigma_arcsec``, ``exposure_s``, steering ``buffer_s``, ``n_min`` looks per
   target per window, ``noise`` on/off, and per-observer overrides of ``sigma_arcsec``. Exposure and
   buffer are shared because they define the common decision grid t_k = t0 + k (dt + eps).
-- ``estimator``: ``kind`` (ekf | eif), initial 1-sigma ``pos_sigma_km`` / ``vel_sigma_mps`` or a full
+- ``estimator``: ``kind`` (ekf | eif | ukf), initial 1-sigma ``pos_sigma_km`` / ``vel_sigma_mps`` or a full
   ``covariance`` (km, m/s units), optional ``process_noise``.
 - ``planner``: ``policy`` id and its ``options``, ``window_steps`` W, ``execute_steps`` E,
   ``evaluation`` (window_end | mission_end), ``time_limit_s`` and ``mip_rel_gap`` (handed to the
@@ -132,7 +132,9 @@ class ProcessNoiseConfig(_Section):
 class Estimator(_Section):
     """Per-target estimator."""
 
-    kind: Literal["ekf", "eif"] = Field(default="ekf", description="Filter: ekf (filterpy adapter) or eif.")
+    kind: Literal["ekf", "eif", "ukf"] = Field(
+        default="ekf", description="Filter: ekf or ukf (filterpy adapters) or eif."
+    )
     initial: InitialUncertainty = Field(default_factory=InitialUncertainty)
     process_noise: ProcessNoiseConfig | None = Field(default=None, description="Off when absent.")
 

@@ -1,7 +1,7 @@
-"""Per-target estimators behind one protocol: an EKF (filterpy adapter) and our own EIF.
+"""Per-target estimators behind one protocol: an EKF and a UKF (filterpy adapters) and our own EIF.
 
-``make_estimator(kind, mean, covariance, time, process_noise)`` builds either; both give the same
-posterior on the same measurements (tests/test_estimation.py).
+``make_estimator(kind, mean, covariance, time, process_noise)`` builds any; the EKF and EIF give the same
+posterior on the same measurements, the UKF the same on a linear model (tests/test_estimation.py, test_ukf.py).
 """
 
 from __future__ import annotations
@@ -13,9 +13,10 @@ import numpy as np
 from sim.estimation.base import Estimator, ProcessNoise, UpdateRecord, nees, process_covariance
 from sim.estimation.eif import EifEstimator
 from sim.estimation.ekf import EkfEstimator
+from sim.estimation.ukf import UkfEstimator
 
-EstimatorKind = Literal["ekf", "eif"]
-ESTIMATOR_KINDS: tuple[str, ...] = ("ekf", "eif")
+EstimatorKind = Literal["ekf", "eif", "ukf"]
+ESTIMATOR_KINDS: tuple[str, ...] = ("ekf", "eif", "ukf")
 
 
 def make_estimator(
@@ -25,11 +26,13 @@ def make_estimator(
     time: float,
     process_noise: ProcessNoise | None = None,
 ) -> Estimator:
-    """An estimator of ``kind`` (``"ekf"`` or ``"eif"``) started at ``mean`` ``(6,)``, ``covariance`` ``(6, 6)``, ``time`` TU."""
+    """An estimator of ``kind`` (``"ekf"``, ``"eif"`` or ``"ukf"``) started at ``mean`` ``(6,)``, ``covariance`` ``(6, 6)``, ``time`` TU."""
     if kind == "ekf":
         return EkfEstimator(mean, covariance, time, process_noise)
     if kind == "eif":
         return EifEstimator(mean, covariance, time, process_noise)
+    if kind == "ukf":
+        return UkfEstimator(mean, covariance, time, process_noise)
     raise ValueError(f"estimator kind must be one of {ESTIMATOR_KINDS}, got {kind!r}")
 
 
@@ -40,6 +43,7 @@ __all__ = [
     "Estimator",
     "EstimatorKind",
     "ProcessNoise",
+    "UkfEstimator",
     "UpdateRecord",
     "make_estimator",
     "nees",
