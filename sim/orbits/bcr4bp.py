@@ -1,0 +1,323 @@
+"""BCR4BP counterparts of the catalog orbits: periodic over their synodic resonance cycle.
+
+A catalog orbit with resonance p:q (p T = q T_syn) repeats its geometry relative to the Sun every
+``q T_syn``, so the Sun-perturbed problem (:mod:`sim.kernels.bcr4bp`), which is periodic in time with
+period T_syn, can have a periodic solution of period ``q T_syn`` near it. It is found by multiple
+shooting over the whole cycle, in scenario time (t = 0 at the mission start, the Sun at its angle
+``angle0`` then): ``n = p * patches_per_rev`` patch states ``X_i`` at fixed epochs
+``tau_i = i q T_syn / n``, defects ``F_i = phi(tau_{i+1}; X_i, tau_i) - X_{i+1}`` with
+``X_n = X_0`` (periodicity), solved by Levenberg-Marquardt (square system ``(6n, 6n)``, Jacobian
+block-bidiagonal ``[Phi_i, -I]``).
+
+A nonautonomous periodic orbit is isolated: with the Sun's phase fixed, the Sun selects where along
+the CR3BP orbit the spacecraft must be at t = 0. The first guess is the CR3BP orbit from the
+catalog's start phase, then from start phases shifted by ``1 / patches_per_rev`` revolutions at a time
+(nearest first): the counterpart kept is the first whose correction converges and whose
+patches stay within :data:`MAX_DEVIATION_LU` of the guess (a counterpart, not a far-away orbit);
+its start phase shift is recorded.
+
+The Dragonfly row has no tabulated resonance that fits (its period 5.55 TU); its nearest small ratio
+6:5 (6 x 5.55 = 33.30 TU, 5 T_syn = 33.31 TU) is tried.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import lru_cache
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sim.constants import LU_KM, MU, SYNODIC_MONTH_TU
+from sim.kernels.bcr4bp import Sun, propagate, propagate_state
+from sim.orbits.catalog import Catalog, OrbitRecord
+from sim.propagate import PropagationError
+from sim.propagate import propagate as cr3bp_propagate
+
+PATCHES_PER_REV: int = 4
+"""Patch points per revolution of the CR3BP orbit."""
+
+DEFECT_TOLERANCE: float = 1e-11
+"""The correction stops when every patch defect (max abs, LU and LU/TU) is below this."""
+
+ACCEPT_DEFECT: float = 1e-10
+"""A start phase is accepted when its corrected patches' largest defect is below this."""
+
+MAX_DEVIATION_LU: float = 0.1
+"""A converged orbit farther than this from its CR3BP guess (39,000 km) is not taken as its counterpart."""
+
+MAX_ITERATIONS: int = 800
+"""Levenberg-Marquardt iterations per start phase."""
+
+MAX_ATTEMPTS: int = 4
+"""Start phases tried per orbit by the catalog build."""
+
+DRAGONFLY_RESONANCE: tuple[int, int] = (6, 5)
+"""Resonance tried for the Dragonfly row (its nearest small ratio)."""
+
+
+@dataclass(frozen=True)
+class ResonantOrbit:
+    """The BCR4BP counterpart of one catalog orbit, periodic over ``cycle_tu``.
+
+    Attributes:
+        role, id, label: as in the catalog.
+        resonance: ``(p, q)``: p revolutions in q synodic months.
+        cycle_tu: q T_syn, TU; sun_angle0: the Sun's angle at t = 0, rad.
+        patch_times: ``(n,)`` TU in [0, cycle_tu); patch_states: ``(n, 6)``.
+        max_defect: largest patch defect (max abs) of the stored patches over the full cycle.
+        phase_shift: start phase of the CR3BP guess that converged minus the catalog phase, revolutions.
+        max_deviation_km: largest distance of a patch from that CR3BP guess, km.
+    """
+
+    role: str
+    id: int
+    label: str
+    resonance: tuple[int, int]
+    cycle_tu: float
+    sun_angle0: float
+    patch_times: np.ndarray
+    patch_states: np.ndarray
+    max_defect: float
+    phase_shift: float
+    max_deviation_km: float
+
+    @property
+    def start_state(self) -> np.ndarray:
+        """State ``(6,)`` at t = 0."""
+        return self.patch_states[0].copy()
+
+    def states(self, times: np.ndarray, sun: Sun) -> np.ndarray:
+        """States ``(L, 6)`` at times ``(L,)`` TU (>= 0), each integrated from the patch at or before it.
+
+        Restarting at every patch keeps an unstable orbit on its periodic solution (to the patch
+        defects) however long the mission, instead of amplifying rounding over many cycles.
+        """
+        times = np.atleast_1d(np.asarray(times, dtype=float))
+        if np.any(times < 0.0):
+            raise ValueError("ResonantOrbit.states: times must be >= 0 TU (the orbit starts at t = 0)")
+        cycles, local = np.divmod(times, self.cycle_tu)
+        idx = np.clip(np.searchsorted(self.patch_times, local, side="right") - 1, 0, self.patch_times.size - 1)
+        out = np.empty((times.size, 6))
+        for i in np.unique(idx):
+            sel = idx == i
+            out[sel] = propagate(self.patch_states[i], local[sel], float(self.patch_times[i]), stm=False, sun=sun).states
+        return out
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON object of the data file."""
+        return {
+            "role": self.role,
+            "id": self.id,
+            "label": self.label,
+            "resonance": list(self.resonance),
+            "cycle_tu": self.cycle_tu,
+            "sun_angle0": self.sun_angle0,
+            "max_defect": self.max_defect,
+            "phase_shift": self.phase_shift,
+            "max_deviation_km": self.max_deviation_km,
+            "patch_times": [float(t) for t in self.patch_times],
+            "patch_states": [[float(v) for v in row] for row in self.patch_states],
+        }
+
+    @classmethod
+    def from_json(cls, row: dict[str, Any]) -> ResonantOrbit:
+        return cls(
+            role=row["role"],
+            id=int(row["id"]),
+            label=row["label"],
+            resonance=(int(row["resonance"][0]), int(row["resonance"][1])),
+            cycle_tu=float(row["cycle_tu"]),
+            sun_angle0=float(row["sun_angle0"]),
+            patch_times=np.array(row["patch_times"], dtype=float),
+            patch_states=np.array(row["patch_states"], dtype=float),
+            max_defect=float(row["max_defect"]),
+            phase_shift=float(row["phase_shift"]),
+            max_deviation_km=float(row["max_deviation_km"]),
+        )
+
+
+def patch_defects(
+    states: np.ndarray, times: np.ndarray, cycle_tu: float, sun: Sun, *, jacobian: bool = True
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """Defects ``(n, 6)`` of patches ``(n, 6)`` at ``times`` ``(n,)`` over a closed cycle, and the ``(6n, 6n)`` Jacobian."""
+    n = states.shape[0]
+    defects = np.empty((n, 6))
+    jac = np.zeros((6 * n, 6 * n)) if jacobian else None
+    for i in range(n):
+        nxt = (i + 1) % n
+        tf = float(times[i + 1]) if i + 1 < n else cycle_tu
+        xf, phi = propagate_state(states[i], tf, float(times[i]), stm=jacobian, sun=sun)
+        defects[i] = xf - states[nxt]
+        if jac is not None:
+            jac[6 * i : 6 * i + 6, 6 * i : 6 * i + 6] = phi
+            jac[6 * i : 6 * i + 6, 6 * nxt : 6 * nxt + 6] -= np.eye(6)
+    return defects, jac
+
+
+def correct_patches(
+    guess: np.ndarray, times: np.ndarray, cycle_tu: float, sun: Sun, *, max_iterations: int = MAX_ITERATIONS
+) -> tuple[np.ndarray, float]:
+    """Levenberg-Marquardt on the patch defects: the corrected patches ``(n, 6)`` and their largest defect.
+
+    At the CR3BP guess the Jacobian is nearly singular (cond ~1e7: the CR3BP orbit's phase is free,
+    the BCR4BP's is not), so plain Newton's first step flies off along that direction; the damped
+    step ``(J^T J + lambda I) dx = -J^T F`` slides along it instead (lambda / 3 on success, x 4 on
+    failure) and becomes Newton's step near the solution. Stops at :data:`DEFECT_TOLERANCE`, after
+    ``max_iterations``, or when no damping lowers the defects.
+    """
+    x = np.array(guess, dtype=float)
+    try:
+        f, jac = patch_defects(x, times, cycle_tu, sun)
+    except PropagationError:
+        return x, np.inf
+    cost, lam = float(np.sum(f * f)), 1e-2
+    for _ in range(max_iterations):
+        if float(np.max(np.abs(f))) < DEFECT_TOLERANCE:
+            break
+        assert jac is not None
+        normal, grad = jac.T @ jac, jac.T @ f.ravel()
+        while lam < 1e6:
+            trial = x + np.linalg.solve(normal + lam * np.eye(normal.shape[0]), -grad).reshape(x.shape)
+            try:
+                f_trial, _ = patch_defects(trial, times, cycle_tu, sun, jacobian=False)
+                cost_trial = float(np.sum(f_trial * f_trial))
+            except PropagationError:
+                cost_trial = np.inf
+            if cost_trial < cost:
+                break
+            lam *= 4.0
+        else:
+            break
+        x, lam = trial, max(lam / 3.0, 1e-12)
+        f, jac = patch_defects(x, times, cycle_tu, sun)
+        cost = float(np.sum(f * f))
+    return x, float(np.max(np.abs(f)))
+
+
+def orbit_resonance(record: OrbitRecord) -> tuple[int, int]:
+    """The resonance ``(p, q)`` whose cycle is corrected (the Dragonfly's is :data:`DRAGONFLY_RESONANCE`)."""
+    if record.family == "dragonfly" or record.resonance is None:
+        return DRAGONFLY_RESONANCE
+    return (int(record.resonance[0]), int(record.resonance[1]))
+
+
+def phase_offsets(patches_per_rev: int, revolutions: int) -> list[float]:
+    """Start-phase shifts tried, revolutions: 0, +1/s, -1/s, +2/s, ... up to half the cycle each way."""
+    offsets = [0.0]
+    for k in range(1, patches_per_rev * revolutions // 2 + 1):
+        offsets += [k / patches_per_rev, -k / patches_per_rev]
+    return offsets
+
+
+def continue_orbit(
+    record: OrbitRecord, sun: Sun, *, patches_per_rev: int = PATCHES_PER_REV, max_attempts: int | None = None
+) -> ResonantOrbit | None:
+    """The BCR4BP counterpart of a catalog orbit nearest its catalog start phase, or None if none is found."""
+    p, q = orbit_resonance(record)
+    cycle = q * SYNODIC_MONTH_TU
+    n = p * patches_per_rev
+    times = np.arange(n) * (cycle / n)
+    offsets = phase_offsets(patches_per_rev, p)[:max_attempts]
+    for shift in offsets:
+        start = cr3bp_propagate(record.state0, np.array([(record.phase + shift) * record.period_tu]), 0.0, stm=False)
+        guess = cr3bp_propagate(start.states[0], times, 0.0, stm=False, mu=MU).states
+        patches, err = correct_patches(guess, times, cycle, sun)
+        deviation = float(np.max(np.linalg.norm(patches[:, :3] - guess[:, :3], axis=1)))
+        if err < ACCEPT_DEFECT and deviation < MAX_DEVIATION_LU:
+            final, _ = patch_defects(patches, times, cycle, sun, jacobian=False)
+            return ResonantOrbit(
+                role=record.role,
+                id=record.id,
+                label=record.label,
+                resonance=(p, q),
+                cycle_tu=float(cycle),
+                sun_angle0=float(sun.angle0),
+                patch_times=times,
+                patch_states=patches,
+                max_defect=float(np.max(np.abs(final))),
+                phase_shift=float(shift),
+                max_deviation_km=deviation * LU_KM,
+            )
+    return None
+
+
+@dataclass(frozen=True)
+class ResonantCatalog:
+    """BCR4BP counterparts by (role, id) for one Sun angle at t = 0; ``missing`` explains each orbit without one."""
+
+    sun_angle0: float
+    orbits: dict[tuple[str, int], ResonantOrbit]
+    missing: dict[tuple[str, int], str]
+
+    def get(self, role: str, id: int) -> ResonantOrbit:
+        """The counterpart of ``role`` ``id``; KeyError with the reason when there is none."""
+        key = (role, int(id))
+        if key in self.orbits:
+            return self.orbits[key]
+        raise KeyError(f"no BCR4BP counterpart of {role} {id}: {self.missing.get(key, 'not in the BCR4BP catalog')}")
+
+
+def build_resonant_catalog(
+    catalog: Catalog, sun: Sun, *, max_attempts: int = MAX_ATTEMPTS, log: Callable[[str], None] | None = None
+) -> ResonantCatalog:
+    """Correct every catalog orbit's counterpart (minutes); ``log`` receives one line per orbit."""
+    found: dict[tuple[str, int], ResonantOrbit] = {}
+    missing: dict[tuple[str, int], str] = {}
+    for rec in catalog.records:
+        tic = time.perf_counter()
+        orbit = continue_orbit(rec, sun, max_attempts=max_attempts)
+        key = (rec.role, rec.id)
+        p, q = orbit_resonance(rec)
+        if orbit is None:
+            missing[key] = (
+                f"no start phase of the first {max_attempts} tried (shifts of 1/{PATCHES_PER_REV} revolution) "
+                f"converged to patch defects < {ACCEPT_DEFECT:.0e} within {MAX_DEVIATION_LU} LU of the CR3BP "
+                f"orbit over its {p}:{q} cycle"
+            )
+        else:
+            found[key] = orbit
+        if log is not None:
+            what = missing.get(key) or (
+                f"defect {orbit.max_defect:.1e}, phase shift {orbit.phase_shift:+.3f} rev, "
+                f"max deviation {orbit.max_deviation_km:.0f} km"
+            )
+            log(f"{rec.role} {rec.id} {rec.label} {p}:{q}: {what} ({time.perf_counter() - tic:.0f} s)")
+    return ResonantCatalog(float(sun.angle0), found, missing)
+
+
+def resonant_catalog_to_json(cat: ResonantCatalog, sun: Sun) -> dict[str, Any]:
+    """The data-file document."""
+    return {
+        "description": "BCR4BP counterparts of the catalog orbits, periodic over their synodic resonance cycle, "
+        "corrected by multiple shooting (sim.orbits.bcr4bp); rebuild with `cislunar orbits build-bcr4bp`.",
+        "units": "nondimensional Earth-Moon rotating frame: LU, TU, LU/TU; t = 0 at the mission start",
+        "mu": MU,
+        "sun": {"mass": sun.mass, "distance_lu": sun.distance, "rate_rad_tu": sun.rate, "angle0_rad": sun.angle0},
+        "patches_per_rev": PATCHES_PER_REV,
+        "orbits": [o.to_json() for o in cat.orbits.values()],
+        "missing": [{"role": k[0], "id": k[1], "reason": v} for k, v in cat.missing.items()],
+    }
+
+
+def resonant_catalog_from_json(doc: dict[str, Any]) -> ResonantCatalog:
+    """Parse a data-file document."""
+    orbits = {(row["role"], int(row["id"])): ResonantOrbit.from_json(row) for row in doc["orbits"]}
+    missing = {(row["role"], int(row["id"])): row["reason"] for row in doc["missing"]}
+    return ResonantCatalog(float(doc["sun"]["angle0_rad"]), orbits, missing)
+
+
+def resonant_catalog_path() -> Path:
+    """Path of the shipped data file."""
+    return Path(str(resources.files("sim.orbits") / "data" / "catalog_bcr4bp.json"))
+
+
+@lru_cache(maxsize=1)
+def load_resonant_catalog() -> ResonantCatalog:
+    """The shipped BCR4BP counterparts (cached)."""
+    return resonant_catalog_from_json(json.loads(resonant_catalog_path().read_text()))
