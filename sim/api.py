@@ -9,7 +9,7 @@
     result.write("runs/my-run")                    # the same folder `cislunar run` writes
 
 Units: the config is physical (km, m/s, s, arcsec, days); :func:`build_scenario` converts it to
-nondimensional CR3BP units once; summaries and CSVs are physical again (see :mod:`sim.metrics`).
+nondimensional CR3BP units once; summaries and CSVs are physical again (see :mod:`sim.records.metrics`).
 """
 
 from __future__ import annotations
@@ -22,31 +22,35 @@ from typing import Any
 
 import numpy as np
 
-from policies.base import Policy, make_policy
-from sim.config import RunConfig, apply_overrides, config_from_dict, config_to_yaml, load_config, policy_options
-from sim.constants import ARCSEC_RAD, LU_KM, TU_S, VU_KMS, km_to_lu, mps_to_vu, s_to_tu
-from sim.estimation import Estimator, ProcessNoise, make_estimator
-from sim.loop import LoopResult, LoopSettings, Recorder, run_loop
-from sim.metrics import (
-    PLANNER_COLUMNS,
-    SCHEDULE_COLUMNS,
-    STEP_COLUMNS,
-    VISIBILITY_PAIR_COLUMNS,
-    VISIBILITY_STEP_COLUMNS,
-    planner_rows,
-    schedule_rows,
-    step_rows,
-    summarize,
-    visibility_pair_rows,
-    visibility_step_rows,
+from policies.base import Policy, make_policy, policy_ids
+from policies.base import policy_options as valid_options
+from sim.config import loading
+from sim.config.schema import RunConfig
+from sim.errors import UserError
+from sim.estimation import Estimator, make_estimator
+from sim.kernels.constants import (
+    ARCSEC_RAD,
+    LU_KM,
+    TU_S,
+    VU_KMS,
+    km_to_lu,
+    mps_to_vu,
+    s_to_tu,
 )
+from sim.kernels.process_noise import ProcessNoise
+from sim.loop.closed_loop import ClosedLoop, LoopSettings, Planner, Recorder
+from sim.loop.feasibility import AllowEverything, FeasibilityModel, Realism, is_active, magnitude_offsets
+from sim.loop.filter_bank import FilterBank
+from sim.loop.result import LoopResult
+from sim.loop.world import Spacecraft, World, build_world, mission_grid
 from sim.orbits.catalog import load_catalog
-from sim.realism import Realism, is_active, magnitude_offsets
-from sim.runio import manifest, prepare_run_dir, write_csv_atomic, write_json_atomic, write_text_atomic
-from sim.visuals import write_run_visuals
-from sim.world import Spacecraft, World, build_world, mission_grid
+from sim.records.metrics import summarize
+from sim.records.run_writer import write_run_folder
+from sim.records.runfolder import (
+    prepare_run_dir,
+)
 
-__all__ = ["RunResult", "Scenario", "build_scenario", "execute_run", "load_config", "run"]
+__all__ = ["RunResult", "Scenario", "build_scenario", "check_references", "config_from_dict", "load_config", "planner_options", "run"]
 
 
 @dataclass(frozen=True)
@@ -54,13 +58,14 @@ class Scenario:
     """A configured run in nondimensional units, ready to execute.
 
     Attributes:
-        config: the validated :class:`~sim.config.RunConfig`.
+        config: the validated :class:`~sim.config.schema.RunConfig`.
         world: truth, observers and measurement noise.
         settings: receding-horizon settings.
         initial_covariance: ``(6, 6)`` the filters' initial covariance (= that of the truth's error).
         process_noise: the white acceleration noise of truth and filters, or None.
         build_s: wall-clock seconds spent building it (mostly integrating the world).
-        realism: the observation-feasibility model, or None when the config's ``visibility`` is all off.
+        feasibility: what can be observed (:class:`~sim.loop.feasibility.Realism` when the config's
+            ``visibility`` turns anything on, else every look is allowed).
     """
 
     config: RunConfig
@@ -69,7 +74,7 @@ class Scenario:
     initial_covariance: np.ndarray
     process_noise: ProcessNoise | None
     build_s: float = 0.0
-    realism: Realism | None = None
+    feasibility: FeasibilityModel = AllowEverything()
 
     def estimators(self) -> list[Estimator]:
         """Fresh filters, one per target, at the nominal states and the start time."""
@@ -80,17 +85,70 @@ class Scenario:
 
     def policy(self) -> Policy:
         """A fresh policy instance of the configured id and options."""
-        return make_policy(self.config.planner.policy, **_policy_options(self.config))
+        return make_policy(self.config.planner.policy, **_seeded_options(self.config))
 
 
-def _policy_options(config: RunConfig) -> dict[str, Any]:
+def _seeded_options(config: RunConfig) -> dict[str, Any]:
     """Policy options; a seeded policy (random) defaults to the run seed."""
-    from policies.base import policy_options as valid_options
-
-    options = policy_options(config)
+    options = planner_options(config)
     if "seed" in valid_options(config.planner.policy) and "seed" not in options:
         options["seed"] = config.run.seed
     return options
+
+
+def check_references(config: RunConfig, source: str) -> None:
+    """The config's catalog ids and its policy id and options exist; raises UserError naming the field."""
+    catalog = load_catalog()
+    for role, refs, rows in (
+        ("observer", config.scenario.observers, catalog.observers),
+        ("target", config.scenario.targets, catalog.targets),
+    ):
+        valid = [r.id for r in rows]
+        for idx, ref in enumerate(refs):
+            if ref.state is None and ref.id not in valid:
+                raise UserError(
+                    f"{source}: scenario.{role}s[{idx}].id: unknown {role} id {ref.id}; valid catalog ids: "
+                    f"{', '.join(map(str, valid))} (or give an explicit `state` and `family`)"
+                )
+    if config.planner.policy not in policy_ids():
+        raise UserError(
+            f"{source}: planner.policy: unknown policy id {config.planner.policy!r}; valid: {', '.join(policy_ids())}"
+        )
+    try:
+        make_policy(config.planner.policy, **planner_options(config))
+    except UserError as exc:
+        raise UserError(f"{source}: planner.options: {exc}") from None
+
+
+def planner_options(config: RunConfig) -> dict[str, Any]:
+    """The chosen policy's options: ``planner.options`` plus the solver limits when the policy takes them.
+
+    Options that belong to another registered policy (e.g. ``backend`` of the predictive ones) are
+    dropped for a policy without them, so one config serves every policy (``--policy``, campaigns);
+    an option no policy knows is kept, and :func:`policies.base.make_policy` rejects it.
+    """
+    valid = valid_options(config.planner.policy)
+    elsewhere = {name for pid in policy_ids() if pid != config.planner.policy for name in valid_options(pid)}
+    options = {k: v for k, v in config.planner.options.items() if k in valid or k not in elsewhere}
+    for name, value in (("time_limit_s", config.planner.time_limit_s), ("mip_rel_gap", config.planner.mip_rel_gap)):
+        if name in valid and name not in options:
+            options[name] = value
+    return options
+
+
+def config_from_dict(data: Any, source: str = "<config>") -> RunConfig:
+    """Validate a raw mapping into a :class:`RunConfig` whose catalog and policy ids exist; raises UserError."""
+    config = loading.config_from_dict(data, source)
+    check_references(config, source)
+    return config
+
+
+def load_config(path: str | Path, overrides: dict[str, Any] | None = None) -> RunConfig:
+    """Read a YAML run config, apply dotted-path ``overrides`` (e.g. ``{"run.seed": 3}``) and validate it
+    (schema, then catalog and policy ids); raises UserError."""
+    config = loading.load_config(path, overrides)
+    check_references(config, str(path))
+    return config
 
 
 def initial_covariance(config: RunConfig) -> np.ndarray:
@@ -139,14 +197,14 @@ def build_scenario(config: RunConfig) -> Scenario:
         evaluation=config.planner.evaluation,
         n_min=sensor.n_min,
     )
-    return Scenario(config, world, settings, p0, noise, time.perf_counter() - tic, build_realism(config, grid.buffer_tu))
+    return Scenario(config, world, settings, p0, noise, time.perf_counter() - tic, build_feasibility(config, grid.buffer_tu))
 
 
-def build_realism(config: RunConfig, buffer_tu: float) -> Realism | None:
-    """The config's feasibility model with per-target optics, or None when every constraint is off."""
+def build_feasibility(config: RunConfig, buffer_tu: float) -> FeasibilityModel:
+    """The config's feasibility model with per-target optics; every look allowed when every constraint is off."""
     model = config.visibility.model()
     if not is_active(model):
-        return None
+        return AllowEverything()
     diameters, albedos = config.visibility.optics([ref.id for ref in config.scenario.targets])
     return Realism(model, buffer_tu, magnitude_offsets(np.array(diameters), np.array(albedos), model))
 
@@ -165,45 +223,11 @@ class RunResult:
         return self.loop.interrupted
 
     def write(self, folder: str | Path, *, force: bool = False, config_source: str | None = None) -> Path:
-        """Write the run folder (see :mod:`sim.runio`); refuses a non-empty folder unless ``force``."""
+        """Write the run folder (see :mod:`sim.records.run_writer`); refuses a non-empty folder unless ``force``."""
         out = prepare_run_dir(Path(folder), force)
-        write_run_files(out, self, config_source)
+        write_run_folder(out, self.scenario.config, self.loop, self.scenario.world, self.summary, self.timings,
+                         config_source)
         return out
-
-
-def write_header(out: Path, config: RunConfig, config_source: str | None, status: str) -> None:
-    """The resolved config and the manifest (written first, so an interrupted run is identifiable)."""
-    write_text_atomic(out / "config.yaml", config_to_yaml(config))
-    write_json_atomic(
-        out / "manifest.json",
-        manifest(seed=config.run.seed, policy=config.planner.policy, config_source=config_source, status=status),
-    )
-
-
-def write_run_files(out: Path, result: RunResult, config_source: str | None) -> None:
-    """Every file of the run folder, each atomically (``visibility.csv`` per observer and target and
-    ``visibility-steps.csv`` per step when the run had a feasibility model)."""
-    scen = result.scenario
-    status = "interrupted" if result.interrupted else "complete"
-    write_header(out, scen.config, config_source, status)
-    threshold = scen.config.run.custody_threshold_km
-    write_csv_atomic(out / "metrics.csv", step_rows(result.loop, scen.world, threshold), STEP_COLUMNS)
-    write_csv_atomic(out / "schedule.csv", schedule_rows(result.loop, scen.world), SCHEDULE_COLUMNS)
-    write_csv_atomic(out / "planner.csv", planner_rows(result.loop), PLANNER_COLUMNS)
-    if result.loop.visibility is not None:
-        write_csv_atomic(out / "visibility.csv", visibility_pair_rows(result.loop, scen.world), VISIBILITY_PAIR_COLUMNS)
-        write_csv_atomic(
-            out / "visibility-steps.csv", visibility_step_rows(result.loop, scen.world), VISIBILITY_STEP_COLUMNS
-        )
-    run_cfg = scen.config.run
-    result.timings.update(
-        write_run_visuals(
-            out, scen.world, result.loop, scen.config.planner.policy,
-            recording=run_cfg.recording, figures=run_cfg.figures,
-        )
-    )
-    write_json_atomic(out / "timings.json", result.timings)
-    write_json_atomic(out / "summary.json", result.summary)
 
 
 def run(
@@ -211,8 +235,7 @@ def run(
     *,
     recorders: Sequence[Recorder] = (),
 ) -> RunResult:
-    """Run the closed loop on a :class:`Scenario` (or a config, or a config file path), with its
-    feasibility model (``scenario.realism``) when the config turns one on.
+    """Run the closed loop on a :class:`Scenario` (or a config, or a config file path).
 
     Ctrl-C ends the loop after the last completed window; the result then has ``interrupted`` set.
     """
@@ -221,10 +244,14 @@ def run(
     if isinstance(scenario, RunConfig):
         scenario = build_scenario(scenario)
     world_s = scenario.build_s
-    loop = run_loop(
-        scenario.world, scenario.estimators(), scenario.policy(), scenario.settings,
-        process_noise=scenario.process_noise, recorders=recorders, visibility=scenario.realism,
-    )
+    loop = ClosedLoop(
+        world=scenario.world,
+        filters=FilterBank(scenario.estimators(), scenario.process_noise),
+        planner=Planner(scenario.policy(), scenario.settings.n_min),
+        settings=scenario.settings,
+        feasibility=scenario.feasibility,
+        recorders=recorders,
+    ).run()
     summary = summarize(loop, scenario.world, scenario.config.run.custody_threshold_km)
     timings = dict(loop.timings)
     timings["world_s"] = world_s
@@ -232,13 +259,3 @@ def run(
     timings["total_s"] += world_s
     return RunResult(scenario, loop, summary, timings)
 
-
-def execute_run(config: dict[str, Any], seed: int, policy: str, out_dir: str | Path) -> dict[str, Any]:
-    """Campaign runner: run the raw config mapping with ``seed`` and ``policy`` into ``out_dir``; returns the summary."""
-    data = apply_overrides(config, {"run.seed": int(seed), "planner.policy": policy})
-    cfg = config_from_dict(data, source=f"campaign run ({policy}, seed {seed})")
-    result = run(cfg)
-    if result.interrupted:
-        raise KeyboardInterrupt
-    write_run_files(Path(out_dir), result, None)
-    return result.summary

@@ -8,12 +8,12 @@ import math
 import numpy as np
 import pytest
 
-from sim.constants import MU
-from sim.dynamics import eom as cr3bp_eom
+from sim.kernels.constants import MU
+from sim.kernels.dynamics import eom as cr3bp_eom
 from sim.kernels import bcr4bp
 from sim.kernels.bcr4bp import Sun
-from sim.propagate import propagate as cr3bp_propagate
-from sim.visibility import sun_position
+from sim.kernels.propagate import propagate as cr3bp_propagate
+from sim.kernels.visibility import sun_position
 
 HALO = np.array([1.102127562388885, 0.0, -0.19821751353352782, 0.0, -0.21715351387751758, 0.0])
 

@@ -9,10 +9,11 @@ from filterpy.kalman import KalmanFilter
 from scipy.linalg import expm
 from scipy.stats import chi2
 
-from sim.constants import km_to_lu, s_to_tu
-from sim.dynamics import flow_jacobian
-from sim.estimation import ProcessNoise, UkfEstimator, make_estimator, nees
-from sim.measurement import noise_covariance
+from sim.kernels.constants import km_to_lu, s_to_tu
+from sim.kernels.dynamics import flow_jacobian
+from sim.estimation import Estimator, UkfEstimator, make_estimator, nees
+from sim.kernels.process_noise import ProcessNoise
+from sim.kernels.measurement import noise_covariance
 from sim.orbits.catalog import load_catalog
 from tests.test_estimation import EXPOSURE, P0, SIGMA, _run, _scenario
 
@@ -41,13 +42,12 @@ def test_ukf_equals_the_kalman_filter_on_a_linear_model() -> None:
         np.testing.assert_allclose(ukf.covariance, kf.P, rtol=1e-8, atol=1e-12)
         for _ in range(2 if k % 3 == 0 else 1):  # sometimes two looks at one time
             z = h @ rng.standard_normal(6)
-            rec = ukf.update(z, np.zeros(6), 1e-3, 0.01)
+            ukf.update(z, np.zeros(6), 1e-3, 0.01)
             kf.update(z)
             # rounding: S^-1 has cond ~1e4 here (angle and rate variances 1e-6 and 2e-2), and filterpy's KF
             # uses the Joseph form where the UKF subtracts K S K^T
             np.testing.assert_allclose(ukf.mean, kf.x, rtol=1e-8, atol=1e-10)
             np.testing.assert_allclose(ukf.covariance, kf.P, rtol=1e-8, atol=1e-12)
-            assert rec.nis == pytest.approx(float(kf.y @ np.linalg.solve(kf.S, kf.y)), rel=1e-9)
 
 
 def test_ukf_equals_the_ekf_where_the_problem_is_nearly_linear() -> None:
@@ -72,16 +72,17 @@ def test_ukf_is_consistent_over_30_seeded_runs() -> None:
     values = []
     for seed in range(runs):
         nominal, truth, meas = _scenario(steps=20, seed=100 + seed)
-        est = _run("ukf", nominal, meas)
+        est = _run("ukf", nominal, meas).estimator
         values.append(float(nees(est.mean - truth[len(meas) - 1], est.covariance)))
     low, high = chi2.ppf([0.025, 0.975], 6 * runs) / runs
     assert low <= np.mean(values) <= high, (np.mean(values), low, high)
 
 
-def test_ukf_history_and_protocol() -> None:
+def test_ukf_protocol() -> None:
     nominal, _, meas = _scenario(steps=3)
-    est = _run("ukf", nominal, meas, ProcessNoise(km_to_lu(1e-3) ** 2 / s_to_tu(1.0)))
-    assert len(est.history) == 3
+    log = _run("ukf", nominal, meas, ProcessNoise(km_to_lu(1e-3) ** 2 / s_to_tu(1.0)))
+    est = log.estimator
+    assert isinstance(est, Estimator) and len(log.records) == 3 and est.time == meas[-1][0]
     np.testing.assert_allclose(est.information @ est.covariance, np.eye(6), atol=1e-6)
     with pytest.raises(ValueError, match="backward"):
         est.predict(est.time - 0.1)

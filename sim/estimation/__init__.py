@@ -10,10 +10,12 @@ from typing import Literal
 
 import numpy as np
 
-from sim.estimation.base import Estimator, ProcessNoise, UpdateRecord, nees, process_covariance
+from sim.estimation.base import Estimator, nees
+from sim.estimation.diagnostics import UpdateLog, UpdateRecord
 from sim.estimation.eif import EifEstimator
 from sim.estimation.ekf import EkfEstimator
 from sim.estimation.ukf import UkfEstimator
+from sim.kernels.process_noise import ProcessNoise
 
 EstimatorKind = Literal["ekf", "eif", "ukf"]
 ESTIMATOR_KINDS: tuple[str, ...] = ("ekf", "eif", "ukf")
@@ -42,11 +44,10 @@ __all__ = [
     "EkfEstimator",
     "Estimator",
     "EstimatorKind",
-    "ProcessNoise",
     "UkfEstimator",
+    "UpdateLog",
     "UpdateRecord",
     "make_estimator",
     "nees",
-    "process_covariance",
 ]
 

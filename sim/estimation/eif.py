@@ -3,7 +3,7 @@
 State: the mean x ``(6,)`` and the information matrix Lambda = P^-1 ``(6, 6)``.
 
 Prediction (paper eqs. eif-prediction-noiseless and the Woodbury form): with the backward STM
-Phi(t_prev, t) = Phi(t, t_prev)^-1 (exact symplectic inverse, :func:`sim.information.symplectic_inverse`),
+Phi(t_prev, t) = Phi(t, t_prev)^-1 (exact symplectic inverse, :func:`sim.kernels.information.symplectic_inverse`),
 M = Phi(t_prev, t)^T Lambda Phi(t_prev, t); without process noise Lambda^- = M, with it
 Lambda^- = (M^-1 + Q)^-1 = (I + M Q)^-1 M (the Woodbury result M - M (Q^-1 + M)^-1 M without Q^-1,
 which is ill-conditioned in nondimensional units).
@@ -22,18 +22,21 @@ import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
 from sim.estimation.base import (
-    ProcessNoise,
     Propagated,
-    UpdateRecord,
     check_time,
     inverse_spd,
     positive_definite,
-    process_covariance,
     propagate_mean,
     symmetrize,
 )
-from sim.information import symplectic_inverse
-from sim.measurement import information_gain, jacobian, measure, noise_covariance
+from sim.kernels.information import symplectic_inverse
+from sim.kernels.measurement import (
+    information_gain,
+    jacobian,
+    measure,
+    noise_covariance,
+)
+from sim.kernels.process_noise import ProcessNoise, process_covariance
 
 
 class EifEstimator:
@@ -52,7 +55,6 @@ class EifEstimator:
         self._info = inverse_spd(np.asarray(covariance, dtype=float).reshape(6, 6))
         self._time = float(time)
         self._noise = process_noise
-        self._history: list[UpdateRecord] = []
 
     @property
     def time(self) -> float:
@@ -70,10 +72,6 @@ class EifEstimator:
     def information(self) -> np.ndarray:
         return self._info.copy()
 
-    @property
-    def history(self) -> list[UpdateRecord]:
-        return self._history
-
     def predict(self, t: float, propagated: Propagated | None = None) -> None:
         """Propagate the mean to ``t`` and the information with the backward STM."""
         dt = check_time(self._time, t)
@@ -87,19 +85,14 @@ class EifEstimator:
         self._x = state
         self._time = float(t)
 
-    def update(self, z: np.ndarray, observer_state: np.ndarray, sigma_rad: float, exposure_tu: float) -> UpdateRecord:
+    def update(self, z: np.ndarray, observer_state: np.ndarray, sigma_rad: float, exposure_tu: float) -> None:
         """Additive information update with one measurement ``z`` ``(6,)``."""
         obs = np.asarray(observer_state, dtype=float).reshape(6)
         h = jacobian(obs, self._x)
         r = noise_covariance(sigma_rad, exposure_tu)
         nu = np.asarray(z, dtype=float).reshape(6) - measure(obs, self._x)
-        prior_mean, prior_cov = self.mean, self.covariance
         r_inv_nu = np.linalg.solve(r, nu)
         info_post = positive_definite(self._info + information_gain(obs, self._x, sigma_rad, exposure_tu))
         factor = cho_factor(info_post)
         self._x = self._x + cho_solve(factor, h.T @ r_inv_nu)
         self._info = info_post
-        s = h @ prior_cov @ h.T + r
-        record = UpdateRecord.of(self._time, (prior_mean, prior_cov), (self.mean, self.covariance), nu, s)
-        self._history.append(record)
-        return record

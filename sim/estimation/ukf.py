@@ -21,16 +21,14 @@ import numpy as np
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
 from sim.estimation.base import (
-    ProcessNoise,
     Propagated,
-    UpdateRecord,
     check_time,
     inverse_spd,
     positive_definite,
-    process_covariance,
 )
-from sim.measurement import measure, noise_covariance
-from sim.propagate import propagate_state
+from sim.kernels.measurement import measure, noise_covariance
+from sim.kernels.process_noise import ProcessNoise, process_covariance
+from sim.kernels.propagate import propagate_state
 
 Flow = Callable[[np.ndarray, float, float], np.ndarray]
 """A transition ``(state (6,), t_from, t_to) -> state (6,)``."""
@@ -82,7 +80,6 @@ class UkfEstimator:
         self._noise = process_noise
         self._flow = flow
         self._measurement = measurement
-        self._history: list[UpdateRecord] = []
 
     @property
     def time(self) -> float:
@@ -100,10 +97,6 @@ class UkfEstimator:
     def information(self) -> np.ndarray:
         return inverse_spd(self._kf.P)
 
-    @property
-    def history(self) -> list[UpdateRecord]:
-        return self._history
-
     def predict(self, t: float, propagated: Propagated | None = None) -> None:
         """Integrate the sigma points to ``t``; P^- = their weighted scatter + Q(t - time)."""
         dt = check_time(self._time, t)
@@ -116,16 +109,11 @@ class UkfEstimator:
         self._kf.P = positive_definite(self._kf.P)
         self._time = t_to
 
-    def update(self, z: np.ndarray, observer_state: np.ndarray, sigma_rad: float, exposure_tu: float) -> UpdateRecord:
+    def update(self, z: np.ndarray, observer_state: np.ndarray, sigma_rad: float, exposure_tu: float) -> None:
         """Unscented update with one measurement ``z`` ``(6,)`` (sigma points redrawn from the current x, P)."""
         obs = np.asarray(observer_state, dtype=float).reshape(6)
         r = noise_covariance(sigma_rad, exposure_tu)
-        prior_mean, prior_cov = self.mean, self.covariance
         kf = self._kf
         kf.sigmas_f = kf.points_fn.sigma_points(kf.x, kf.P)
         kf.update(np.asarray(z, dtype=float).reshape(6), R=r, hx=lambda x: self._measurement(obs, x))
         kf.P = positive_definite(kf.P)
-        record = UpdateRecord.of(self._time, (prior_mean, prior_cov), (self.mean, self.covariance),
-                                 kf.y.copy(), kf.S.copy())
-        self._history.append(record)
-        return record

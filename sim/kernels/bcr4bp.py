@@ -1,6 +1,6 @@
 """Bicircular restricted four-body problem (BCR4BP) in the Earth-Moon rotating frame (nondimensional).
 
-The CR3BP of :mod:`sim.dynamics` plus the Sun, a point mass ``m_s`` (Earth-Moon masses) on a circle
+The CR3BP of :mod:`sim.kernels.dynamics` plus the Sun, a point mass ``m_s`` (Earth-Moon masses) on a circle
 of radius ``a_s`` about the Earth-Moon barycentre in the xy-plane, at angle
 ``theta(t) = theta0 + omega_s t`` from +x. Its acceleration on the spacecraft, relative to the
 barycentre (which the Sun accelerates too: the indirect term), is
@@ -19,9 +19,9 @@ LU = 384400 km-ish and omega_s = -(1 - n_s) is Kepler-consistent (n_s^2 a_s^3 = 
 project's LU (389703.26 km) and TU (382981.29 s) are the paper's, so the same physics reads:
 
 - ``SUN_MASS`` = 328900.54 (a pure mass ratio, unit-free: GM_sun / GM_(Earth+Moon));
-- ``a_s`` = 1 AU / LU = 383.87 LU (:data:`sim.visibility.AU_LU`; the 388.8 above is the AU in the
+- ``a_s`` = 1 AU / LU = 383.87 LU (:data:`sim.kernels.visibility.AU_LU`; the 388.8 above is the AU in the
   shorter LU of that paper);
-- ``omega_s`` = -2 pi / T_syn = -0.94314 rad/TU (:data:`sim.visibility.SUN_RATE_TU`), the observed
+- ``omega_s`` = -2 pi / T_syn = -0.94314 rad/TU (:data:`sim.kernels.visibility.SUN_RATE_TU`), the observed
   29.530589-day synodic month, not the Kepler-consistent -0.92375 (30.15 d). This is the Sun of the
   visibility model (same position at every time, same ``theta0`` convention: theta0 = 0 puts the Sun
   on +x, new Moon), and the rate on which the catalog's synodic resonances p T = q T_syn are built,
@@ -39,11 +39,11 @@ from functools import lru_cache
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from sim.constants import MU
-from sim.dynamics import eom as cr3bp_eom
-from sim.dynamics import flow_jacobian as cr3bp_jacobian
-from sim.propagate import SCIPY_TOLERANCE, Backend, PropagationError, Trajectory
-from sim.visibility import AU_LU, SUN_RATE_TU
+from sim.kernels.constants import MU
+from sim.kernels.dynamics import eom as cr3bp_eom
+from sim.kernels.dynamics import flow_jacobian as cr3bp_jacobian
+from sim.kernels.propagate import SCIPY_TOLERANCE, Backend, PropagationError, Trajectory
+from sim.kernels.visibility import AU_LU, SUN_RATE_TU
 
 SUN_MASS: float = 328900.54
 """Sun mass in Earth-Moon masses (GM_sun / GM_(Earth+Moon), Boudad et al. 2020)."""
@@ -193,7 +193,7 @@ def propagate(
 ) -> Trajectory:
     """Propagate one state from epoch ``t0`` to every time of ``times`` ``(L,)`` TU (any order, either side).
 
-    Same contract as :func:`sim.propagate.propagate`, in the BCR4BP with ``sun``.
+    Same contract as :func:`sim.kernels.propagate.propagate`, in the BCR4BP with ``sun``.
     """
     state0 = np.asarray(state0, dtype=float).reshape(6)
     times = np.atleast_1d(np.asarray(times, dtype=float))

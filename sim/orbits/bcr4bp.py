@@ -33,11 +33,11 @@ from typing import Any
 
 import numpy as np
 
-from sim.constants import LU_KM, MU, SYNODIC_MONTH_TU
+from sim.kernels.constants import LU_KM, MU, SYNODIC_MONTH_TU
 from sim.kernels.bcr4bp import Sun, propagate, propagate_state
 from sim.orbits.catalog import Catalog, OrbitRecord
-from sim.propagate import PropagationError
-from sim.propagate import propagate as cr3bp_propagate
+from sim.kernels.propagate import PropagationError
+from sim.kernels.propagate import propagate as cr3bp_propagate
 
 PATCHES_PER_REV: int = 4
 """Patch points per revolution of the CR3BP orbit."""
