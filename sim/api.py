@@ -14,9 +14,11 @@ nondimensional CR3BP units once; summaries and CSVs are physical again (see :mod
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -25,7 +27,7 @@ import numpy as np
 from policies.base import Policy, make_policy, policy_ids
 from policies.base import policy_options as valid_options
 from sim.config import loading
-from sim.config.schema import RunConfig
+from sim.config.schema import ProcessNoiseConfig, RunConfig
 from sim.errors import UserError
 from sim.estimation import Estimator, make_estimator
 from sim.kernels.constants import (
@@ -37,12 +39,16 @@ from sim.kernels.constants import (
     mps_to_vu,
     s_to_tu,
 )
+from sim.kernels import bcr4bp
+from sim.kernels.bcr4bp import Sun
 from sim.kernels.process_noise import ProcessNoise
+from sim.kernels.propagate import propagate
 from sim.loop.closed_loop import ClosedLoop, LoopSettings, Planner, Recorder
 from sim.loop.feasibility import AllowEverything, FeasibilityModel, Realism, is_active, magnitude_offsets
 from sim.loop.filter_bank import FilterBank
 from sim.loop.result import LoopResult
-from sim.loop.world import Spacecraft, World, build_world, mission_grid
+from sim.loop.world import Propagator, Spacecraft, World, build_world, mission_grid
+from sim.orbits.bcr4bp import ResonantOrbit, load_resonant_catalog
 from sim.orbits.catalog import load_catalog
 from sim.records.metrics import summarize
 from sim.records.run_writer import write_run_folder
@@ -62,7 +68,7 @@ class Scenario:
         world: truth, observers and measurement noise.
         settings: receding-horizon settings.
         initial_covariance: ``(6, 6)`` the filters' initial covariance (= that of the truth's error).
-        process_noise: the white acceleration noise of truth and filters, or None.
+        process_noise: the filters' white acceleration noise, or None.
         build_s: wall-clock seconds spent building it (mostly integrating the world).
         feasibility: what can be observed (:class:`~sim.loop.feasibility.Realism` when the config's
             ``visibility`` turns anything on, else every look is allowed).
@@ -173,6 +179,48 @@ def _spacecraft(config: RunConfig, role: str) -> tuple[Spacecraft, ...]:
     return tuple(out)
 
 
+def process_noise(section: ProcessNoiseConfig | None) -> ProcessNoise | None:
+    """A config's white acceleration noise in LU^2/TU^3 (from m^2/s^3), or None."""
+    if section is None:
+        return None
+    return ProcessNoise(section.accel_psd_m2_s3 * TU_S**3 / (LU_KM * 1000.0) ** 2)
+
+
+def truth_dynamics(
+    config: RunConfig, times: np.ndarray, observers: tuple[Spacecraft, ...], targets: tuple[Spacecraft, ...]
+) -> tuple[Propagator, tuple[Spacecraft, ...], tuple[Spacecraft, ...], np.ndarray | None]:
+    """The truth's propagator, the spacecraft (with BCR4BP start states) and the observers' states at ``times``.
+
+    ``cr3bp``: the CR3BP propagator, spacecraft unchanged, observers integrated by the world. ``bcr4bp``:
+    the Sun of the visibility model (``visibility.sun_angle0_deg``); catalog orbits with a periodic
+    counterpart for that Sun angle (:mod:`sim.orbits.bcr4bp`) start on it and the observers fly it
+    patch by patch; any other spacecraft (no counterpart, an explicit state, another Sun angle) flies
+    the BCR4BP from its CR3BP start state.
+    """
+    if config.truth.dynamics == "cr3bp":
+        return propagate, observers, targets, None
+    sun = Sun(angle0=math.radians(config.visibility.sun_angle0_deg))
+    resonant = load_resonant_catalog()
+    usable = resonant.sun_angle0 == sun.angle0
+
+    def counterpart(role: str, ref_state: Any, sc: Spacecraft) -> ResonantOrbit | None:
+        key = (role, sc.id)
+        return resonant.orbits.get(key) if usable and ref_state is None else None
+
+    t0 = float(config.scenario.start_tu)
+    new_targets = []
+    for ref, sc in zip(config.scenario.targets, targets):
+        orbit = counterpart("target", ref.state, sc)
+        new_targets.append(sc if orbit is None else replace(sc, state=orbit.states(np.array([t0]), sun)[0]))
+    flown = []
+    for ref, sc in zip(config.scenario.observers, observers):
+        orbit = counterpart("observer", ref.state, sc)
+        flown.append(
+            bcr4bp.propagate(sc.state, times, t0, stm=False, sun=sun).states if orbit is None else orbit.states(times, sun)
+        )
+    return partial(bcr4bp.propagate, sun=sun), observers, tuple(new_targets), np.stack(flown)
+
+
 def build_scenario(config: RunConfig) -> Scenario:
     """Convert the config to nondimensional units and integrate the world (observers, truth)."""
     tic = time.perf_counter()
@@ -184,12 +232,12 @@ def build_scenario(config: RunConfig) -> Scenario:
         [(sensor.observers[o.id].sigma_arcsec if o.id in sensor.observers else sensor.sigma_arcsec) * ARCSEC_RAD for o in observers]
     )
     p0 = initial_covariance(config)
-    pn = config.estimator.process_noise
-    # PSD m^2/s^3 -> LU^2/TU^3
-    noise = None if pn is None else ProcessNoise(pn.accel_psd_m2_s3 * TU_S**3 / (LU_KM * 1000.0) ** 2)
+    noise = process_noise(config.estimator.process_noise)
+    dynamics, observers, targets, observer_states = truth_dynamics(config, grid.measurement_times, observers, targets)
     world = build_world(
         grid, observers, targets, sigma_rad=sigma, initial_covariance=p0, seed=config.run.seed,
-        noise_on=sensor.noise, process_noise=noise, initial_error=config.estimator.initial.draw_error,
+        noise_on=sensor.noise, process_noise=process_noise(config.truth.process_noise),
+        initial_error=config.estimator.initial.draw_error, dynamics=dynamics, observer_states=observer_states,
     )
     settings = LoopSettings(
         window_steps=config.planner.window_steps,

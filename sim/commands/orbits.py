@@ -24,6 +24,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     builder.add_argument("--output", type=Path, default=None, help="file to write with --write")
     builder.set_defaults(handler=build_orbits)
+    resonant = sub.add_parser(
+        "build-bcr4bp",
+        help="correct the catalog orbits' periodic BCR4BP counterparts (minutes) and compare with the shipped file",
+    )
+    resonant.add_argument("--write", action="store_true", help="write them (to the shipped file unless --output)")
+    resonant.add_argument("--output", type=Path, default=None, help="file to write with --write")
+    resonant.set_defaults(handler=build_resonant_orbits)
 
 
 def format_table(records: tuple) -> str:
@@ -78,6 +85,37 @@ def build_orbits(args: argparse.Namespace) -> int:
     if args.write:
         target = args.output or shipped_path
         write_catalog(rebuilt, target)
+        print(f"wrote {target}")
+        status = 0
+    return status
+
+
+def build_resonant_orbits(args: argparse.Namespace) -> int:
+    """Correct the BCR4BP counterparts (Sun at angle 0 at t = 0), one line per orbit; optionally write them."""
+    import numpy as np
+
+    from sim.kernels.bcr4bp import Sun
+    from sim.orbits.bcr4bp import build_resonant_catalog, resonant_catalog_from_json, resonant_catalog_path, resonant_catalog_to_json
+    from sim.orbits.catalog import load_catalog
+
+    if args.output is not None and not args.write:
+        raise UserError("orbits build-bcr4bp: --output needs --write")
+    sun = Sun()
+    rebuilt = build_resonant_catalog(load_catalog(), sun, log=print)
+    shipped_path = resonant_catalog_path()
+    status = 0
+    if shipped_path.exists():
+        shipped = resonant_catalog_from_json(json.loads(shipped_path.read_text()))
+        problems = [f"{k[0]} {k[1]}: found in only one" for k in sorted(set(shipped.orbits) ^ set(rebuilt.orbits))]
+        for key in sorted(set(shipped.orbits) & set(rebuilt.orbits)):
+            a, b = shipped.orbits[key].patch_states, rebuilt.orbits[key].patch_states
+            if a.shape != b.shape or not np.max(np.abs(a - b)) <= 1e-9:
+                problems.append(f"{key[0]} {key[1]}: patch states differ")
+        print("\n".join(problems) if problems else f"rebuilt counterparts match {shipped_path}")
+        status = 1 if problems else 0
+    if args.write:
+        target = args.output or shipped_path
+        target.write_text(json.dumps(resonant_catalog_to_json(rebuilt, sun), indent=2) + "\n")
         print(f"wrote {target}")
         status = 0
     return status

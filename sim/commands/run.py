@@ -66,12 +66,18 @@ class _Progress:
 
 
 def _table(summary: dict[str, Any], labels: dict[str, str]) -> str:
-    head = f"{'target':>6}  {'orbit':<22} {'looks':>6} {'pos 1-sigma km':>15} {'pos err km':>11} {'NEES':>8} {'custody':>8}"
+    from sim.records.metrics import NEES_BAND
+
+    head = (
+        f"{'target':>6}  {'orbit':<22} {'looks':>6} {'pos 1-sigma km':>15} {'pos err km':>11} {'NEES':>8} "
+        f"{'in band':>8} {'custody':>8}"
+    )
     lines = [head, "-" * len(head)]
     for tid, row in summary["targets"].items():
         lines.append(
             f"{tid:>6}  {labels.get(tid, ''):<22} {row['looks']:>6d} {row['pos_sigma_km']:>15.4g} {row['pos_err_km']:>11.4g} "
-            f"{row['nees_mean']:>8.3g} {row['custody_fraction']:>8.1%}"
+            f"{row['nees_update_mean']:>8.3g} {row['nees_in_band_fraction']:>8.1%} {row['custody_fraction']:>8.1%}"
+            + ("  INCONSISTENT" if row["inconsistent"] else "")
         )
     o = summary["overall"]
     lines.append(
@@ -79,6 +85,14 @@ def _table(summary: dict[str, Any], labels: dict[str, str]) -> str:
         f"{o['worst_pos_err_km']:.4g} km, NEES {o['nees_mean']:.3g}, min custody {o['min_custody_fraction']:.1%}; "
         f"Fisher at the end: sum tr {o['sum_trace']:.4g}, min tr {o['min_trace']:.4g}"
     )
+    low, high = NEES_BAND
+    lines.append(f"NEES: time average at the update times, and their share in the 95% chi-square(6) band [{low:.3g}, {high:.3g}]")
+    if o["inconsistent_targets"]:
+        lines.append(
+            "warning: filter inconsistent (time-averaged NEES outside the band) for target(s) "
+            + ", ".join(map(str, o["inconsistent_targets"]))
+            + ": its 1-sigma understates its error; see nees in steps.csv"
+        )
     return "\n".join(lines)
 
 

@@ -1,6 +1,6 @@
 """Run configuration: the pydantic v2 schema of a run config (YAML reading and errors: :mod:`sim.config.loading`).
 
-A run config has six sections (physical units, converted to nondimensional once, in
+A run config has seven sections (physical units, converted to nondimensional once, in
 :mod:`sim.api`):
 
 - ``scenario``: observers and targets, each by catalog id (``3`` or ``{id: 3}``) or explicit
@@ -10,7 +10,9 @@ A run config has six sections (physical units, converted to nondimensional once,
   target per window, ``noise`` on/off, and per-observer overrides of ``sigma_arcsec``. Exposure and
   buffer are shared because they define the common decision grid t_k = t0 + k (dt + eps).
 - ``estimator``: ``kind`` (ekf | eif | ukf), initial 1-sigma ``pos_sigma_km`` / ``vel_sigma_mps`` or a full
-  ``covariance`` (km, m/s units), optional ``process_noise``.
+  ``covariance`` (km, m/s units), optional ``process_noise`` (the filters' white-acceleration model).
+- ``truth``: the truth's ``dynamics`` (cr3bp | bcr4bp: the filters always predict with the CR3BP) and
+  optional ``process_noise`` kicks on the truth itself.
 - ``planner``: ``policy`` id and its ``options``, ``window_steps`` W, ``execute_steps`` E,
   ``evaluation`` (window_end | mission_end), ``time_limit_s`` and ``mip_rel_gap`` (handed to the
   optimising policies).
@@ -118,7 +120,7 @@ class InitialUncertainty(_Section):
 
 
 class ProcessNoiseConfig(_Section):
-    """White acceleration noise, applied to the truth and modelled by the filters."""
+    """White acceleration noise (SNC): the filters' model of what their CR3BP leaves out, or kicks on the truth."""
 
     accel_psd_m2_s3: float = Field(ge=0, description="Power spectral density per axis, m^2/s^3.")
 
@@ -130,7 +132,22 @@ class Estimator(_Section):
         default="ekf", description="Filter: ekf or ukf (filterpy adapters) or eif."
     )
     initial: InitialUncertainty = Field(default_factory=InitialUncertainty)
-    process_noise: ProcessNoiseConfig | None = Field(default=None, description="Off when absent.")
+    process_noise: ProcessNoiseConfig | None = Field(
+        default=None, description="The filters' process noise (added to every prediction); off when absent."
+    )
+
+
+class Truth(_Section):
+    """How the true targets and the observers move."""
+
+    dynamics: Literal["cr3bp", "bcr4bp"] = Field(
+        default="cr3bp",
+        description="cr3bp (the filters' own model, the paper's) or bcr4bp (Sun-perturbed; catalog orbits "
+        "replaced by their periodic BCR4BP counterparts, the Sun as in the visibility model).",
+    )
+    process_noise: ProcessNoiseConfig | None = Field(
+        default=None, description="Random acceleration kicks on the truth after each step; off when absent."
+    )
 
 
 class Planner(_Section):
@@ -247,6 +264,7 @@ class RunConfig(_Section):
     scenario: Scenario
     sensor: Sensor = Field(default_factory=Sensor)
     estimator: Estimator = Field(default_factory=Estimator)
+    truth: Truth = Field(default_factory=Truth)
     planner: Planner = Field(default_factory=Planner)
     run: Run
     visibility: Visibility = Field(default_factory=Visibility)

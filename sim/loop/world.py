@@ -15,19 +15,24 @@ times and the end (with the truth's STMs, used for the Fisher-information metric
 noise the truth receives, after each measurement time, a kick drawn from Q(dt + eps) and is integrated
 step by step (its STM composes the segments' STMs).
 
+The truth's dynamics is a propagator handed in by the composition root: the CR3BP (the filters' own
+model) or the Sun-perturbed BCR4BP (:mod:`sim.kernels.bcr4bp`); measurements are always taken on
+the truth, so the filters, which predict with the CR3BP, see the model error.
+
 Units: nondimensional (LU, TU, rad) throughout; shapes ``(M, K, 6)`` observers, ``(N, K, 6)``
 truth, ``(N, K, 6, 6)`` truth STMs Phi(t_k', t0).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from sim.kernels.measurement import measure
 from sim.kernels.process_noise import ProcessNoise
-from sim.kernels.propagate import propagate, propagate_state
+from sim.kernels.propagate import Trajectory, propagate
 
 INITIAL_ERROR: int = 1
 MEASUREMENT_NOISE: int = 2
@@ -185,8 +190,12 @@ def initial_errors(seed: int, target_ids: tuple[int, ...], covariance: np.ndarra
     return np.stack([chol @ keyed_rng(seed, INITIAL_ERROR, tid).standard_normal(6) for tid in target_ids])
 
 
+Propagator = Callable[..., Trajectory]
+"""The truth's dynamics: :func:`sim.kernels.propagate.propagate`'s signature ``(state0, times, t0, *, stm)``."""
+
+
 def _truth_with_process_noise(
-    state0: np.ndarray, grid: MissionGrid, noise: ProcessNoise, rng: np.random.Generator
+    state0: np.ndarray, grid: MissionGrid, noise: ProcessNoise, rng: np.random.Generator, dynamics: Propagator
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Truth with a kick from Q(dt + eps) after each measurement time, integrated segment by segment."""
     times = np.append(grid.measurement_times, grid.end_time)
@@ -196,8 +205,9 @@ def _truth_with_process_noise(
     stms = np.empty((times.size, 6, 6))
     x, phi, t = np.asarray(state0, float), np.eye(6), grid.t0
     for k, tk in enumerate(times):
-        x, seg = propagate_state(x, tk, t)
-        phi = seg @ phi
+        seg = dynamics(x, np.array([tk]), t, stm=True)
+        x = seg.states[0]
+        phi = seg.stms[0] @ phi
         states[k], stms[k], t = x, phi, tk
         if k < grid.steps:
             x = x + kicks[k]
@@ -215,6 +225,8 @@ def build_world(
     noise_on: bool = True,
     process_noise: ProcessNoise | None = None,
     initial_error: bool = True,
+    dynamics: Propagator = propagate,
+    observer_states: np.ndarray | None = None,
 ) -> World:
     """Integrate observers and truth on the mission grid (one integration per spacecraft without process noise).
 
@@ -225,11 +237,17 @@ def build_world(
         seed: seed of every random draw.
         process_noise: white acceleration noise on the truth, or None.
         initial_error: offset the truth from the nominal by a draw from ``initial_covariance``.
+        dynamics: the truth's propagator (the CR3BP's, or e.g. the BCR4BP's with its Sun bound).
+        observer_states: ``(M, K, 6)`` observers at the measurement times when they are known otherwise
+            (e.g. periodic BCR4BP orbits); by default each observer's state is integrated with ``dynamics``.
     """
     sigma = np.asarray(sigma_rad, dtype=float).reshape(len(observers))
     t_meas = grid.measurement_times
     times = np.append(t_meas, grid.end_time)
-    obs_states = np.stack([propagate(s.state, t_meas, grid.t0, stm=False).states for s in observers])
+    if observer_states is None:
+        obs_states = np.stack([dynamics(s.state, t_meas, grid.t0, stm=False).states for s in observers])
+    else:
+        obs_states = np.asarray(observer_states, dtype=float).reshape(len(observers), grid.steps, 6)
     errors = initial_errors(seed, tuple(t.id for t in targets), np.asarray(initial_covariance, dtype=float))
     if not initial_error:
         errors = np.zeros_like(errors)
@@ -240,10 +258,10 @@ def build_world(
     for j, tgt in enumerate(targets):
         if process_noise is not None and process_noise.accel_psd > 0:
             states[j], stms[j], end[j], end_stm[j] = _truth_with_process_noise(
-                truth0[j], grid, process_noise, keyed_rng(seed, PROCESS_NOISE, tgt.id)
+                truth0[j], grid, process_noise, keyed_rng(seed, PROCESS_NOISE, tgt.id), dynamics
             )
         else:
-            traj = propagate(truth0[j], times, grid.t0, stm=True)
+            traj = dynamics(truth0[j], times, grid.t0, stm=True)
             assert traj.stms is not None
             states[j], stms[j], end[j], end_stm[j] = traj.states[:-1], traj.stms[:-1], traj.states[-1], traj.stms[-1]
     return World(

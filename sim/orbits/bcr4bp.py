@@ -10,11 +10,14 @@ shooting over the whole cycle, in scenario time (t = 0 at the mission start, the
 block-bidiagonal ``[Phi_i, -I]``).
 
 A nonautonomous periodic orbit is isolated: with the Sun's phase fixed, the Sun selects where along
-the CR3BP orbit the spacecraft must be at t = 0. The first guess is the CR3BP orbit from the
-catalog's start phase, then from start phases shifted by ``1 / patches_per_rev`` revolutions at a time
-(nearest first): the counterpart kept is the first whose correction converges and whose
-patches stay within :data:`MAX_DEVIATION_LU` of the guess (a counterpart, not a far-away orbit);
-its start phase shift is recorded.
+the CR3BP orbit the spacecraft must be at t = 0, and the CR3BP orbit from the catalog's start phase
+is in general not near a solution along the orbit (its Jacobian's weakest direction is a slide
+along the orbit, where Newton overshoots and Levenberg-Marquardt crawls). So the start phase is
+found first (a Lyapunov-Schmidt-style reduction, :func:`phase_residual`): scanned outward from the
+catalog's, each start phase corrected in every direction but that one, the residual left along it
+bracketed by sign changes and bisected; the whole problem is then corrected from there. (Levenberg-Marquardt from the catalog's own phase is tried first: it
+sometimes slides far enough along the orbit by itself.) The counterpart kept is the first converged one whose patches stay within :data:`MAX_DEVIATION_LU` of
+its guess (a counterpart, not a far-away orbit); its start phase shift is recorded.
 
 The Dragonfly row has no tabulated resonance that fits (its period 5.55 TU); its nearest small ratio
 6:5 (6 x 5.55 = 33.30 TU, 5 T_syn = 33.31 TU) is tried.
@@ -35,6 +38,7 @@ import numpy as np
 
 from sim.kernels.constants import LU_KM, MU, SYNODIC_MONTH_TU
 from sim.kernels.bcr4bp import Sun, propagate, propagate_state
+from sim.kernels.dynamics import eom as cr3bp_eom
 from sim.orbits.catalog import Catalog, OrbitRecord
 from sim.kernels.propagate import PropagationError
 from sim.kernels.propagate import propagate as cr3bp_propagate
@@ -51,11 +55,26 @@ ACCEPT_DEFECT: float = 1e-10
 MAX_DEVIATION_LU: float = 0.1
 """A converged orbit farther than this from its CR3BP guess (39,000 km) is not taken as its counterpart."""
 
-MAX_ITERATIONS: int = 800
+MAX_STEP_LU: float = 0.02
+"""Largest patch change (max abs) of one step of :func:`phase_residual`."""
+
+MAX_ITERATIONS: int = 200
+
+DIRECT_ITERATIONS: int = 150
+"""Levenberg-Marquardt iterations from the catalog's own start phase, tried before the scan."""
 """Levenberg-Marquardt iterations per start phase."""
 
-MAX_ATTEMPTS: int = 4
-"""Start phases tried per orbit by the catalog build."""
+SCAN_STEP_REV: float = 0.125
+"""Spacing of the start phases scanned, revolutions."""
+
+BISECTIONS: int = 4
+"""Bisections of a bracketing pair of start phases before the full correction."""
+
+TRANSVERSE_ITERATIONS: int = 5
+"""Truncated-SVD Newton steps of :func:`phase_residual`."""
+
+TRANSVERSE_TOLERANCE: float = 1e-6
+"""A start phase's residual counts only when the rest of its defects are below this."""
 
 DRAGONFLY_RESONANCE: tuple[int, int] = (6, 5)
 """Resonance tried for the Dragonfly row (its nearest small ratio)."""
@@ -182,7 +201,7 @@ def correct_patches(
             break
         assert jac is not None
         normal, grad = jac.T @ jac, jac.T @ f.ravel()
-        while lam < 1e6:
+        while lam < 1e12:
             trial = x + np.linalg.solve(normal + lam * np.eye(normal.shape[0]), -grad).reshape(x.shape)
             try:
                 f_trial, _ = patch_defects(trial, times, cycle_tu, sun, jacobian=False)
@@ -207,43 +226,112 @@ def orbit_resonance(record: OrbitRecord) -> tuple[int, int]:
     return (int(record.resonance[0]), int(record.resonance[1]))
 
 
-def phase_offsets(patches_per_rev: int, revolutions: int) -> list[float]:
-    """Start-phase shifts tried, revolutions: 0, +1/s, -1/s, +2/s, ... up to half the cycle each way."""
-    offsets = [0.0]
-    for k in range(1, patches_per_rev * revolutions // 2 + 1):
-        offsets += [k / patches_per_rev, -k / patches_per_rev]
-    return offsets
+def cr3bp_guess(record: OrbitRecord, shift: float, times: np.ndarray) -> np.ndarray:
+    """The CR3BP orbit's states ``(n, 6)`` at ``times`` when it starts ``shift`` revolutions past its catalog phase."""
+    start = cr3bp_propagate(record.state0, np.array([(record.phase + shift) * record.period_tu]), 0.0, stm=False)
+    return cr3bp_propagate(start.states[0], times, 0.0, stm=False).states
+
+
+def phase_residual(
+    guess: np.ndarray, times: np.ndarray, cycle_tu: float, sun: Sun, *, iterations: int = TRANSVERSE_ITERATIONS
+) -> tuple[float, float]:
+    """The defect left along the orbit once the rest is corrected: ``(g, transverse defect)``.
+
+    Newton steps restricted to all but the Jacobian's weakest direction (truncated SVD; that
+    direction is, near the CR3BP orbit, a slide along the orbit: its phase) keep the start phase
+    while correcting everything else; ``g`` is the remaining defect along that direction, oriented
+    by the flow's tangent, so a sign change of ``g`` between two start phases brackets a counterpart.
+    """
+    x = np.array(guess, dtype=float)
+    g, transverse = np.inf, np.inf
+    for _ in range(iterations):
+        f, jac = patch_defects(x, times, cycle_tu, sun)
+        assert jac is not None
+        u, sv, vt = np.linalg.svd(jac)
+        weak = vt[-1] if vt[-1] @ cr3bp_eom(x).ravel() >= 0.0 else -vt[-1]
+        along = jac @ weak / sv[-1]
+        g = float(along @ f.ravel())
+        transverse = float(np.max(np.abs(f.ravel() - g * along)))
+        step = (vt[:-1].T @ ((u[:, :-1].T @ f.ravel()) / sv[:-1])).reshape(x.shape)
+        x = x - step * min(1.0, MAX_STEP_LU / max(float(np.max(np.abs(step))), 1e-300))
+    return g, transverse
 
 
 def continue_orbit(
-    record: OrbitRecord, sun: Sun, *, patches_per_rev: int = PATCHES_PER_REV, max_attempts: int | None = None
+    record: OrbitRecord, sun: Sun, *, patches_per_rev: int = PATCHES_PER_REV, scan_step: float = SCAN_STEP_REV
 ) -> ResonantOrbit | None:
-    """The BCR4BP counterpart of a catalog orbit nearest its catalog start phase, or None if none is found."""
+    """The BCR4BP counterpart of a catalog orbit nearest its catalog start phase, or None if none is found.
+
+    First the whole problem is corrected from the catalog's start phase (:data:`DIRECT_ITERATIONS`);
+    failing that, start phases are scanned outward from the catalog's, ``scan_step`` revolutions apart, over half a
+    Sun period each way (p / (2 q) revolutions: the other start phases repeat these a Sun period
+    later); at each sign change of :func:`phase_residual` the bracket is bisected
+    :data:`BISECTIONS` times and the whole problem corrected from there (:func:`correct_patches`).
+    """
     p, q = orbit_resonance(record)
     cycle = q * SYNODIC_MONTH_TU
     n = p * patches_per_rev
     times = np.arange(n) * (cycle / n)
-    offsets = phase_offsets(patches_per_rev, p)[:max_attempts]
-    for shift in offsets:
-        start = cr3bp_propagate(record.state0, np.array([(record.phase + shift) * record.period_tu]), 0.0, stm=False)
-        guess = cr3bp_propagate(start.states[0], times, 0.0, stm=False, mu=MU).states
-        patches, err = correct_patches(guess, times, cycle, sun)
+    half = p / (2.0 * q)
+
+    def residual(shift: float) -> float | None:
+        try:
+            g, transverse = phase_residual(cr3bp_guess(record, shift, times), times, cycle, sun)
+        except (PropagationError, np.linalg.LinAlgError):
+            return None
+        return g if transverse < TRANSVERSE_TOLERANCE else None
+
+    def corrected(shift: float, iterations: int) -> ResonantOrbit | None:
+        guess = cr3bp_guess(record, shift, times)
+        patches, err = correct_patches(guess, times, cycle, sun, max_iterations=iterations)
         deviation = float(np.max(np.linalg.norm(patches[:, :3] - guess[:, :3], axis=1)))
-        if err < ACCEPT_DEFECT and deviation < MAX_DEVIATION_LU:
-            final, _ = patch_defects(patches, times, cycle, sun, jacobian=False)
-            return ResonantOrbit(
-                role=record.role,
-                id=record.id,
-                label=record.label,
-                resonance=(p, q),
-                cycle_tu=float(cycle),
-                sun_angle0=float(sun.angle0),
-                patch_times=times,
-                patch_states=patches,
-                max_defect=float(np.max(np.abs(final))),
-                phase_shift=float(shift),
-                max_deviation_km=deviation * LU_KM,
-            )
+        if not (err < ACCEPT_DEFECT and deviation < MAX_DEVIATION_LU):
+            return None
+        final, _ = patch_defects(patches, times, cycle, sun, jacobian=False)
+        return ResonantOrbit(
+            role=record.role,
+            id=record.id,
+            label=record.label,
+            resonance=(p, q),
+            cycle_tu=float(cycle),
+            sun_angle0=float(sun.angle0),
+            patch_times=times,
+            patch_states=patches,
+            max_defect=float(np.max(np.abs(final))),
+            phase_shift=float(shift),
+            max_deviation_km=deviation * LU_KM,
+        )
+
+    def attempt(lo: float, g_lo: float, hi: float) -> ResonantOrbit | None:
+        """Bisect [lo, hi] (residual g_lo at lo, of the other sign at hi), then correct everything."""
+        for _ in range(BISECTIONS):
+            mid = 0.5 * (lo + hi)
+            g_mid = residual(mid)
+            if g_mid is None:
+                break
+            if np.sign(g_mid) == np.sign(g_lo):
+                lo, g_lo = mid, g_mid
+            else:
+                hi = mid
+        return corrected(0.5 * (lo + hi), MAX_ITERATIONS)
+
+    direct = corrected(0.0, DIRECT_ITERATIONS)
+    if direct is not None:
+        return direct
+    g0 = residual(0.0)
+    last = {1: (0.0, g0), -1: (0.0, g0)}
+    for k in range(1, int(np.floor(half / scan_step)) + 1):
+        for side in (1, -1):
+            shift = side * k * scan_step
+            g = residual(shift)
+            if g is None:
+                continue
+            prev_shift, prev_g = last[side]
+            if prev_g is not None and np.sign(g) != np.sign(prev_g):
+                found = attempt(prev_shift, prev_g, shift) if side > 0 else attempt(shift, g, prev_shift)
+                if found is not None:
+                    return found
+            last[side] = (shift, g)
     return None
 
 
@@ -264,19 +352,19 @@ class ResonantCatalog:
 
 
 def build_resonant_catalog(
-    catalog: Catalog, sun: Sun, *, max_attempts: int = MAX_ATTEMPTS, log: Callable[[str], None] | None = None
+    catalog: Catalog, sun: Sun, *, log: Callable[[str], None] | None = None
 ) -> ResonantCatalog:
     """Correct every catalog orbit's counterpart (minutes); ``log`` receives one line per orbit."""
     found: dict[tuple[str, int], ResonantOrbit] = {}
     missing: dict[tuple[str, int], str] = {}
     for rec in catalog.records:
         tic = time.perf_counter()
-        orbit = continue_orbit(rec, sun, max_attempts=max_attempts)
+        orbit = continue_orbit(rec, sun)
         key = (rec.role, rec.id)
         p, q = orbit_resonance(rec)
         if orbit is None:
             missing[key] = (
-                f"no start phase of the first {max_attempts} tried (shifts of 1/{PATCHES_PER_REV} revolution) "
+                f"no start phase within half a Sun period of the catalog's (scanned every {SCAN_STEP_REV} rev) "
                 f"converged to patch defects < {ACCEPT_DEFECT:.0e} within {MAX_DEVIATION_LU} LU of the CR3BP "
                 f"orbit over its {p}:{q} cycle"
             )

@@ -5,6 +5,11 @@ Definitions (physical units at this edge):
 - ``pos_sigma_km`` = sqrt(tr P_rr) (the RSS position 1-sigma), ``vel_sigma_mps`` = sqrt(tr P_vv);
 - ``pos_err_km`` = |r_hat - r_true|; ``nees`` = e^T P^-1 e on the full 6-D error (chi2 with 6 dof
   when the filter is consistent);
+- consistency (:func:`consistency`): at the update times (steps with a look at the target), the
+  share of NEES values inside the two-sided 95% chi-square(6) band :data:`NEES_BAND` and their
+  time average ``nees_update_mean``; a target is flagged ``inconsistent`` when that average lies
+  outside the band (a consistent filter's time average is ~6; a filter locked on a wrong estimate
+  averages hundreds);
 - custody at a step: 3 ``pos_sigma_km`` below the threshold; ``custody_fraction`` = share of steps;
 - ``info_trace`` and the paper's four metrics use the Fisher information of the executed looks,
   sum over looks of Phi(t_k', t_f)^T H^T R^-1 H Phi(t_k', t_f), along the *true* trajectory, projected
@@ -25,6 +30,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from scipy.stats import chi2
 
 from sim.kernels.constants import LU_KM, VU_KMS, tu_to_days
 from sim.estimation.base import nees
@@ -33,6 +39,9 @@ from sim.loop.result import LoopResult
 from sim.kernels.measurement import information_gain
 from sim.kernels.visibility import REASONS
 from sim.loop.world import World
+
+NEES_BAND: tuple[float, float] = (float(chi2.ppf(0.025, 6)), float(chi2.ppf(0.975, 6)))
+"""Two-sided 95% band of one chi-square(6) NEES value: (1.237, 14.449)."""
 
 STEP_COLUMNS: tuple[str, ...] = (
     "step", "time_tu", "time_days", "target", "looks", "looks_total", "pos_sigma_km", "vel_sigma_mps",
@@ -249,6 +258,21 @@ def visibility_summary(result: LoopResult, world: World) -> dict[str, Any]:
     return out
 
 
+def consistency(nees_steps: np.ndarray, looks: np.ndarray) -> dict[str, Any]:
+    """NEES at the update times of one target (``(K',)`` NEES, ``(K',)`` looks): share in :data:`NEES_BAND`,
+    time average, and the ``inconsistent`` flag (time average outside the band; False without updates)."""
+    at_updates = nees_steps[looks > 0]
+    if at_updates.size == 0:
+        return {"nees_update_mean": float("nan"), "nees_in_band_fraction": float("nan"), "inconsistent": False}
+    low, high = NEES_BAND
+    mean = float(at_updates.mean())
+    return {
+        "nees_update_mean": mean,
+        "nees_in_band_fraction": float(np.mean((at_updates >= low) & (at_updates <= high))),
+        "inconsistent": bool(not low <= mean <= high),
+    }
+
+
 def summarize(result: LoopResult, world: World, custody_threshold_km: float) -> dict[str, Any]:
     """``{"targets": {"<id>": {...}}, "overall": {...}}`` (see the module docstring for definitions), plus
     ``"visibility"`` (:func:`visibility_summary`) when the run had a feasibility model."""
@@ -266,6 +290,7 @@ def summarize(result: LoopResult, world: World, custody_threshold_km: float) -> 
             "pos_err_km": float(arr["pos_err_km"][j, last]) if done else float("nan"),
             "nees_mean": float(arr["nees"][j].mean()) if done else float("nan"),
             "nees_median": float(np.median(arr["nees"][j])) if done else float("nan"),
+            **consistency(arr["nees"][j], result.looks[j, :done]),
             "looks": int(result.looks[j].sum()),
             "custody_fraction": float(np.mean(3.0 * arr["pos_sigma_km"][j] < custody_threshold_km)) if done else 0.0,
             "info_trace": float(traces[j]),
@@ -277,6 +302,8 @@ def summarize(result: LoopResult, world: World, custody_threshold_km: float) -> 
         "worst_pos_err_km": max(r["pos_err_km"] for r in rows),
         "nees_mean": float(np.mean([r["nees_mean"] for r in rows])),
         "nees_median": float(np.median(arr["nees"][:, :done])) if done else float("nan"),
+        "worst_nees_update_mean": max((r["nees_update_mean"] for r in rows if r["nees_update_mean"] == r["nees_update_mean"]), default=float("nan")),
+        "inconsistent_targets": [int(tid) for tid, r in targets.items() if r["inconsistent"]],
         "min_custody_fraction": min(r["custody_fraction"] for r in rows),
         "sum_trace": float(traces.sum()),
         "min_trace": float(traces.min()),

@@ -1,0 +1,75 @@
+"""Filter consistency and accuracy of the paper scenario over seeds, for a grid of settings.
+
+One function shared by the process-noise sweep and the truth-model benchmark: each (truth, filter,
+PSD) cell runs ``configs/paper.yaml`` for every seed and reports, over the (run, target) pairs, the
+time-averaged NEES at the update times (:func:`sim.records.metrics.consistency`): the share of pairs
+inside the 95% chi-square(6) band, the worst, the mean; the worst-target position 1-sigma and true
+error at the end (km, mean over runs of the worst target); and the wall time per run.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from sim.api import build_scenario, load_config, run
+from sim.records.metrics import NEES_BAND
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One setting's figures over its runs."""
+
+    truth: str
+    kind: str
+    psd_m2_s3: float
+    runs: int
+    pairs_in_band: float
+    worst_nees: float
+    mean_nees: float
+    worst_sigma_km: float
+    worst_err_km: float
+    seconds_per_run: float
+
+    def row(self) -> str:
+        return (
+            f"| {self.truth} | {self.kind} | {self.psd_m2_s3:.0e} | {self.runs} | {self.pairs_in_band:.0%} | "
+            f"{self.worst_nees:.3g} | {self.mean_nees:.3g} | {self.worst_sigma_km:.3g} | {self.worst_err_km:.3g} | "
+            f"{self.seconds_per_run:.0f} |"
+        )
+
+
+HEADER = (
+    "| truth | filter | PSD m^2/s^3 | runs | pairs in band | worst avg NEES | mean avg NEES | worst-target 1-sigma km "
+    "| worst-target error km | s per run |\n|---|---|---|---|---|---|---|---|---|---|"
+)
+
+
+def measure_cell(truth: str, kind: str, psd_m2_s3: float, seeds: list[int], days: float, policy: str) -> Cell:
+    """Run every seed of one setting and summarise it."""
+    low, high = NEES_BAND
+    nees, sigma, err, walls = [], [], [], []
+    for seed in seeds:
+        overrides = {
+            "run.duration_days": days, "run.seed": seed, "truth.dynamics": truth, "estimator.kind": kind,
+            "planner.policy": policy, "run.recording": False, "run.figures": False,
+        }
+        overrides["estimator.process_noise"] = None if psd_m2_s3 == 0 else {"accel_psd_m2_s3": psd_m2_s3}
+        cfg = load_config(REPO / "configs" / "paper.yaml", overrides=overrides)
+        tic = time.perf_counter()
+        summary = run(build_scenario(cfg)).summary
+        walls.append(time.perf_counter() - tic)
+        rows = summary["targets"].values()
+        nees += [r["nees_update_mean"] for r in rows]
+        sigma.append(summary["overall"]["worst_pos_sigma_km"])
+        err.append(summary["overall"]["worst_pos_err_km"])
+    arr = np.array(nees)
+    return Cell(
+        truth, kind, psd_m2_s3, len(seeds), float(np.mean((arr >= low) & (arr <= high))), float(arr.max()),
+        float(arr.mean()), float(np.mean(sigma)), float(np.mean(err)), float(np.mean(walls)),
+    )
