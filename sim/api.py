@@ -27,7 +27,7 @@ import numpy as np
 from policies.base import Policy, make_policy, policy_ids
 from policies.base import policy_options as valid_options
 from sim.config import loading
-from sim.config.schema import ProcessNoiseConfig, RunConfig
+from sim.config.schema import RunConfig
 from sim.errors import UserError
 from sim.estimation import Estimator, make_estimator
 from sim.kernels.constants import (
@@ -179,11 +179,11 @@ def _spacecraft(config: RunConfig, role: str) -> tuple[Spacecraft, ...]:
     return tuple(out)
 
 
-def process_noise(section: ProcessNoiseConfig | None) -> ProcessNoise | None:
-    """A config's white acceleration noise in LU^2/TU^3 (from m^2/s^3), or None."""
-    if section is None:
+def process_noise(psd_m2_s3: float | None) -> ProcessNoise | None:
+    """White acceleration noise in LU^2/TU^3 from a PSD in m^2/s^3, or None."""
+    if psd_m2_s3 is None:
         return None
-    return ProcessNoise(section.accel_psd_m2_s3 * TU_S**3 / (LU_KM * 1000.0) ** 2)
+    return ProcessNoise(psd_m2_s3 * TU_S**3 / (LU_KM * 1000.0) ** 2)
 
 
 def truth_dynamics(
@@ -232,11 +232,12 @@ def build_scenario(config: RunConfig) -> Scenario:
         [(sensor.observers[o.id].sigma_arcsec if o.id in sensor.observers else sensor.sigma_arcsec) * ARCSEC_RAD for o in observers]
     )
     p0 = initial_covariance(config)
-    noise = process_noise(config.estimator.process_noise)
+    noise = process_noise(config.filter_psd_m2_s3)
+    truth_noise = config.truth.process_noise
     dynamics, observers, targets, observer_states = truth_dynamics(config, grid.measurement_times, observers, targets)
     world = build_world(
         grid, observers, targets, sigma_rad=sigma, initial_covariance=p0, seed=config.run.seed,
-        noise_on=sensor.noise, process_noise=process_noise(config.truth.process_noise),
+        noise_on=sensor.noise, process_noise=None if truth_noise is None else process_noise(float(truth_noise.accel_psd_m2_s3)),
         initial_error=config.estimator.initial.draw_error, dynamics=dynamics, observer_states=observer_states,
     )
     settings = LoopSettings(

@@ -119,10 +119,27 @@ class InitialUncertainty(_Section):
     )
 
 
+TUNED_PROCESS_NOISE_M2_S3: dict[str, float] = {"cr3bp": 1e-12, "bcr4bp": 1e-6}
+"""The filters' white-acceleration PSD per truth model (``accel_psd_m2_s3: auto``), m^2/s^3, chosen by
+``benchmarks/sweep_process_noise.py`` (the smallest PSD keeping the paper scenario's time-averaged NEES
+in band; see the README). cr3bp: only linearisation error to cover; bcr4bp: the Sun's unmodelled tidal
+acceleration (~1.5e-5 m/s^2 near the Moon)."""
+
+
 class ProcessNoiseConfig(_Section):
     """White acceleration noise (SNC): the filters' model of what their CR3BP leaves out, or kicks on the truth."""
 
-    accel_psd_m2_s3: float = Field(ge=0, description="Power spectral density per axis, m^2/s^3.")
+    accel_psd_m2_s3: float | Literal["auto"] = Field(
+        description="Power spectral density per axis, m^2/s^3, >= 0; `auto` (filters only): the tuned value "
+        "for the truth model, TUNED_PROCESS_NOISE_M2_S3."
+    )
+
+    @field_validator("accel_psd_m2_s3")
+    @classmethod
+    def _non_negative(cls, value: float | str) -> float | str:
+        if value != "auto" and not (math.isfinite(value) and value >= 0.0):
+            raise ValueError("must be a finite PSD >= 0 in m^2/s^3, or auto")
+        return value
 
 
 class Estimator(_Section):
@@ -270,6 +287,14 @@ class RunConfig(_Section):
     visibility: Visibility = Field(default_factory=Visibility)
 
     @property
+    def filter_psd_m2_s3(self) -> float | None:
+        """The filters' process-noise PSD, m^2/s^3 (``auto`` resolved for the truth model), or None when off."""
+        pn = self.estimator.process_noise
+        if pn is None:
+            return None
+        return TUNED_PROCESS_NOISE_M2_S3[self.truth.dynamics] if pn.accel_psd_m2_s3 == "auto" else float(pn.accel_psd_m2_s3)
+
+    @property
     def step_s(self) -> float:
         """Decision-step length dt + eps, s."""
         return self.sensor.exposure_s + self.sensor.buffer_s
@@ -285,6 +310,9 @@ def check_consistency(config: RunConfig, source: str) -> None:
     Catalog ids and policy ids are checked where the catalog and the policy registry are composed
     (:func:`sim.api.check_references`); the schema knows neither.
     """
+    truth_noise = config.truth.process_noise
+    if truth_noise is not None and truth_noise.accel_psd_m2_s3 == "auto":
+        raise UserError(f"{source}: truth.process_noise.accel_psd_m2_s3: auto is for the filters only; give a PSD in m^2/s^3")
     for where, role, ids, refs in (
         ("visibility.targets", "target", config.visibility.targets, config.scenario.targets),
         ("sensor.observers", "observer", config.sensor.observers, config.scenario.observers),

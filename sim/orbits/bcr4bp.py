@@ -60,7 +60,7 @@ MAX_STEP_LU: float = 0.02
 
 MAX_ITERATIONS: int = 200
 
-DIRECT_ITERATIONS: int = 150
+DIRECT_ITERATIONS: int = 300
 """Levenberg-Marquardt iterations from the catalog's own start phase, tried before the scan."""
 """Levenberg-Marquardt iterations per start phase."""
 
@@ -186,7 +186,7 @@ def correct_patches(
 
     At the CR3BP guess the Jacobian is nearly singular (cond ~1e7: the CR3BP orbit's phase is free,
     the BCR4BP's is not), so plain Newton's first step flies off along that direction; the damped
-    step ``(J^T J + lambda I) dx = -J^T F`` slides along it instead (lambda / 3 on success, x 4 on
+    step ``(J^T J + lambda I) dx = -J^T F`` slides along it instead (lambda / 5 on success, x 4 on
     failure) and becomes Newton's step near the solution. Stops at :data:`DEFECT_TOLERANCE`, after
     ``max_iterations``, or when no damping lowers the defects.
     """
@@ -213,7 +213,7 @@ def correct_patches(
             lam *= 4.0
         else:
             break
-        x, lam = trial, max(lam / 3.0, 1e-12)
+        x, lam = trial, max(lam / 5.0, 1e-12)
         f, jac = patch_defects(x, times, cycle_tu, sun)
         cost = float(np.sum(f * f))
     return x, float(np.max(np.abs(f)))
