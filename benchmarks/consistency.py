@@ -65,7 +65,7 @@ def measure_cell(truth: str, kind: str, psd_m2_s3: float, seeds: list[int], days
         summary = run(build_scenario(cfg)).summary
         walls.append(time.perf_counter() - tic)
         rows = summary["targets"].values()
-        nees += [r["nees_update_mean"] for r in rows]
+        nees += [r["nees_update_mean"] for r in rows if r["nees_update_mean"] is not None]
         sigma.append(summary["overall"]["worst_pos_sigma_km"])
         err.append(summary["overall"]["worst_pos_err_km"])
     arr = np.array(nees)

@@ -22,9 +22,13 @@ TINY = {
     "planner": {"policy": "predictive-max", "window_steps": 10, "execute_steps": 5},
     "run": {"seed": 1, "duration_days": 0.2, "output_dir": "runs"},
 }
-TARGET_KEYS = {"pos_sigma_km", "vel_sigma_mps", "pos_err_km", "nees_mean", "nees_median", "looks", "custody_fraction", "info_trace"}
+TARGET_KEYS = {
+    "pos_sigma_km", "vel_sigma_mps", "pos_err_km", "nees_mean", "nees_median", "nees_update_mean",
+    "nees_in_band_fraction", "inconsistent", "looks", "custody_fraction", "info_trace",
+}
 OVERALL_KEYS = {
-    "worst_pos_sigma_km", "mean_pos_sigma_km", "worst_pos_err_km", "nees_mean", "nees_median", "min_custody_fraction",
+    "worst_pos_sigma_km", "mean_pos_sigma_km", "worst_pos_err_km", "nees_mean", "nees_median", "worst_nees_update_mean",
+    "inconsistent_targets", "min_custody_fraction",
     "sum_trace", "min_trace", "max_sigma_max", "min_sigma_max",
 }
 

@@ -84,7 +84,7 @@ def test_shipped_defaults_keep_the_paper_filters_consistent(truth: str) -> None:
     values = []
     for seed in SEEDS:
         summary = run(load_config(PAPER, overrides={**SHORT, "run.seed": seed, "truth.dynamics": truth})).summary
-        values += [row["nees_update_mean"] for row in summary["targets"].values()]
+        values += [row["nees_update_mean"] for row in summary["targets"].values() if row["nees_update_mean"] is not None]
     count = len(values)
     low, high = chi2.ppf([0.025, 0.975], 6 * count) / count
     assert low <= np.mean(values) <= high, (truth, np.mean(values), low, high, values)

@@ -76,7 +76,9 @@ def _table(summary: dict[str, Any], labels: dict[str, str]) -> str:
     for tid, row in summary["targets"].items():
         lines.append(
             f"{tid:>6}  {labels.get(tid, ''):<22} {row['looks']:>6d} {row['pos_sigma_km']:>15.4g} {row['pos_err_km']:>11.4g} "
-            f"{row['nees_update_mean']:>8.3g} {row['nees_in_band_fraction']:>8.1%} {row['custody_fraction']:>8.1%}"
+            + (f"{'-':>8} {'-':>8}" if row["nees_update_mean"] is None
+               else f"{row['nees_update_mean']:>8.3g} {row['nees_in_band_fraction']:>8.1%}")
+            + f" {row['custody_fraction']:>8.1%}"
             + ("  INCONSISTENT" if row["inconsistent"] else "")
         )
     o = summary["overall"]

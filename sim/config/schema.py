@@ -119,7 +119,7 @@ class InitialUncertainty(_Section):
     )
 
 
-TUNED_PROCESS_NOISE_M2_S3: dict[str, float] = {"cr3bp": 1e-12, "bcr4bp": 1e-6}
+TUNED_PROCESS_NOISE_M2_S3: dict[str, float] = {"cr3bp": 1e-12, "bcr4bp": 1e-5}
 """The filters' white-acceleration PSD per truth model (``accel_psd_m2_s3: auto``), m^2/s^3, chosen by
 ``benchmarks/sweep_process_noise.py`` (the smallest PSD keeping the paper scenario's time-averaged NEES
 in band; see the README). cr3bp: only linearisation error to cover; bcr4bp: the Sun's unmodelled tidal

@@ -260,10 +260,11 @@ def visibility_summary(result: LoopResult, world: World) -> dict[str, Any]:
 
 def consistency(nees_steps: np.ndarray, looks: np.ndarray) -> dict[str, Any]:
     """NEES at the update times of one target (``(K',)`` NEES, ``(K',)`` looks): share in :data:`NEES_BAND`,
-    time average, and the ``inconsistent`` flag (time average outside the band; False without updates)."""
+    time average, and the ``inconsistent`` flag (time average outside the band); without updates the
+    figures are None (JSON null) and the flag False."""
     at_updates = nees_steps[looks > 0]
     if at_updates.size == 0:
-        return {"nees_update_mean": float("nan"), "nees_in_band_fraction": float("nan"), "inconsistent": False}
+        return {"nees_update_mean": None, "nees_in_band_fraction": None, "inconsistent": False}
     low, high = NEES_BAND
     mean = float(at_updates.mean())
     return {
@@ -302,7 +303,7 @@ def summarize(result: LoopResult, world: World, custody_threshold_km: float) -> 
         "worst_pos_err_km": max(r["pos_err_km"] for r in rows),
         "nees_mean": float(np.mean([r["nees_mean"] for r in rows])),
         "nees_median": float(np.median(arr["nees"][:, :done])) if done else float("nan"),
-        "worst_nees_update_mean": max((r["nees_update_mean"] for r in rows if r["nees_update_mean"] == r["nees_update_mean"]), default=float("nan")),
+        "worst_nees_update_mean": max((r["nees_update_mean"] for r in rows if r["nees_update_mean"] is not None), default=None),
         "inconsistent_targets": [int(tid) for tid, r in targets.items() if r["inconsistent"]],
         "min_custody_fraction": min(r["custody_fraction"] for r in rows),
         "sum_trace": float(traces.sum()),
