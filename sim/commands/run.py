@@ -1,4 +1,5 @@
-"""``cislunar run CONFIG [--seed N] [--policy ID] [--out DIR] [--force]``: one closed-loop run into a folder."""
+"""``cislunar run CONFIG [--set PATH=VALUE ...] [--seed N] [--policy ID] [--out DIR] [--force]``: one closed-loop
+run into a folder. ``CONFIG`` may name a shipped config (``configs/paper.yaml``) from any working directory."""
 
 from __future__ import annotations
 
@@ -7,6 +8,8 @@ import sys
 import time
 from pathlib import Path
 from typing import Any, TextIO
+
+from sim.commands.options import add_set_option, find_config, parse_sets
 
 
 def register(subparsers: Any) -> None:
@@ -21,13 +24,16 @@ def register(subparsers: Any) -> None:
             "and visibility-steps.csv per step: why looks were impossible, planned looks dropped on the truth)."
         ),
     )
-    parser.add_argument("config", help="run config (YAML), e.g. configs/paper.yaml")
+    parser.add_argument("config", help="run config (YAML), e.g. configs/paper.yaml (shipped configs are found from any folder)")
+    add_set_option(parser)
     parser.add_argument("--seed", type=int, default=None, help="seed of truth and noise draws (overrides run.seed)")
     parser.add_argument("--policy", default=None, help="policy id (overrides planner.policy)")
     parser.add_argument("--out", default=None, help="run folder (default runs/<config-stem>-<policy>-s<seed>/)")
     parser.add_argument("--force", action="store_true", help="write into a non-empty existing folder")
     parser.add_argument("--no-recording", action="store_true", help="skip recording.rrd (overrides run.recording)")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures (overrides run.figures)")
+    parser.add_argument("--check", action="store_true",
+                        help="only validate the config and the scenario's sanity (no integration, nothing written)")
     parser.set_defaults(handler=handle)
 
 
@@ -98,45 +104,73 @@ def _table(summary: dict[str, Any], labels: dict[str, str]) -> str:
     return "\n".join(lines)
 
 
+def _finish_quietly(heartbeat: Any, status: str, error: str) -> None:
+    """Record a failed or interrupted run in its manifest; a disk that refuses even that is reported by the caller."""
+    try:
+        heartbeat.finish(status, error)
+    except OSError:
+        pass
+
+
 def handle(args: argparse.Namespace) -> int:
     """Load, run, write; Ctrl-C writes what was completed and says where."""
-    from sim.api import build_scenario, load_config, run
+    from sim.api import build_scenario, check_config, load_config, run
+    from sim.errors import UserError
+    from sim.kernels.constants import TU_S
     from sim.loop.closed_loop import window_count
-    from sim.records.run_writer import write_header
+    from sim.records.run_writer import start_run_folder, write_run_folder
     from sim.records.runfolder import prepare_run_dir
 
-    overrides: dict[str, Any] = {}
-    if args.seed is not None:
-        overrides["run.seed"] = args.seed
-    if args.policy is not None:
-        overrides["planner.policy"] = args.policy
-    if args.no_recording:
-        overrides["run.recording"] = False
-    if args.no_figures:
-        overrides["run.figures"] = False
-    config = load_config(args.config, overrides=overrides)
+    config_path = find_config(args.config)
+    overrides = parse_sets(args.sets)
+    flags = {
+        "--seed": ("run.seed", args.seed),
+        "--policy": ("planner.policy", args.policy),
+        "--no-recording": ("run.recording", False if args.no_recording else None),
+        "--no-figures": ("run.figures", False if args.no_figures else None),
+    }
+    for flag, (dotted, value) in flags.items():
+        if value is None:
+            continue
+        if dotted in overrides:
+            raise UserError(f"--set {dotted} and {flag} both given; use one")
+        overrides[dotted] = value
+    config = load_config(config_path, overrides=overrides)
+    check_config(config, str(config_path))
+    if args.check:
+        steps = int(config.run.duration * TU_S / config.step_s)
+        print(f"{config_path}: ok ({len(config.scenario.observers)} observers, {len(config.scenario.targets)} targets, "
+              f"{steps} steps of {config.step_s:g} s, policy {config.planner.policy})")
+        return 0
     out = Path(args.out) if args.out else (
-        Path(config.run.output_dir) / f"{Path(args.config).stem}-{config.planner.policy}-s{config.run.seed}"
+        Path(config.run.output_dir) / f"{config_path.stem}-{config.planner.policy}-s{config.run.seed}"
     )
     out = prepare_run_dir(out, args.force)
-    write_header(out, config, str(args.config), "running")
+    source = str(config_path)
     progress = None
-    try:
-        scenario = build_scenario(config)
-        recorders = []
-        if sys.stderr.isatty():
-            progress = _Progress(sys.stderr, window_count(scenario.world.grid.steps, scenario.settings.execute_steps))
-            recorders.append(progress)
-        result = run(scenario, recorders=recorders)
-        if progress is not None:
-            progress.close()
-            progress = None
-        result.write(out, force=True, config_source=str(args.config))
-    except KeyboardInterrupt:
-        if progress is not None:
-            progress.close()
-        print(f"cislunar: interrupted; every file in {out} is complete (manifest.json says how far it got)", file=sys.stderr)
-        return 130
+    with start_run_folder(out, config, source) as heartbeat:
+        try:
+            scenario = build_scenario(config)
+            recorders = []
+            if sys.stderr.isatty():
+                progress = _Progress(sys.stderr, window_count(scenario.world.grid.steps, scenario.settings.execute_steps))
+                recorders.append(progress)
+            result = run(scenario, recorders=recorders)
+            if progress is not None:
+                progress.close()
+                progress = None
+            write_run_folder(out, config, result.loop, scenario.world, result.summary, result.timings, source, heartbeat)
+        except KeyboardInterrupt:
+            if progress is not None:
+                progress.close()
+            _finish_quietly(heartbeat, "interrupted", "interrupted before the run folder was complete")
+            print(f"cislunar: interrupted; {out} is incomplete (manifest.json: interrupted)", file=sys.stderr)
+            return 130
+        except BaseException as exc:
+            if progress is not None:
+                progress.close()
+            _finish_quietly(heartbeat, "failed", f"{type(exc).__name__}: {exc}")
+            raise
     relaxed = [r for r in result.loop.planner if r.relaxed and r.status != "heuristic"]
     if relaxed:
         print(

@@ -17,7 +17,6 @@ from functools import lru_cache
 from typing import Literal
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from sim.kernels.constants import MU
 from sim.kernels.dynamics import eom, eom_with_stm
@@ -49,8 +48,8 @@ class Trajectory:
     t0: float
 
 
-@lru_cache(maxsize=8)
-def _heyoka_integrator(mu: float, with_stm: bool):  # noqa: ANN202 - heyoka type
+def _cr3bp_system(mu: float, with_stm: bool) -> list:
+    """The CR3BP equations of motion as heyoka expressions (with the first-order variational equations)."""
     import heyoka as hy
 
     x, y, z, vx, vy, vz = hy.make_vars("x", "y", "z", "vx", "vy", "vz")
@@ -68,7 +67,29 @@ def _heyoka_integrator(mu: float, with_stm: bool):  # noqa: ANN202 - heyoka type
     ]
     if with_stm:
         sys = hy.var_ode_sys(sys, hy.var_args.vars, order=1)
-    return hy.taylor_adaptive(sys, [1.0, 0.0, 0.0, 0.0, 0.5, 0.0], compact_mode=True)
+    return sys
+
+
+@lru_cache(maxsize=8)
+def _heyoka_integrator(mu: float, with_stm: bool):  # noqa: ANN202 - heyoka type
+    import heyoka as hy
+
+    return hy.taylor_adaptive(_cr3bp_system(mu, with_stm), [1.0, 0.0, 0.0, 0.0, 0.5, 0.0], compact_mode=True)
+
+
+BATCH_WIDTH: int = 4
+"""Trajectories integrated together by heyoka's batch mode (fixed, so results never depend on the machine)."""
+_IDENTITY_COLUMN = np.eye(6).reshape(36, 1)
+
+
+@lru_cache(maxsize=8)
+def _heyoka_batch_integrator(mu: float, with_stm: bool):  # noqa: ANN202 - heyoka type
+    import heyoka as hy
+
+    width = 42 if with_stm else 6
+    state = np.zeros((width, BATCH_WIDTH))
+    state[:6] = np.array([1.0, 0.0, 0.0, 0.0, 0.5, 0.0])[:, None]
+    return hy.taylor_adaptive_batch(_cr3bp_system(mu, with_stm), state, compact_mode=True)
 
 
 def _run_heyoka(state0: np.ndarray, t0: float, grid: np.ndarray, with_stm: bool, mu: float) -> np.ndarray:
@@ -91,6 +112,8 @@ def _run_heyoka(state0: np.ndarray, t0: float, grid: np.ndarray, with_stm: bool,
 
 
 def _run_scipy(state0: np.ndarray, t0: float, grid: np.ndarray, with_stm: bool, mu: float) -> np.ndarray:
+    from scipy.integrate import solve_ivp  # the reference path only: scipy.integrate costs ~1 CPU-s to import
+
     y0 = np.concatenate([state0, np.eye(6).ravel()]) if with_stm else state0
     rhs = (lambda t, y: eom_with_stm(y, mu)) if with_stm else (lambda t, y: eom(y, mu))
     sol = solve_ivp(
@@ -182,3 +205,82 @@ def propagate_state(
     """State ``(6,)`` at ``tf`` and Phi(tf, t0) ``(6, 6)`` (None if ``stm`` is False)."""
     traj = propagate(state0, np.array([tf]), t0, stm=stm, backend=backend, mu=mu)
     return traj.states[0], (traj.stms[0] if traj.stms is not None else None)
+
+
+def propagate_batch(
+    states0: np.ndarray,
+    epochs: np.ndarray,
+    times: np.ndarray,
+    *,
+    stm: bool = True,
+    backend: Backend = "heyoka",
+    mu: float = MU,
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """Propagate B states, each from its own epoch, forward to one increasing grid of times.
+
+    heyoka's batch mode integrates :data:`BATCH_WIDTH` trajectories per call, each with its own steps;
+    a trajectory's numbers do not depend on the others in its batch, and equal :func:`propagate`'s one
+    state at a time except for the last bit of a few trajectories (its vector code rounds differently).
+
+    Args:
+        states0: ``(B, 6)`` at ``epochs`` ``(B,)`` TU; times: ``(L,)`` increasing, none before an epoch.
+
+    Returns:
+        states ``(B, L, 6)`` and STMs Phi(t_k, epoch_b) ``(B, L, 6, 6)`` (None if ``stm`` is False).
+    """
+    states0 = np.asarray(states0, dtype=float).reshape(-1, 6)
+    epochs = np.asarray(epochs, dtype=float).reshape(-1)
+    times = np.atleast_1d(np.asarray(times, dtype=float))
+    count, length = states0.shape[0], times.size
+    if epochs.size != count:
+        raise ValueError(f"need one epoch per state, got {epochs.size} epochs for {count} states")
+    if not np.all(np.isfinite(states0)):
+        raise ValueError("states0 must be finite")
+    if length > 1 and np.any(times[1:] <= times[:-1]):
+        raise ValueError("times must be strictly increasing")
+    if count and length and times[0] < epochs.max():
+        raise ValueError(f"times start at {times[0]:.12g} TU, before an epoch ({epochs.max():.12g} TU)")
+    width = 42 if stm else 6
+    out = np.empty((count, length, width))
+    if backend == "scipy" or count == 0 or length == 0:
+        for b in range(count):
+            traj = propagate(states0[b], times, float(epochs[b]), stm=stm, backend=backend, mu=mu)
+            out[b, :, :6] = traj.states
+            if stm:
+                out[b, :, 6:] = traj.stms.reshape(length, 36)
+    elif backend == "heyoka":
+        # heyoka's batch grid starts at each lane's epoch and must be strictly increasing: a state whose
+        # epoch is the first time, or one left alone in its chunk, goes the one-state way.
+        one_by_one = epochs == times[0]
+        rest = np.flatnonzero(~one_by_one)
+        if rest.size % BATCH_WIDTH == 1:
+            one_by_one[rest[-1]] = True
+            rest = rest[:-1]
+        for b in np.flatnonzero(one_by_one):
+            out[b] = _run_heyoka(states0[b], float(epochs[b]), times, stm, mu)
+        import heyoka as hy
+
+        ta = _heyoka_batch_integrator(mu, stm)
+        state = ta.state  # a view of the integrator's state (n_eq, BATCH_WIDTH)
+        grid = np.empty((length + 1, BATCH_WIDTH))
+        grid[1:] = times[:, None]
+        for first in range(0, rest.size, BATCH_WIDTH):
+            chunk = rest[first : first + BATCH_WIDTH]
+            lanes = chunk.tolist()
+            lanes += lanes[-1:] * (BATCH_WIDTH - len(lanes))
+            t0 = epochs[lanes]
+            ta.set_time(t0)
+            state[:6] = states0[lanes].T
+            if stm:
+                state[6:] = _IDENTITY_COLUMN
+            grid[0] = t0
+            res = ta.propagate_grid(grid)[-1]
+            for lane, (outcome, *_) in enumerate(ta.propagate_res):
+                if outcome != hy.taylor_outcome.time_limit:
+                    raise PropagationError(f"heyoka stopped with {outcome} near t = {ta.time[lane]:.6g} TU")
+            out[chunk] = res[1:, :, : chunk.size].transpose(2, 0, 1)
+    else:
+        raise ValueError(f"backend must be 'heyoka' or 'scipy', got {backend!r}")
+    states = out[:, :, :6].copy()
+    stms = out[:, :, 6:].reshape(count, length, 6, 6).copy() if stm else None
+    return states, stms

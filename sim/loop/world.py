@@ -30,7 +30,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sim.kernels.measurement import measure
+from sim.kernels.grid import DecisionGrid
+from sim.kernels.measurement import measure, measure_rows
 from sim.kernels.process_noise import ProcessNoise
 from sim.kernels.propagate import Trajectory, propagate
 
@@ -44,55 +45,6 @@ NOISE_CHUNK: int = 256
 def keyed_rng(seed: int, *key: int) -> np.random.Generator:
     """A generator determined by ``(seed, *key)`` alone (numpy SeedSequence entropy)."""
     return np.random.default_rng(np.random.SeedSequence([int(seed), *map(int, key)]))
-
-
-@dataclass(frozen=True)
-class MissionGrid:
-    """Decision grid of the whole mission (TU).
-
-    Attributes:
-        t0: start time; exposure_tu: dt; buffer_tu: eps; steps: K.
-    """
-
-    t0: float
-    exposure_tu: float
-    buffer_tu: float
-    steps: int
-
-    @property
-    def step_tu(self) -> float:
-        """dt + eps, TU."""
-        return self.exposure_tu + self.buffer_tu
-
-    def decision_time(self, k: int | np.ndarray) -> float | np.ndarray:
-        """t_k = t0 + k (dt + eps)."""
-        return self.t0 + np.asarray(k) * self.step_tu
-
-    @property
-    def decision_times(self) -> np.ndarray:
-        """t_k ``(K,)``."""
-        return self.t0 + np.arange(self.steps) * self.step_tu
-
-    @property
-    def measurement_times(self) -> np.ndarray:
-        """t_k' = t_k + dt/2 ``(K,)``."""
-        return self.decision_times + 0.5 * self.exposure_tu
-
-    @property
-    def end_time(self) -> float:
-        """t_K, TU."""
-        return self.t0 + self.steps * self.step_tu
-
-
-def mission_grid(t0: float, exposure_tu: float, buffer_tu: float, duration_tu: float) -> MissionGrid:
-    """The grid of every whole step that fits in ``duration_tu``."""
-    step = exposure_tu + buffer_tu
-    if not exposure_tu > 0.0 or not buffer_tu >= 0.0:
-        raise ValueError(f"exposure must be > 0 and buffer >= 0 (TU), got {exposure_tu}, {buffer_tu}")
-    steps = int(np.floor(duration_tu / step * (1.0 + 1e-12)))
-    if steps < 1:
-        raise ValueError(f"duration {duration_tu} TU is shorter than one step ({step} TU)")
-    return MissionGrid(float(t0), float(exposure_tu), float(buffer_tu), steps)
 
 
 @dataclass
@@ -134,7 +86,7 @@ class World:
     """Truth and observers on the mission grid, with the measurement model.
 
     Attributes:
-        grid: the :class:`MissionGrid`.
+        grid: the :class:`DecisionGrid`.
         observers, targets: the spacecraft (targets' ``state`` is the nominal, i.e. the estimators' start).
         observer_states: ``(M, K, 6)`` at t_k'.
         truth_initial: ``(N, 6)`` true target states at t0 (nominal + initial error).
@@ -146,7 +98,7 @@ class World:
         seed: the seed of every draw.
     """
 
-    grid: MissionGrid
+    grid: DecisionGrid
     observers: tuple[Spacecraft, ...]
     targets: tuple[Spacecraft, ...]
     observer_states: np.ndarray
@@ -183,6 +135,17 @@ class World:
         std = self.sigma_rad[i] * sigma_scale * np.array([1.0, 1.0, 1.0] + [np.sqrt(2.0) / self.exposure_tu] * 3)
         return z + std * self.noise.draw(self.observers[i].id, self.targets[j].id, step)
 
+    def measurements(self, i: np.ndarray, j: np.ndarray, step: int, sigma_scale: np.ndarray | None = None) -> np.ndarray:
+        """:meth:`measurement` of the looks ``(B,)`` of observer indices ``i`` on target indices ``j`` at one
+        mission step, ``(B, 6)`` (the same numbers, one line-of-sight evaluation); ``sigma_scale`` ``(B,)`` or None."""
+        z = measure_rows(self.observer_states[i, step], self.truth_states[j, step])
+        if not self.noise_on:
+            return z
+        sigma = self.sigma_rad[i] if sigma_scale is None else self.sigma_rad[i] * sigma_scale
+        unit = np.array([1.0, 1.0, 1.0] + [np.sqrt(2.0) / self.exposure_tu] * 3)
+        draws = np.stack([self.noise.draw(self.observers[a].id, self.targets[b].id, step) for a, b in zip(i.tolist(), j.tolist())])
+        return z + (sigma[:, None] * unit) * draws
+
 
 def initial_errors(seed: int, target_ids: tuple[int, ...], covariance: np.ndarray) -> np.ndarray:
     """Initial errors ``(N, 6)``: Cholesky(covariance) times normals keyed by (seed, target id)."""
@@ -195,7 +158,7 @@ Propagator = Callable[..., Trajectory]
 
 
 def _truth_with_process_noise(
-    state0: np.ndarray, grid: MissionGrid, noise: ProcessNoise, rng: np.random.Generator, dynamics: Propagator
+    state0: np.ndarray, grid: DecisionGrid, noise: ProcessNoise, rng: np.random.Generator, dynamics: Propagator
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Truth with a kick from Q(dt + eps) after each measurement time, integrated segment by segment."""
     times = np.append(grid.measurement_times, grid.end_time)
@@ -215,7 +178,7 @@ def _truth_with_process_noise(
 
 
 def build_world(
-    grid: MissionGrid,
+    grid: DecisionGrid,
     observers: tuple[Spacecraft, ...],
     targets: tuple[Spacecraft, ...],
     *,
