@@ -9,6 +9,7 @@ the window's steps), ``greedy-covariance``.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from typing import ClassVar
@@ -31,7 +32,8 @@ class PredictiveCovariancePolicy:
     Options:
         solver: "frank-wolfe" (certified: bound and gap reported) or "greedy" (slots in time order on
             the exact marginal objective, no bound).
-        time_limit_s: wall-clock limit of the plan, s (Frank-Wolfe takes at most 70% of it).
+        time_limit_s: optional wall-clock safety net of the plan, s (Frank-Wolfe takes at most 70% of it);
+            None (the default): the iteration and move budgets alone decide, so results do not depend on load.
         rel_gap: relative Frank-Wolfe gap at which the relaxation stops.
         max_iterations: Frank-Wolfe iterations at most.
         max_moves: single-slot moves of the local search from the best of the rounded relaxation,
@@ -39,7 +41,7 @@ class PredictiveCovariancePolicy:
     """
 
     solver: str = "frank-wolfe"
-    time_limit_s: float = 30.0
+    time_limit_s: float | None = None
     rel_gap: float = 1e-3
     max_iterations: int = 50
     max_moves: int = 40
@@ -49,7 +51,7 @@ class PredictiveCovariancePolicy:
     def __post_init__(self) -> None:
         if self.solver not in SOLVERS:
             raise ValueError(f"solver: {self.solver!r} is not one of {SOLVERS}")
-        if not self.time_limit_s > 0:
+        if self.time_limit_s is not None and not self.time_limit_s > 0:
             raise ValueError(f"time_limit_s: must be > 0, got {self.time_limit_s!r}")
         if not 0 <= self.rel_gap < 1:
             raise ValueError(f"rel_gap: must be in [0, 1), got {self.rel_gap!r}")
@@ -71,8 +73,9 @@ class PredictiveCovariancePolicy:
                 alloc, "heuristic", value, relaxed=deficits(alloc, ctx), wall_time_s=time.perf_counter() - t0,
                 backend="greedy", timings={"solve_s": time.perf_counter() - t0},
             )
-        deadline = t0 + self.time_limit_s
-        fw = frank_wolfe(ctx, obj, rel_gap=self.rel_gap, max_iterations=int(self.max_iterations), deadline=t0 + 0.7 * self.time_limit_s)
+        limit = math.inf if self.time_limit_s is None else float(self.time_limit_s)
+        deadline = t0 + limit
+        fw = frank_wolfe(ctx, obj, rel_gap=self.rel_gap, max_iterations=int(self.max_iterations), deadline=t0 + 0.7 * limit)
         t1 = time.perf_counter()
         starts = [round_schedule(ctx, fw.x + 1e-12)] + [round_schedule(ctx, v + 1e-12 * fw.x) for v in fw.vertices]
         starts.append(repair_min_looks(greedy_slots(ctx, marginal_score(obj, info)), ctx))

@@ -1,6 +1,6 @@
 """Run configuration: the pydantic v2 schema of a run config (YAML reading and errors: :mod:`sim.config.loading`).
 
-A run config has six sections (physical units, converted to nondimensional once, in
+A run config has seven sections (physical units, converted to nondimensional once, in
 :mod:`sim.api`):
 
 - ``scenario``: observers and targets, each by catalog id (``3`` or ``{id: 3}``) or explicit
@@ -9,8 +9,10 @@ A run config has six sections (physical units, converted to nondimensional once,
 - ``sensor``: angle noise ``sigma_arcsec``, ``exposure_s``, steering ``buffer_s``, ``n_min`` looks per
   target per window, ``noise`` on/off, and per-observer overrides of ``sigma_arcsec``. Exposure and
   buffer are shared because they define the common decision grid t_k = t0 + k (dt + eps).
-- ``estimator``: ``kind`` (ekf | ekf-filterpy | eif), initial 1-sigma ``pos_sigma_km`` / ``vel_sigma_mps`` or a full
-  ``covariance`` (km, m/s units), optional ``process_noise``.
+- ``estimator``: ``kind`` (ekf | ekf-filterpy | eif | ukf), initial 1-sigma ``pos_sigma_km`` / ``vel_sigma_mps`` or a full
+  ``covariance`` (km, m/s units), optional ``process_noise`` (the filters' white-acceleration model).
+- ``truth``: the truth's ``dynamics`` (cr3bp | bcr4bp: the filters always predict with the CR3BP) and
+  optional ``process_noise`` kicks on the truth itself.
 - ``planner``: ``policy`` id and its ``options``, ``window_steps`` W, ``execute_steps`` E,
   ``evaluation`` (window_end | mission_end), and for the optimising policies ``mip_rel_gap``, the work
   budgets ``rounds`` and ``node_limit`` (they decide results) and the optional wall-clock safety net
@@ -29,6 +31,7 @@ message is one line: ``FILE: FIELD: what is wrong; what is valid``.
 
 from __future__ import annotations
 
+import math
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
@@ -148,23 +151,54 @@ class InitialUncertainty(_Section):
     )
 
 
-class ProcessNoiseConfig(_Section):
-    """White acceleration noise, applied to the truth and modelled by the filters."""
+TUNED_PROCESS_NOISE_M2_S3: dict[str, float] = {"cr3bp": 1e-12, "bcr4bp": 1e-5}
+"""The filters' white-acceleration PSD per truth model (``accel_psd_m2_s3: auto``), m^2/s^3, chosen by
+``benchmarks/sweep_process_noise.py`` (the smallest PSD keeping the paper scenario's time-averaged NEES
+in band; see the README). cr3bp: only linearisation error to cover; bcr4bp: the Sun's unmodelled tidal
+acceleration (~1.5e-5 m/s^2 near the Moon)."""
 
-    accel_psd_m2_s3: float = Field(
-        ge=0, le=1e-2, description="Power spectral density per axis, m^2/s^3 (1e-2: ~30 m/s of velocity noise a day)."
+
+class ProcessNoiseConfig(_Section):
+    """White acceleration noise (SNC): the filters' model of what their CR3BP leaves out, or kicks on the truth."""
+
+    accel_psd_m2_s3: float | Literal["auto"] = Field(
+        description="Power spectral density per axis, m^2/s^3, >= 0; `auto` (filters only): the tuned value "
+        "for the truth model, TUNED_PROCESS_NOISE_M2_S3."
     )
+
+    @field_validator("accel_psd_m2_s3")
+    @classmethod
+    def _non_negative(cls, value: float | str) -> float | str:
+        if value != "auto" and not (math.isfinite(value) and 0.0 <= value <= 1e-2):
+            raise ValueError("must be a PSD in [0, 1e-2] m^2/s^3 (1e-2: ~30 m/s of velocity noise a day), or auto")
+        return value
 
 
 class EstimatorConfig(_Section):
     """Per-target estimator."""
 
-    kind: Literal["ekf", "ekf-filterpy", "eif"] = Field(
+    kind: Literal["ekf", "ekf-filterpy", "eif", "ukf"] = Field(
         default="ekf",
-        description="Filter: ekf (all targets batched, filterpy's numbers), ekf-filterpy (one filterpy EKF per target) or eif.",
+        description="Filter: ekf (all targets batched, filterpy's numbers), ekf-filterpy (one filterpy EKF per "
+        "target), eif, or ukf (one filterpy UKF per target, CR3BP sigma points).",
     )
     initial: InitialUncertainty = Field(default_factory=InitialUncertainty)
-    process_noise: ProcessNoiseConfig | None = Field(default=None, description="Off when absent.")
+    process_noise: ProcessNoiseConfig | None = Field(
+        default=None, description="The filters' process noise (added to every prediction); off when absent."
+    )
+
+
+class TruthConfig(_Section):
+    """How the true targets and the observers move."""
+
+    dynamics: Literal["cr3bp", "bcr4bp"] = Field(
+        default="cr3bp",
+        description="cr3bp (the filters' own model, the paper's) or bcr4bp (Sun-perturbed; catalog orbits "
+        "replaced by their periodic BCR4BP counterparts, the Sun as in the visibility model).",
+    )
+    process_noise: ProcessNoiseConfig | None = Field(
+        default=None, description="Random acceleration kicks on the truth after each step; off when absent."
+    )
 
 
 class PlannerConfig(_Section):
@@ -296,9 +330,18 @@ class RunConfig(_Section):
     scenario: ScenarioConfig
     sensor: SensorConfig = Field(default_factory=SensorConfig)
     estimator: EstimatorConfig = Field(default_factory=EstimatorConfig)
+    truth: TruthConfig = Field(default_factory=TruthConfig)
     planner: PlannerConfig = Field(default_factory=PlannerConfig)
     run: RunSettings
     visibility: VisibilityConfig = Field(default_factory=VisibilityConfig)
+
+    @property
+    def filter_psd_m2_s3(self) -> float | None:
+        """The filters' process-noise PSD, m^2/s^3 (``auto`` resolved for the truth model), or None when off."""
+        pn = self.estimator.process_noise
+        if pn is None:
+            return None
+        return TUNED_PROCESS_NOISE_M2_S3[self.truth.dynamics] if pn.accel_psd_m2_s3 == "auto" else float(pn.accel_psd_m2_s3)
 
     @property
     def step_s(self) -> float:
@@ -378,6 +421,9 @@ def check_consistency(config: RunConfig, source: str) -> None:
     Catalog ids and policy ids are checked where the catalog and the policy registry are composed
     (:func:`sim.api.check_references`); the schema knows neither.
     """
+    truth_noise = config.truth.process_noise
+    if truth_noise is not None and truth_noise.accel_psd_m2_s3 == "auto":
+        raise UserError(f"{source}: truth.process_noise.accel_psd_m2_s3: auto is for the filters only; give a PSD in m^2/s^3")
     for where, role, ids, refs in (
         ("visibility.targets", "target", config.visibility.targets, config.scenario.targets),
         ("sensor.observers", "observer", config.sensor.observers, config.scenario.observers),

@@ -1,11 +1,13 @@
-"""Estimators: per-target ones behind one protocol (an EKF, the filterpy adapter, and our own EIF) and the
-filters of all targets together (:mod:`sim.estimation.bank`).
+"""Estimators: per-target ones behind one protocol (an EKF and a UKF, filterpy adapters, and our own EIF)
+and the filters of all targets together (:mod:`sim.estimation.bank`).
 
-``make_estimator(kind, mean, covariance, time, process_noise)`` builds one target's EKF or EIF; both
-give the same posterior on the same measurements (tests/test_estimation.py). ``make_filters(kind, ...)``
+``make_estimator(kind, mean, covariance, time, process_noise)`` builds one target's EKF, EIF or UKF; the
+EKF and EIF give the same posterior on the same measurements (tests/test_estimation.py), the UKF the
+Kalman filter's on a linear model (tests/test_ukf.py). ``make_filters(kind, ...)``
 builds the filters of a run: ``"ekf"`` the batched EKF (filterpy's numbers, tests/test_bank.py),
-``"ekf-filterpy"`` one filterpy EKF per target (its reference), ``"eif"`` one EIF per target. filterpy (which imports scipy.stats)
-is loaded only when a filterpy EKF is built or ``EkfEstimator`` is asked for.
+``"ekf-filterpy"`` one filterpy EKF per target (its reference), ``"eif"`` one EIF per target, ``"ukf"`` one
+filterpy UKF per target. filterpy (which imports scipy.stats) is loaded only when a filterpy filter is built
+or ``EkfEstimator`` / ``UkfEstimator`` is asked for.
 """
 
 from __future__ import annotations
@@ -20,10 +22,10 @@ from sim.estimation.diagnostics import UpdateLog, UpdateRecord
 from sim.estimation.eif import EifEstimator
 from sim.kernels.process_noise import ProcessNoise
 
-EstimatorKind = Literal["ekf", "eif"]
-ESTIMATOR_KINDS: tuple[str, ...] = ("ekf", "eif")
-FilterKind = Literal["ekf", "ekf-filterpy", "eif"]
-FILTER_KINDS: tuple[str, ...] = ("ekf", "ekf-filterpy", "eif")
+EstimatorKind = Literal["ekf", "eif", "ukf"]
+ESTIMATOR_KINDS: tuple[str, ...] = ("ekf", "eif", "ukf")
+FilterKind = Literal["ekf", "ekf-filterpy", "eif", "ukf"]
+FILTER_KINDS: tuple[str, ...] = ("ekf", "ekf-filterpy", "eif", "ukf")
 
 
 def make_estimator(
@@ -33,13 +35,17 @@ def make_estimator(
     time: float,
     process_noise: ProcessNoise | None = None,
 ) -> Estimator:
-    """An estimator of ``kind`` (``"ekf"`` or ``"eif"``) started at ``mean`` ``(6,)``, ``covariance`` ``(6, 6)``, ``time`` TU."""
+    """An estimator of ``kind`` (``"ekf"``, ``"eif"`` or ``"ukf"``) started at ``mean`` ``(6,)``, ``covariance`` ``(6, 6)``, ``time`` TU."""
     if kind == "ekf":
         from sim.estimation.ekf import EkfEstimator
 
         return EkfEstimator(mean, covariance, time, process_noise)
     if kind == "eif":
         return EifEstimator(mean, covariance, time, process_noise)
+    if kind == "ukf":
+        from sim.estimation.ukf import UkfEstimator
+
+        return UkfEstimator(mean, covariance, time, process_noise)
     raise ValueError(f"estimator kind must be one of {ESTIMATOR_KINDS}, got {kind!r}")
 
 
@@ -55,8 +61,8 @@ def make_filters(
     ``time`` TU, measured with exposure ``exposure_tu`` TU."""
     if kind == "ekf":
         return BatchedEkf(means, covariance, time, exposure_tu, process_noise)
-    if kind in ("ekf-filterpy", "eif"):
-        single = "ekf" if kind == "ekf-filterpy" else "eif"
+    if kind in ("ekf-filterpy", "eif", "ukf"):
+        single = "ekf" if kind == "ekf-filterpy" else kind
         return PerTargetFilters([make_estimator(single, x, covariance, time, process_noise) for x in means], exposure_tu)
     raise ValueError(f"filter kind must be one of {FILTER_KINDS}, got {kind!r}")
 
@@ -66,6 +72,10 @@ def __getattr__(name: str) -> object:
         from sim.estimation.ekf import EkfEstimator
 
         return EkfEstimator
+    if name == "UkfEstimator":
+        from sim.estimation.ukf import UkfEstimator
+
+        return UkfEstimator
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
@@ -81,6 +91,7 @@ __all__ = [
     "EkfEstimator",
     "Estimator",
     "EstimatorKind",
+    "UkfEstimator",
     "UpdateLog",
     "UpdateRecord",
     "make_estimator",
