@@ -27,7 +27,7 @@ from policies.base import policy_options as valid_options
 from sim.config import loading
 from sim.config.schema import RunConfig
 from sim.errors import UserError
-from sim.estimation import Estimator, make_estimator
+from sim.estimation import Filters, make_filters
 from sim.kernels.constants import (
     ARCSEC_RAD,
     EARTH_RADIUS_KM,
@@ -169,12 +169,12 @@ class Scenario:
     build_s: float = 0.0
     feasibility: FeasibilityModel = AllowEverything()
 
-    def estimators(self) -> list[Estimator]:
-        """Fresh filters, one per target, at the nominal states and the start time."""
-        return [
-            make_estimator(self.config.estimator.kind, t.state, self.initial_covariance, self.world.grid.t0, self.process_noise)
-            for t in self.world.targets
-        ]
+    def filters(self) -> Filters:
+        """Fresh filters of every target, at the nominal states and the start time."""
+        return make_filters(
+            self.config.estimator.kind, np.stack([t.state for t in self.world.targets]), self.initial_covariance,
+            self.world.grid.t0, self.world.exposure_tu, self.process_noise,
+        )
 
     def policy(self) -> Policy:
         """A fresh policy instance of the configured id and options."""
@@ -350,7 +350,7 @@ def run(
     world_s = scenario.build_s
     loop = ClosedLoop(
         world=scenario.world,
-        filters=FilterBank(scenario.estimators(), scenario.process_noise),
+        filters=FilterBank(scenario.filters(), scenario.process_noise),
         planner=Planner(scenario.policy(), scenario.settings.n_min, scenario.process_noise),
         settings=scenario.settings,
         feasibility=scenario.feasibility,

@@ -13,7 +13,7 @@ from scipy.stats import chi2
 from sim.api import build_scenario, run
 from sim.api import config_from_dict, load_config
 from sim.loop.closed_loop import window_count
-from sim.records.metrics import schedule_rows, step_arrays
+from sim.records.metrics import schedule_columns, step_arrays
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -40,7 +40,8 @@ def _config(**edits):
 def test_same_seed_gives_identical_summary_and_schedule_and_seeds_differ():
     a, b = run(_config()), run(_config())
     assert json.dumps(a.summary) == json.dumps(b.summary)
-    assert schedule_rows(a.loop, a.scenario.world) == schedule_rows(b.loop, b.scenario.world)
+    sa, sb = schedule_columns(a.loop, a.scenario.world), schedule_columns(b.loop, b.scenario.world)
+    assert sa.keys() == sb.keys() and all(np.array_equal(sa[c], sb[c]) for c in sa)
     assert all(r.status == "optimal" for r in a.loop.planner)
     c = run(_config(**{"run.seed": 4}))
     assert json.dumps(c.summary) != json.dumps(a.summary)
@@ -175,26 +176,19 @@ def test_covariance_policies_run_in_the_loop_and_report_bounds(policy):
 
 def test_look_information_is_the_projected_information_and_the_noisy_prior():
     """F F^T = I_ij(t_eval, t_k'), and the prior is (Phi P Phi^T + Q(t_eval - t_filter))^-1."""
-    from types import SimpleNamespace
-
     from policies.base import make_policy
     from sim.kernels.information import backward_stm, coefficient_tensor
     from sim.kernels.process_noise import ProcessNoise
     from sim.loop.closed_loop import Planner
-    from sim.loop.forecast import Forecast, Track
+    from sim.loop.forecast import Forecast
 
     rng = np.random.default_rng(5)
     m, n, l_steps = 2, 3, 4
     obs, states = rng.normal(size=(m, l_steps, 6)), rng.normal(size=(n, l_steps, 6))
     stms, eval_stms = np.eye(6) + 0.2 * rng.normal(size=(n, l_steps, 6, 6)), np.eye(6) + 0.2 * rng.normal(size=(n, 6, 6))
-    covs = []
-    tracks = []
-    for j in range(n):
-        a = rng.normal(size=(6, 6)) * 1e-3
-        covs.append(a @ a.T + 1e-8 * np.eye(6))
-        est = SimpleNamespace(time=0.1 * j, covariance=covs[-1])
-        tracks.append(Track(est, 0, states[j], stms[j]))
-    fc = Forecast(states, stms, eval_stms, tracks, 2.0)
+    a = rng.normal(size=(n, 6, 6)) * 1e-3
+    covs = a @ np.swapaxes(a, -1, -2) + 1e-8 * np.eye(6)
+    fc = Forecast(states, stms, eval_stms, 0.1 * np.arange(n), covs, 2.0)
     noise = ProcessNoise(1e-6)
     planner = Planner(make_policy("predictive-logdet"), 1, noise)
     sig = np.full((m, 1, 1), 1e-5)
