@@ -32,6 +32,8 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--force", action="store_true", help="write into a non-empty existing folder")
     parser.add_argument("--no-recording", action="store_true", help="skip recording.rrd (overrides run.recording)")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures (overrides run.figures)")
+    parser.add_argument("--check", action="store_true",
+                        help="only validate the config and the scenario's sanity (no integration, nothing written)")
     parser.set_defaults(handler=handle)
 
 
@@ -86,12 +88,21 @@ def _table(summary: dict[str, Any], labels: dict[str, str]) -> str:
     return "\n".join(lines)
 
 
+def _finish_quietly(heartbeat: Any, status: str, error: str) -> None:
+    """Record a failed or interrupted run in its manifest; a disk that refuses even that is reported by the caller."""
+    try:
+        heartbeat.finish(status, error)
+    except OSError:
+        pass
+
+
 def handle(args: argparse.Namespace) -> int:
     """Load, run, write; Ctrl-C writes what was completed and says where."""
-    from sim.api import build_scenario, load_config, run
+    from sim.api import build_scenario, check_config, load_config, run
     from sim.errors import UserError
+    from sim.kernels.constants import TU_S
     from sim.loop.closed_loop import window_count
-    from sim.records.run_writer import write_header
+    from sim.records.run_writer import start_run_folder, write_run_folder
     from sim.records.runfolder import prepare_run_dir
 
     config_path = find_config(args.config)
@@ -109,28 +120,41 @@ def handle(args: argparse.Namespace) -> int:
             raise UserError(f"--set {dotted} and {flag} both given; use one")
         overrides[dotted] = value
     config = load_config(config_path, overrides=overrides)
+    check_config(config, str(config_path))
+    if args.check:
+        steps = int(config.run.duration * TU_S / config.step_s)
+        print(f"{config_path}: ok ({len(config.scenario.observers)} observers, {len(config.scenario.targets)} targets, "
+              f"{steps} steps of {config.step_s:g} s, policy {config.planner.policy})")
+        return 0
     out = Path(args.out) if args.out else (
         Path(config.run.output_dir) / f"{config_path.stem}-{config.planner.policy}-s{config.run.seed}"
     )
     out = prepare_run_dir(out, args.force)
-    write_header(out, config, str(config_path), "running")
+    source = str(config_path)
     progress = None
-    try:
-        scenario = build_scenario(config)
-        recorders = []
-        if sys.stderr.isatty():
-            progress = _Progress(sys.stderr, window_count(scenario.world.grid.steps, scenario.settings.execute_steps))
-            recorders.append(progress)
-        result = run(scenario, recorders=recorders)
-        if progress is not None:
-            progress.close()
-            progress = None
-        result.write(out, force=True, config_source=str(config_path))
-    except KeyboardInterrupt:
-        if progress is not None:
-            progress.close()
-        print(f"cislunar: interrupted; every file in {out} is complete (manifest.json says how far it got)", file=sys.stderr)
-        return 130
+    with start_run_folder(out, config, source) as heartbeat:
+        try:
+            scenario = build_scenario(config)
+            recorders = []
+            if sys.stderr.isatty():
+                progress = _Progress(sys.stderr, window_count(scenario.world.grid.steps, scenario.settings.execute_steps))
+                recorders.append(progress)
+            result = run(scenario, recorders=recorders)
+            if progress is not None:
+                progress.close()
+                progress = None
+            write_run_folder(out, config, result.loop, scenario.world, result.summary, result.timings, source, heartbeat)
+        except KeyboardInterrupt:
+            if progress is not None:
+                progress.close()
+            _finish_quietly(heartbeat, "interrupted", "interrupted before the run folder was complete")
+            print(f"cislunar: interrupted; {out} is incomplete (manifest.json: interrupted)", file=sys.stderr)
+            return 130
+        except BaseException as exc:
+            if progress is not None:
+                progress.close()
+            _finish_quietly(heartbeat, "failed", f"{type(exc).__name__}: {exc}")
+            raise
     relaxed = [r for r in result.loop.planner if r.relaxed and r.status != "heuristic"]
     if relaxed:
         print(
