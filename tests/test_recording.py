@@ -6,9 +6,9 @@ import os
 import re
 import shlex
 import shutil
+import time
 import subprocess
 import sys
-import time
 from collections import Counter
 from pathlib import Path
 

@@ -6,10 +6,9 @@ interval of the mean that respects the metric's domain (:mod:`sim.campaign.stati
 for positive metrics, Wilson for fractions); and, against a baseline policy at the same grid point,
 the paired difference over matching seed indices (same truth and noise draws) with its bootstrap
 interval, and the geometric-mean ratio policy/baseline with the t interval of the mean log ratio
-(when all values are positive). Tables go out as Markdown and CSV; figures as PNG (per metric, every
-run's value by policy: a strip of points with the mean, plus a box once a group has
-:data:`BOX_MIN_N` runs; information metrics on log axes; and the worst target's position 1-sigma
-over time with percentile bands across seeds).
+(when all values are positive). Tables go out as Markdown and CSV; figures as PNG (per metric, every run's value by policy:
+a strip of points with the mean, plus a box once a group has :data:`BOX_MIN_N` runs; information
+metrics on log axes; and the worst target's position 1-sigma over time with percentile bands across seeds).
 
 Nothing is dropped silently: a run folder whose ``run.json`` or ``summary.json`` does not parse and
 validate is listed as excluded with the reason, a run whose value of a metric is not a finite number
@@ -83,8 +82,7 @@ METRICS: tuple[Metric, ...] = (
     Metric("mean_pos_sigma_km", "mean target position 1-sigma [km]", False, _overall("mean_pos_sigma_km")),
     Metric("worst_pos_err_km", "worst target position error [km]", False, _overall("worst_pos_err_km")),
     Metric("mean_pos_err_km", "mean target position error [km]", False, _mean_target("pos_err_km")),
-    Metric("min_custody_fraction", "smallest custody fraction of any target", True, _overall("min_custody_fraction"),
-           Domain.FRACTION),
+    Metric("min_custody_fraction", "smallest custody fraction of any target", True, _overall("min_custody_fraction"), Domain.FRACTION),
     Metric("nees_mean", "mean NEES (6 when consistent)", False, _overall("nees_mean")),
     Metric("nees_median", "median NEES (robust to transient spikes; 6 when consistent)", False, _overall("nees_median")),
     Metric("sum_trace", "sum over targets of tr(Fisher information) [nondimensional]", True, _overall("sum_trace"),
