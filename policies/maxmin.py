@@ -71,58 +71,36 @@ def _counted_looks(data: SlotData, assign: np.ndarray) -> np.ndarray:
 
 
 class _Master:
-    """The column-generation master LP: max z s.t. z <= sum_q w_q V_jq, sum_q w_q = 1, w >= 0.
+    """The column-generation master LP: max z s.t. z <= sum_q w_q V_jq, sum_q w_q = 1, w >= 0."""
 
-    With ``n_min`` rows (``penalty`` given; used with slew conflicts, whose pricing cannot hold the
-    minimum looks itself) also ``sum_q w_q looks_jq + m_j >= n_min``, ``0 <= m_j <= n_min``, and the
-    objective ``z - penalty * sum_j m_j``."""
-
-    def __init__(self, n: int, n_min: int = 0, penalty: float | None = None) -> None:
+    def __init__(self, n: int) -> None:
         self.n = n
-        self.with_looks = penalty is not None and n_min > 0
         with quiet_stdout():
             self.h = highspy.Highs()
             self.h.setOptionValue("output_flag", False)
             self.h.setOptionValue("log_to_console", False)
         inf = highspy.kHighsInf
-        none_i, none_f = np.array([], np.int32), np.array([])
-        self.h.addRows(n, np.full(n, -inf), np.zeros(n), 0, none_i, none_i, none_f)
-        self.h.addRows(1, np.array([1.0]), np.array([1.0]), 0, none_i, none_i, none_f)
+        self.h.addRows(n, np.full(n, -inf), np.zeros(n), 0, np.array([], np.int32), np.array([], np.int32), np.array([]))
+        self.h.addRows(1, np.array([1.0]), np.array([1.0]), 0, np.array([], np.int32), np.array([], np.int32), np.array([]))
         self.h.addCol(-1.0, -inf, inf, n, np.arange(n, dtype=np.int32), np.ones(n))
-        self.first = 1
-        if self.with_looks:
-            self.h.addRows(n, np.full(n, float(n_min)), np.full(n, inf), 0, none_i, none_i, none_f)
-            for j in range(n):
-                self.h.addCol(float(penalty), 0.0, float(n_min), 1, np.array([n + 1 + j], np.int32), np.array([1.0]))
-            self.first += n
         self.columns: list[np.ndarray] = []
 
-    def add(self, values: np.ndarray, assign: np.ndarray, looks: np.ndarray | None = None) -> None:
+    def add(self, values: np.ndarray, assign: np.ndarray) -> None:
         idx = np.arange(self.n + 1, dtype=np.int32)
-        vals = np.append(-values, 1.0)
-        if self.with_looks:
-            idx = np.arange(2 * self.n + 1, dtype=np.int32)
-            vals = np.append(vals, looks.astype(np.float64))
-        self.h.addCol(0.0, 0.0, highspy.kHighsInf, idx.size, idx, vals)
+        self.h.addCol(0.0, 0.0, highspy.kHighsInf, self.n + 1, idx, np.append(-values, 1.0))
         self.columns.append(assign)
 
-    def solve(self) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
-        """(master value z (penalty included), duals lam on the simplex (N,), column weights (Q,),
-        minimum-look prices ``mu`` (N,) on the same scale as lam (zeros without n_min rows))."""
+    def solve(self) -> tuple[float, np.ndarray, np.ndarray]:
+        """(master value z, duals lam on the simplex (N,), column weights (Q,))."""
         with quiet_stdout():
             self.h.resetGlobalScheduler(True)
             self.h.run()
         sol = self.h.getSolution()
         z = -self.h.getInfo().objective_function_value
-        duals = np.array(sol.row_dual)
-        lam = np.maximum(-duals[: self.n], 0.0)
-        mu = np.maximum(duals[self.n + 1 :], 0.0) if self.with_looks else np.zeros(self.n)
+        lam = np.maximum(-np.array(sol.row_dual[: self.n]), 0.0)
         total = lam.sum()
-        if total > 0:
-            lam, mu = lam / total, mu / total
-        else:
-            lam, mu = np.full(self.n, 1.0 / self.n), np.zeros(self.n)
-        return z, lam, np.maximum(np.array(sol.col_value[self.first :]), 0.0), mu
+        lam = lam / total if total > 0 else np.full(self.n, 1.0 / self.n)
+        return z, lam, np.maximum(np.array(sol.col_value[1:]), 0.0)
 
 
 @dataclass
@@ -138,33 +116,19 @@ class _Search:
     value: float = -np.inf
     missing: int | None = None
     iterations: int = 0
-    penalty: float = 0.0
-    pen_bound: float = np.inf
-    best_mu: np.ndarray | None = None
 
-    def price(self, lam: np.ndarray, mu: np.ndarray | None = None) -> tuple[np.ndarray, float]:
-        """Best schedule for weights ``lam`` (and, with slew conflicts, minimum-look prices ``mu``)
-        and the Lagrangian bound it certifies."""
+    def price(self, lam: np.ndarray) -> tuple[np.ndarray, float]:
+        """Best schedule for weights ``lam`` and the Lagrangian bound it certifies."""
         d = self.data
         weights = d.c * lam[None, :]
         if self.conf is not None:
-            # slew conflicts: one longest path per observer, every column slew-feasible; the minimum
-            # looks enter by their prices mu, so the bound holds for ``t - penalty * missing``
-            # (with mu = 0 they are dropped: a relaxation, a bound on t itself)
+            # slew conflicts: one longest path per observer, the minimum looks dropped (a relaxation,
+            # so the bound stays valid) and every column slew-feasible
             m, n, l_steps = d.shape
-            mu = np.zeros(n) if mu is None else mu
-            weights = weights + mu[None, :] * d.counted[:, None]
             paths, _ = best_paths(
                 weights.reshape(m, l_steps, n).transpose(0, 2, 1), d.allowed.reshape(m, l_steps, n).transpose(0, 2, 1), self.conf
             )
             assign = paths.reshape(-1)
-            value = float(lam @ d.prior + assignment_value(weights, assign).sum())
-            value -= d.n_min * float(mu.sum() - np.maximum(mu - self.penalty, 0.0).sum())
-            if value < self.pen_bound:
-                self.pen_bound, self.best_lam, self.best_mu = value, lam, mu
-            if not mu.any() and value < self.bound:
-                self.bound = value
-            return assign, value
         else:
             # on large windows (where the exact inner assignment costs seconds) the inner problem
             # drops the minimum looks: still a relaxation, so the bound stays valid
@@ -182,17 +146,10 @@ class _Search:
         if self.missing is None or miss < self.missing or (miss == self.missing and value > self.value):
             self.incumbent, self.value, self.missing = assign.copy(), value, miss
 
-    def certified(self) -> float:
-        """Bound on the minimum among schedules with the fewest missing looks (scaled)."""
-        if self.missing is None or not np.isfinite(self.pen_bound):
-            return self.bound
-        return min(self.bound, self.pen_bound + self.penalty * self.missing)
-
     def gap(self) -> float:
-        bound = self.certified()
-        if not np.isfinite(bound) or self.incumbent is None:
+        if not np.isfinite(self.bound) or self.incumbent is None:
             return np.inf
-        return max(bound - self.value, 0.0) / max(abs(bound), 1e-300)
+        return max(self.bound - self.value, 0.0) / max(abs(self.bound), 1e-300)
 
 
 def _slew_ok(assign2d: np.ndarray, obs: np.ndarray, step: np.ndarray, target: np.ndarray, conf: np.ndarray) -> np.ndarray:
@@ -350,7 +307,7 @@ def _heuristic_solve(ctx: PlanningContext, data: SlotData, target_gap: float, ro
         key = assign.tobytes()
         if key not in seen:
             seen.add(key)
-            master.add(_info(data, assign), assign, _counted_looks(data, assign))
+            master.add(_info(data, assign), assign)
 
     def improve(start: np.ndarray, lam: np.ndarray, final: bool = False) -> None:
         if conf is None:
@@ -365,17 +322,14 @@ def _heuristic_solve(ctx: PlanningContext, data: SlotData, target_gap: float, ro
             alloc = repair_min_looks(greedy_allocation(ctx, scores), ctx, coefficients=scores)
             repaired = to_assignment(alloc)
         moves = None if final else _POLISH_MOVES_PER_SLOT * repaired.size
-        search.offer(local_search(data, repaired, conf, clock, moves, stop_value=search.certified() * (1 - target_gap / 2)))
+        search.offer(local_search(data, repaired, conf, clock, moves, stop_value=search.bound * (1 - target_gap / 2)))
 
     if conf is None and data.c.size >= _LP_MIN_SIZE:
         return _large_solve(ctx, data, search, improve, target_gap, rounds, node_limit)
     if conf is None and _small_solve(ctx, data, search, improve, target_gap):
         return search
-    if conf is not None:
-        search.penalty = MAX_MIN.linear_form(data).penalty(data.shape)
-    master = _Master(n, data.n_min, search.penalty if conf is not None else None)
+    master = _Master(n)
     lam = np.full(n, 1.0 / n)
-    mu = np.zeros(n)
     assign, _ = search.price(lam)
     add(assign)
     warm = _warm_assignment(ctx, data)
@@ -390,10 +344,9 @@ def _heuristic_solve(ctx: PlanningContext, data: SlotData, target_gap: float, ro
     for _ in range(rounds):
         if clock.expired():
             break
-        z, lam_m, w, mu_m = master.solve()
+        z, lam_m, w = master.solve()
         search.iterations += 1
-        dual = search.bound if conf is None else search.pen_bound
-        cg_gap = (dual - z) / max(abs(dual), 1e-300)
+        cg_gap = (search.bound - z) / max(abs(search.bound), 1e-300)
         converged = cg_gap <= max(1e-9, target_gap * 1e-2)
         if converged or cg_gap <= polished_at / 3:
             improve(_round(master.columns, w, data), lam_m, final=converged)
@@ -404,32 +357,18 @@ def _heuristic_solve(ctx: PlanningContext, data: SlotData, target_gap: float, ro
                         ctx, _mixture(master.columns, w, data), search.incumbent, node_limit, clock, target_gap / 4
                     )
                     if found is not None:
-                        search.offer(local_search(data, found, conf, clock, stop_value=search.certified() * (1 - target_gap / 2)))
+                        search.offer(local_search(data, found, conf, clock, stop_value=search.bound * (1 - target_gap / 2)))
                 break
         if search.gap() <= target_gap:
             break
         lam = alpha * search.best_lam + (1 - alpha) * lam_m
-        if conf is None:
-            assign, _ = search.price(lam)
-            if float(lam_m @ _info(data, assign)) <= z * (1 + 1e-12):
-                assign, _ = search.price(lam_m)
-        else:
-            mu = alpha * search.best_mu + (1 - alpha) * mu_m
-            assign, _ = search.price(lam, mu)
-            if not _prices_out(data, assign, lam_m, mu_m, z, search.penalty):
-                assign, _ = search.price(lam_m, mu_m)
+        assign, _ = search.price(lam)
+        if float(lam_m @ _info(data, assign)) <= z * (1 + 1e-12):
+            assign, _ = search.price(lam_m)
         add(assign)
     if not converged and search.gap() > target_gap and w.size:
         improve(_round(master.columns, w, data), lam_m, final=True)
     return search
-
-
-def _prices_out(data: SlotData, assign: np.ndarray, lam: np.ndarray, mu: np.ndarray, z: float, penalty: float) -> bool:
-    """Whether a column improves the master with n_min rows at its duals (normalised ``lam``, ``mu``):
-    its Lagrangian value exceeds the master's (the dual objective equals ``z`` at the master optimum)."""
-    value = float(lam @ _info(data, assign) + mu @ _counted_looks(data, assign))
-    value -= data.n_min * float(mu.sum() - np.maximum(mu - penalty, 0.0).sum())
-    return value > z + 1e-12 * max(abs(z), 1e-300)
 
 
 def _warm_assignment(ctx: PlanningContext, data: SlotData) -> np.ndarray | None:
@@ -537,7 +476,7 @@ class PredictiveMaxMinPolicy:
         t1 = time.perf_counter()
         timings = {"heuristic_s": t1 - t0, "cg_iterations": float(search.iterations)}
         alloc = None if search.incumbent is None else to_allocation(search.incumbent, ctx.shape)
-        bound = search.certified() * data.scale
+        bound = search.bound * data.scale
         need_mip = search.gap() > self.mip_rel_gap and not clock.expired()
         if pyomo and need_mip and run_mip_at_all:
             return self._plan_pyomo(ctx, data, alloc, bound, t0, clock, timings)
