@@ -3,8 +3,8 @@ the local pool and on Dask while CPU hogs load the machine beside the Dask run (
 
 The scenario is 6 x 30 (catalog orbits at seeded random phases) for one 20-step window: large enough
 that predictive-maxmin's window does not reach its gap within the config's planning limit, so a
-limit measured in seconds would stop it at a load-dependent incumbent. The predictive policies'
-cases depend on planning budgets counted in solver work, not seconds (:data:`NEEDS_WORK_BUDGETS`).
+limit measured in seconds would stop it at a load-dependent incumbent. Planning budgets count solver
+work (rounds, nodes, moves), and the shipped configs set no wall-clock cap, so every case must hold.
 """
 
 from __future__ import annotations
@@ -23,11 +23,9 @@ from sim.orbits.catalog import load_catalog
 from sim.orbits.sampling import scenario_section
 
 ROOT = Path(__file__).resolve().parents[1]
-POLICIES = ("myopic", "predictive-max", "predictive-maxmin", "random", "round-robin")
+POLICIES = ("myopic", "predictive-max", "predictive-maxmin", "random", "round-robin", "greedy-covariance")
 FILES = ("summary.json", "schedule.csv")
-NEEDS_WORK_BUDGETS = {"predictive-maxmin": "planning stops at a wall-clock limit until budgets count solver work"}
-"""Policy cases that hold only once planning limits are deterministic (solver work, not seconds)."""
-pytestmark = pytest.mark.slow  # two campaigns of five runs, one of them on a machine loaded on purpose
+pytestmark = pytest.mark.slow  # two campaigns of six runs, one of them on a machine loaded on purpose
 HOG = "import time\nend = time.monotonic() + 600\nwhile time.monotonic() < end:\n    pass\n"
 
 
@@ -68,9 +66,7 @@ def outputs(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict, dict]:
     return _files(tmp / "local"), _files(tmp / "dask")
 
 
-@pytest.mark.parametrize("policy", [
-    pytest.param(p, marks=pytest.mark.xfail(reason=NEEDS_WORK_BUDGETS[p], strict=False))
-    if p in NEEDS_WORK_BUDGETS else p for p in POLICIES])
+@pytest.mark.parametrize("policy", POLICIES)
 def test_same_bytes_on_local_pool_and_loaded_dask(outputs: tuple[dict, dict], policy: str) -> None:
     local, dask = outputs
     (run_id,) = [r for r in local if r.startswith(f"{policy}__")]
