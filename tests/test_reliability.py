@@ -187,7 +187,7 @@ def test_manifest_is_written_last_and_says_complete(tmp_path, monkeypatch) -> No
 
 
 def test_sigterm_in_a_real_process_is_handled_like_ctrl_c(tmp_path) -> None:
-    cfg = _config(tmp_path, {"run.duration_days": 28.0, "planner.policy": "predictive-max"})  # minutes: stopped early
+    cfg = _config(tmp_path, {"run.duration_days": 300.0, "planner.policy": "predictive-max"})  # minutes even batched: stopped early
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "sim.cli", "run", str(cfg), "--out", str(out)], cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
