@@ -37,7 +37,6 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from sim.kernels.constants import MU
 from sim.kernels.dynamics import eom as cr3bp_eom
@@ -171,6 +170,8 @@ def _run_heyoka(state0: np.ndarray, t0: float, grid: np.ndarray, with_stm: bool,
 
 
 def _run_scipy(state0: np.ndarray, t0: float, grid: np.ndarray, with_stm: bool, mu: float, sun: Sun) -> np.ndarray:
+    from scipy.integrate import solve_ivp  # the reference path only: scipy.integrate costs ~1 CPU-s to import
+
     y0 = np.concatenate([state0, np.eye(6).ravel()]) if with_stm else state0
     rhs = (lambda t, y: eom_with_stm(t, y, mu, sun)) if with_stm else (lambda t, y: eom(t, y, mu, sun))
     sol = solve_ivp(
