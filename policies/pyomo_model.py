@@ -205,7 +205,7 @@ def solve(
     highs = getattr(opt, "_solver_model", None)
     if highs is not None:
         highs.resetGlobalScheduler(True)
-    res = opt.solve(model)
+    res = _interruptible(opt.solve, model)
     termination = res.termination_condition.name
     objective = res.incumbent_objective
     bound = res.objective_bound
@@ -251,3 +251,14 @@ def _hand_over_start(opt, model: pyo.ConcreteModel, start: np.ndarray) -> None:
     sol.col_value = list(values)
     sol.value_valid = True
     highs.setSolution(sol)
+
+
+def _interruptible(solve, model):
+    """``solve(model)``, with an interrupt (Ctrl-C, SIGTERM) during it raised as the KeyboardInterrupt it is:
+    Pyomo's output capture reports one arriving inside the solve as a RuntimeError naming it."""
+    try:
+        return solve(model)
+    except RuntimeError as exc:
+        if str(exc).startswith("KeyboardInterrupt"):
+            raise KeyboardInterrupt(str(exc)) from exc
+        raise

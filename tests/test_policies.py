@@ -423,3 +423,20 @@ def test_fractional_mip_rounding_is_feasible_and_exact_when_every_slot_is_free()
         whole = x.max(axis=1) >= 1 - 1e-6
         assert (a[whole] == x[whole].argmax(axis=1)).all()
         assert _info(data, a).min() * data.scale <= best * (1 + 1e-12)
+
+
+def test_an_interrupt_inside_a_pyomo_solve_stays_an_interrupt() -> None:
+    """Pyomo's output capture turns a KeyboardInterrupt during the solve into a RuntimeError; the
+    back end gives the loop its interrupt back (so Ctrl-C and SIGTERM end a run cleanly), other errors pass."""
+    from policies.pyomo_model import _interruptible
+
+    def interrupted(model):
+        raise RuntimeError("KeyboardInterrupt: SIGTERM (4: <TeeStream>)")
+
+    def broken(model):
+        raise RuntimeError("solver exploded")
+
+    with pytest.raises(KeyboardInterrupt):
+        _interruptible(interrupted, None)
+    with pytest.raises(RuntimeError, match="exploded"):
+        _interruptible(broken, None)
