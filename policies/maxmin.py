@@ -428,7 +428,7 @@ class PredictiveMaxMinPolicy:
         threads: HiGHS threads.
         pyomo_max_vars: size threshold of ``auto``.
         mip_max_vars: the direct path runs the HiGHS MIP (when the heuristics leave a gap) only up to
-            this many look variables; above it, HiGHS stalls at the root (STACK-NOTES), whose work no
+            this many look variables; above it, HiGHS can stay at the root for minutes (a 6x60x300 window ran 640 s), work no
             node limit bounds.
         rounds: rounds of column generation / price search / restricted LP per window.
         node_limit: branch-and-bound nodes of each HiGHS MIP solve.
