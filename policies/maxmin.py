@@ -428,8 +428,8 @@ class PredictiveMaxMinPolicy:
         threads: HiGHS threads.
         pyomo_max_vars: size threshold of ``auto``.
         mip_max_vars: the direct path runs the HiGHS MIP (when the heuristics leave a gap) only up to
-            this many look variables; above it, HiGHS can stay at the root for minutes (a 6x60x300 window ran 640 s), work no
-            node limit bounds.
+            this many look variables; above it HiGHS's root work, which no node limit bounds, can
+            run for minutes.
         rounds: rounds of column generation / price search / restricted LP per window.
         node_limit: branch-and-bound nodes of each HiGHS MIP solve.
     """
