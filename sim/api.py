@@ -139,17 +139,26 @@ def _placement_problem(positions: np.ndarray) -> str | None:
     return None
 
 
-def check_world(world: World) -> None:
-    """No observer or true target inside a body or beyond :data:`ESCAPE_RADIUS_KM` at any mission step."""
+def check_world(world: World) -> tuple[str, ...]:
+    """Trajectories over the mission: UserError when one leaves the system (beyond :data:`ESCAPE_RADIUS_KM`);
+    a warning line for each that passes inside the Earth or the Moon.
+
+    The CR3BP's primaries are point masses, and the paper's own L1 halos (catalog targets 4 and 5) pass
+    1019 and 1485 km from the Moon's centre: such a pass is reported, not refused, so the paper's
+    scenario runs as published."""
+    notes: list[str] = []
     for role, craft, states in (("observers", world.observers, world.observer_states),
                                 ("targets", world.targets, world.truth_states)):
         for idx, (sc, traj) in enumerate(zip(craft, states, strict=True)):
             problem = _placement_problem(traj[:, :3])
-            if problem:
-                raise UserError(
-                    f"scenario.{role}[{idx}] (id {sc.id}): its {'true ' if role == 'targets' else ''}trajectory comes "
-                    f"{problem} within the mission; choose another orbit or a shorter mission"
-                )
+            if problem is None:
+                continue
+            where = f"scenario.{role}[{idx}] (id {sc.id}): its {'true ' if role == 'targets' else ''}trajectory comes {problem}"
+            if "inside" in problem:
+                notes.append(f"{where} within the mission (the CR3BP's bodies are point masses; the run goes on)")
+            else:
+                raise UserError(f"{where} within the mission; choose another orbit or a shorter mission")
+    return tuple(notes)
 
 
 @dataclass(frozen=True)
@@ -163,6 +172,7 @@ class Scenario:
         initial_covariance: ``(6, 6)`` the filters' initial covariance (= that of the truth's error).
         process_noise: the filters' white acceleration noise, or None.
         build_s: wall-clock seconds spent building it (mostly integrating the world).
+        warnings: one line per trajectory that passes inside the Earth or the Moon (:func:`check_world`).
         feasibility: what can be observed (:class:`~sim.loop.feasibility.Realism` when the config's
             ``visibility`` turns anything on, else every look is allowed).
     """
@@ -174,6 +184,7 @@ class Scenario:
     process_noise: ProcessNoise | None
     build_s: float = 0.0
     feasibility: FeasibilityModel = AllowEverything()
+    warnings: tuple[str, ...] = ()
 
     def filters(self) -> Filters:
         """Fresh filters of every target, at the nominal states and the start time."""
@@ -346,14 +357,15 @@ def build_scenario(config: RunConfig) -> Scenario:
             f"scenario: a trajectory cannot be integrated over the mission ({exc}); a spacecraft (or a target's "
             "true start, nominal + the drawn initial error) meets the Earth or the Moon"
         ) from None
-    check_world(world)
+    notes = check_world(world)
     settings = LoopSettings(
         window_steps=config.planner.window_steps,
         execute_steps=config.planner.execute_steps,
         evaluation=config.planner.evaluation,
         n_min=sensor.n_min,
     )
-    return Scenario(config, world, settings, p0, noise, time.perf_counter() - tic, build_feasibility(config, grid.buffer_tu))
+    return Scenario(config, world, settings, p0, noise, time.perf_counter() - tic, build_feasibility(config, grid.buffer_tu),
+                    notes)
 
 
 def build_feasibility(config: RunConfig, buffer_tu: float) -> FeasibilityModel:

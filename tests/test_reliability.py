@@ -433,3 +433,16 @@ def test_a_loop_interrupted_before_its_first_window_has_an_empty_result() -> Non
 
     result = History(2, 3, 10).result(np.zeros((3, 6, 6)), {}, True, None)
     assert result.steps_done == 0 and result.interrupted and result.means.shape == (3, 0, 6)
+
+
+def test_a_catalog_orbit_passing_inside_the_moon_is_a_warning_not_a_refusal() -> None:
+    """The paper's L1 halo (catalog target 4) passes ~1019 km from the Moon's centre in the point-mass CR3BP:
+    the scenario builds, with one warning line naming the target."""
+    from sim.api import build_scenario, config_from_dict
+
+    data = {"scenario": {"observers": [1], "targets": [4]}, "run": {"duration_days": 28.0},
+            "planner": {"policy": "round-robin", "window_steps": 10, "execute_steps": 5}}
+    scenario = build_scenario(config_from_dict(data))
+    assert len(scenario.warnings) == 1
+    note = scenario.warnings[0]
+    assert "scenario.targets[0] (id 4)" in note and "the Moon" in note and "\n" not in note

@@ -151,6 +151,8 @@ def handle(args: argparse.Namespace) -> int:
     with start_run_folder(out, config, source) as heartbeat:
         try:
             scenario = build_scenario(config)
+            for note in scenario.warnings:
+                print(f"cislunar: warning: {note}", file=sys.stderr)
             recorders = []
             if sys.stderr.isatty():
                 progress = _Progress(sys.stderr, window_count(scenario.world.grid.steps, scenario.settings.execute_steps))
