@@ -90,18 +90,23 @@ def linear_step(ctx: PlanningContext, weights: np.ndarray) -> np.ndarray:
 
 
 def frank_wolfe(
-    ctx: PlanningContext, objective: CovarianceObjective, *, rel_gap: float, max_iterations: int, deadline: float
+    ctx: PlanningContext, objective: CovarianceObjective, *, rel_gap: float, max_iterations: int, deadline: float,
+    start: np.ndarray | None = None,
 ) -> Solve:
-    """Frank-Wolfe on the relaxation (module docstring, steps 1-2)."""
+    """Frank-Wolfe on the relaxation (module docstring, steps 1-2), from ``start`` ``(M, N, L)`` (a
+    schedule, e.g. the greedy's; the first step then line-searches) or from no looks (the first step
+    goes all the way to the first vertex)."""
     info = ctx.look_information
     assert info is not None
     ev = objective.bind(info)
     minimum = objective.aggregate == "min"
     n = ctx.shape[1]
-    x = np.zeros(ctx.shape)
+    x = np.zeros(ctx.shape) if start is None else np.asarray(start, dtype=np.float64)
     lam_x = ev.information(x)
     h, grad = ev.values(lam_x)
     weights = ev.uniform_weights(n)
+    if minimum and start is not None:
+        weights = _dual_update(objective, weights, h, 1)
     bound = np.inf
     best: tuple[float, np.ndarray] | None = None
     it = 0
@@ -116,7 +121,7 @@ def frank_wolfe(
         if it > 1 and (_gap(ev.combine(h) + ev.offset, bound) <= rel_gap or time.perf_counter() >= deadline):
             break
         along = ev.segment(lam_x, lam_s)
-        step = 1.0 if it == 1 else _line_search(lambda gamma: float(np.sum(weights * along(gamma))))
+        step = 1.0 if it == 1 and start is None else _line_search(lambda gamma: float(np.sum(weights * along(gamma))))
         x = (1.0 - step) * x + step * s
         lam_x = (1.0 - step) * lam_x + step * lam_s
         h, grad = ev.values(lam_x)

@@ -18,7 +18,8 @@ import numpy as np
 
 from policies.base import PlanningContext, Schedule, deficits
 from policies.covariance import LOGDET_MIN, LOGDET_SUM, POSITION_MAX, POSITION_SUM, CovarianceObjective, look_information
-from policies.frank_wolfe import better, frank_wolfe, greedy_slots, local_search, marginal_score, round_schedule
+from policies.frank_wolfe import better, frank_wolfe, greedy_slots, local_search, round_schedule
+from policies.incremental_greedy import incremental_greedy
 from policies.myopic import repair_min_looks
 from policies.result import finish
 
@@ -61,32 +62,35 @@ class PredictiveCovariancePolicy:
             raise ValueError(f"max_moves: must be >= 0, got {self.max_moves!r}")
 
     def plan(self, ctx: PlanningContext) -> Schedule:
-        """Frank-Wolfe bound, rounding, repair and local search (or the greedy)."""
+        """Greedy start, Frank-Wolfe bound from it, rounding, repair and local search (or the greedy alone)."""
         t0 = time.perf_counter()
-        info = look_information(ctx)
+        look_information(ctx)
         obj = self.objective
+        greedy = repair_min_looks(incremental_greedy(ctx, obj), ctx)
         if self.solver == "greedy":
-            alloc = greedy_slots(ctx, marginal_score(obj, info))
-            alloc = repair_min_looks(alloc, ctx)
-            value = obj.value(alloc, ctx)
+            value = obj.value(greedy, ctx)
             return Schedule(
-                alloc, "heuristic", value, relaxed=deficits(alloc, ctx), wall_time_s=time.perf_counter() - t0,
+                greedy, "heuristic", value, relaxed=deficits(greedy, ctx), wall_time_s=time.perf_counter() - t0,
                 backend="greedy", timings={"solve_s": time.perf_counter() - t0},
             )
+        t1 = time.perf_counter()
         limit = math.inf if self.time_limit_s is None else float(self.time_limit_s)
         deadline = t0 + limit
-        fw = frank_wolfe(ctx, obj, rel_gap=self.rel_gap, max_iterations=int(self.max_iterations), deadline=t0 + 0.7 * limit)
-        t1 = time.perf_counter()
-        starts = [round_schedule(ctx, fw.x + 1e-12)] + [round_schedule(ctx, v + 1e-12 * fw.x) for v in fw.vertices]
-        starts.append(repair_min_looks(greedy_slots(ctx, marginal_score(obj, info)), ctx))
+        fw = frank_wolfe(ctx, obj, rel_gap=self.rel_gap, max_iterations=int(self.max_iterations),
+                         deadline=t0 + 0.7 * limit, start=greedy)
+        t2 = time.perf_counter()
+        starts = [greedy, round_schedule(ctx, fw.x + 1e-12)] + [round_schedule(ctx, v + 1e-12 * fw.x) for v in fw.vertices]
+        if ctx.warm_start is not None:
+            starts.append(round_schedule(ctx, ctx.warm_start + 1e-12 * fw.x))
         best = None
-        for start in starts:
-            if better(ctx, obj, start, best):
-                best = start
+        for candidate in starts:
+            if better(ctx, obj, candidate, best):
+                best = candidate
         if self.max_moves:
             best = local_search(ctx, obj, best, deadline, int(self.max_moves))
-        t2 = time.perf_counter()
-        timings = {"frank_wolfe_s": t1 - t0, "rounding_s": t2 - t1, "iterations": float(fw.iterations), "relaxed": fw.relaxed}
+        t3 = time.perf_counter()
+        timings = {"greedy_s": t1 - t0, "frank_wolfe_s": t2 - t1, "rounding_s": t3 - t2,
+                   "iterations": float(fw.iterations), "relaxed": fw.relaxed}
         return finish(
             ctx, best, objective=obj, bound=fw.bound, mip_rel_gap=self.rel_gap, timed_out=time.perf_counter() >= deadline,
             backend="frank-wolfe", t_start=t0, timings=timings,

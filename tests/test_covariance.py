@@ -210,3 +210,20 @@ def test_missing_look_information_is_a_user_error() -> None:
     for pid in list(OBJECTIVES) + ["greedy-covariance"]:
         with pytest.raises(UserError, match="look_information"):
             make_policy(pid).plan(ctx)
+
+
+@pytest.mark.parametrize("objective", list(OBJECTIVES.values()), ids=list(OBJECTIVES))
+@pytest.mark.parametrize("case", ["plain", "mask", "slew"])
+def test_incremental_greedy_makes_the_plain_greedys_choices(objective, case: str) -> None:
+    """The Woodbury-updated gains pick what the plain greedy (re-inverting every unit) picks."""
+    from policies.frank_wolfe import greedy_slots, marginal_score
+    from policies.incremental_greedy import incremental_greedy
+
+    for seed in range(3):
+        rng = np.random.default_rng(50 + seed)
+        kw = {"allowed": rng.random((3, 4, 8)) < 0.7} if case == "mask" else {}
+        if case == "slew":
+            kw["slew_conflicts"] = rng.random((3, 4, 4)) < 0.4
+        ctx = covariance_context(seed, 3, 4, 8, **kw)
+        plain = greedy_slots(ctx, marginal_score(objective, ctx.look_information))
+        np.testing.assert_array_equal(incremental_greedy(ctx, objective), plain)
