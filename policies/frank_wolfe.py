@@ -18,8 +18,10 @@ The objectives of :mod:`policies.covariance` are concave in the relaxed looks ``
    (in time order, slew-feasible), repaired to n_min, then a local search of single-slot moves
    (candidates ranked by first-order gain, accepted on the exact objective; never more missing looks,
    never a slew conflict).
-4. Fallback: a greedy over slots in time order on the exact marginal objective (also when Frank-Wolfe
-   has no time left).
+4. Start and fallback: a greedy over slots in time order on the exact marginal objective
+   (:func:`greedy_slots` with :func:`marginal_score` here, the reference; the policies run the same
+   choices by rank-r updates, :mod:`policies.incremental_greedy`). Frank-Wolfe starts from it (the
+   bound holds from any start), and it is a rounding candidate.
 
 The integer optimum is <= the relaxed optimum <= the bound, so ``(bound - objective) / |bound|``
 certifies the schedule.
@@ -300,9 +302,8 @@ def marginal_score(objective: CovarianceObjective, info: LookInformation) -> Cal
     return score
 
 
-def better(ctx: PlanningContext, objective: CovarianceObjective, a: np.ndarray, b: np.ndarray | None) -> bool:
-    """Whether schedule ``a`` beats ``b``: fewer missing looks, then a larger objective."""
-    if b is None:
-        return True
-    ma, mb = missing_looks(a, ctx), missing_looks(b, ctx)
-    return ma < mb or (ma == mb and objective.value(a, ctx) > objective.value(b, ctx))
+def best_schedule(ctx: PlanningContext, objective: CovarianceObjective, candidates: list[np.ndarray]) -> np.ndarray:
+    """The candidate with the fewest missing looks, then the largest objective (the first on ties);
+    each candidate evaluated once."""
+    keys = [(-missing_looks(a, ctx), objective.value(a, ctx)) for a in candidates]
+    return candidates[max(range(len(candidates)), key=lambda q: (keys[q], -q))]

@@ -18,7 +18,7 @@ import numpy as np
 
 from policies.base import PlanningContext, Schedule, deficits
 from policies.covariance import LOGDET_MIN, LOGDET_SUM, POSITION_MAX, POSITION_SUM, CovarianceObjective, look_information
-from policies.frank_wolfe import better, frank_wolfe, greedy_slots, local_search, round_schedule
+from policies.frank_wolfe import best_schedule, frank_wolfe, greedy_slots, local_search, round_schedule
 from policies.incremental_greedy import incremental_greedy
 from policies.myopic import repair_min_looks
 from policies.result import finish
@@ -30,22 +30,27 @@ SOLVERS = ("frank-wolfe", "greedy")
 class PredictiveCovariancePolicy:
     """Maximise a covariance-aware objective with a certified bound (see :mod:`policies.frank_wolfe`).
 
+    The plan: the slot greedy (:func:`policies.incremental_greedy.incremental_greedy`), Frank-Wolfe
+    from it (the certified bound), the best of the greedy, the rounded relaxation, the best linear-step
+    vertex and the previous window's shifted schedule (when the context has one), then the local search.
+    On the paper scenario the local search is what improves the schedule (the greedy with 20 moves
+    matches 20 iterations with 20 moves); the iterations tighten the bound.
+
     Options:
-        solver: "frank-wolfe" (certified: bound and gap reported) or "greedy" (slots in time order on
-            the exact marginal objective, no bound).
+        solver: "frank-wolfe" (certified: bound and gap reported) or "greedy" (the slot greedy alone,
+            no bound).
         time_limit_s: optional wall-clock safety net of the plan, s (Frank-Wolfe takes at most 70% of it);
             None (the default): the iteration and move budgets alone decide, so results do not depend on load.
         rel_gap: relative Frank-Wolfe gap at which the relaxation stops.
         max_iterations: Frank-Wolfe iterations at most.
-        max_moves: single-slot moves of the local search from the best of the rounded relaxation,
-            the best linear-step vertex and the greedy (0: no local search).
+        max_moves: single-slot moves of the local search (0: none).
     """
 
     solver: str = "frank-wolfe"
     time_limit_s: float | None = None
     rel_gap: float = 1e-3
-    max_iterations: int = 50
-    max_moves: int = 40
+    max_iterations: int = 10
+    max_moves: int = 20
     objective: ClassVar[CovarianceObjective] = LOGDET_SUM
     needs_look_information: ClassVar[bool] = True
 
@@ -82,10 +87,7 @@ class PredictiveCovariancePolicy:
         starts = [greedy, round_schedule(ctx, fw.x + 1e-12)] + [round_schedule(ctx, v + 1e-12 * fw.x) for v in fw.vertices]
         if ctx.warm_start is not None:
             starts.append(round_schedule(ctx, ctx.warm_start + 1e-12 * fw.x))
-        best = None
-        for candidate in starts:
-            if better(ctx, obj, candidate, best):
-                best = candidate
+        best = best_schedule(ctx, obj, starts)
         if self.max_moves:
             best = local_search(ctx, obj, best, deadline, int(self.max_moves))
         t3 = time.perf_counter()
