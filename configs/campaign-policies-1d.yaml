@@ -13,7 +13,8 @@ overrides:
   run.figures: false
   run.duration_days: 1.0
 sweep:
-  policies: [round-robin, random, myopic, greedy-covariance, predictive-max, predictive-maxmin]
+  policies: [round-robin, random, myopic, greedy-covariance, predictive-max, predictive-maxmin,
+             predictive-minmax-position, predictive-position]
   seeds: 20
   grid:
     visibility:
