@@ -211,19 +211,11 @@ def local_search(ctx: PlanningContext, objective: CovarianceObjective, alloc: np
         if ii.size == 0:
             break
         old = assign[ii, kk]
-        hit = ev.affected(kk)[:, :, None, None]  # (C, T, 1, 1)
-        fb = f[ii, jj, kk]
-        add = (fb @ np.swapaxes(fb, -1, -2))[:, None]
-        hb, _ = ev.values(lam[jj] + np.where(hit, add, 0.0), jj)
         h_new = np.broadcast_to(h, (ii.size,) + h.shape).copy()
-        rows = np.arange(ii.size)
-        h_new[rows, jj] = hb
-        busy = old >= 0
-        if busy.any():
-            fa = f[ii[busy], old[busy], kk[busy]]
-            sub = (fa @ np.swapaxes(fa, -1, -2))[:, None]
-            ha, _ = ev.values(lam[old[busy]] - np.where(hit[busy], sub, 0.0), old[busy])
-            h_new[rows[busy], old[busy]] = ha
+        _moved_values(ev, h_new, lam, f, ii, jj, kk, +1.0)
+        busy = np.flatnonzero(old >= 0)
+        if busy.size:
+            _moved_values(ev, h_new, lam, f, ii, old, kk, -1.0, busy)
         tol = 1e-12 * max(abs(value), 1e-300)
         totals = _totals(ev, h_new)
         if lexicographic:  # the sorted target values: ties at the minimum still make progress
@@ -248,6 +240,21 @@ def local_search(ctx: PlanningContext, objective: CovarianceObjective, alloc: np
         assign[i, k] = j
         h, grad = ev.values(lam)
     return to_allocation(assign.reshape(-1), ctx.shape)
+
+
+def _moved_values(ev: Evaluator, h_new: np.ndarray, lam: np.ndarray, f: np.ndarray, ii: np.ndarray, jj: np.ndarray,
+                  kk: np.ndarray, sign: float, rows: np.ndarray | None = None) -> None:
+    """Write into ``h_new`` ``(C, N, T)`` the values of target ``jj[c]``'s units after adding (sign +1)
+    or removing (-1) look (ii, jj, kk)[c], for the candidates ``rows`` (default all); only the units
+    the look changes are evaluated."""
+    rows = np.arange(ii.size) if rows is None else rows
+    cc, tt = np.nonzero(ev.affected(kk[rows]))
+    cand = rows[cc]
+    j = jj[cand]
+    fb = f[ii[cand], j, kk[cand]]
+    mats = lam[j, tt] + sign * (fb @ np.swapaxes(fb, -1, -2))
+    maps = None if ev.maps is None else ev.maps[j, tt]
+    h_new[cand, j, tt] = criterion_values(ev.objective.criterion, mats, maps)[0]
 
 
 def greedy_slots(
