@@ -13,8 +13,8 @@ overrides:
   run.figures: false
   run.duration_days: 1.0
 sweep:
-  policies: [round-robin, random, myopic, greedy-covariance, predictive-max, predictive-maxmin,
-             predictive-minmax-position, predictive-position]
+  policies: [round-robin, random, myopic, greedy-covariance, predictive-minmax-position, predictive-position,
+             predictive-max, predictive-maxmin]
   seeds: 20
   grid:
     visibility:
