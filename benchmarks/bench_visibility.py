@@ -11,12 +11,12 @@ Run: .venv/bin/python benchmarks/bench_visibility.py
 from __future__ import annotations
 
 import time
-from dataclasses import replace
 
 import numpy as np
 
 from sim.kernels.constants import DAY_TU, MU, TU_S
-from sim.kernels.visibility import REASONS, VisibilityModel, feasibility
+from sim.config.schema import VisibilityConfig
+from sim.kernels.visibility import REASONS, feasibility
 
 M, N, L = 10, 200, 1000
 REPEATS = 3
@@ -52,16 +52,19 @@ def main() -> None:
     times = np.arange(L) * (600.0 / TU_S)  # 10-minute steps, ~6.9 days
     observers, targets = circles(rng, M, times), circles(rng, N, times)
     buffer_tu = 60.0 / TU_S
-    geometry = VisibilityModel(
+    geometry = dict(
         sun_exclusion_deg=40.0, earth_limb_deg=10.0, moon_limb_deg=5.0, occlusion=True, eclipse=True,
         max_range_km=400000.0,
     )
-    photometry = replace(geometry, limiting_magnitude=16.0, noise_ref_magnitude=13.0)
+    photometry = dict(geometry, limiting_magnitude=16.0, noise_ref_magnitude=13.0)
     models = {
-        "all off": VisibilityModel(),
-        "geometry (sun, limbs, occlusion, eclipse, range)": geometry,
-        "geometry + magnitude 16 + noise": photometry,
-        "all on (+ slew 1 deg/s, settle 10 s)": replace(photometry, slew_rate_deg_s=1.0, settle_s=10.0),
+        name: VisibilityConfig(**fields).model()
+        for name, fields in {
+            "all off": {},
+            "geometry (sun, limbs, occlusion, eclipse, range)": geometry,
+            "geometry + magnitude 16 + noise": photometry,
+            "all on (+ slew 1 deg/s, settle 10 s)": dict(photometry, slew_rate_deg_s=1.0, settle_s=10.0),
+        }.items()
     }
     print(f"feasibility kernel, M={M} observers x N={N} targets x L={L} steps ({M * N * L:.1e} looks), "
           f"{L * 600.0 / TU_S / DAY_TU:.1f} days, best of {REPEATS}")

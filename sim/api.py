@@ -8,13 +8,13 @@
     print(result.summary["overall"]["worst_pos_sigma_km"])
     result.write("runs/my-run")                    # the same folder `cislunar run` writes
 
-Units: the config is physical (km, m/s, s, arcsec, days); :func:`build_scenario` converts it to
-nondimensional CR3BP units once; summaries and CSVs are physical again (see :mod:`sim.records.metrics`).
+Units: the config is physical (km, m/s, s, arcsec, days); its sections give their nondimensional CR3BP
+values (:mod:`sim.config.schema`, the one place units change on the way in), which :func:`build_scenario`
+composes; summaries and CSVs are physical again (see :mod:`sim.records.metrics`).
 """
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
@@ -31,16 +31,11 @@ from sim.config.schema import RunConfig
 from sim.errors import UserError
 from sim.estimation import Filters, make_filters
 from sim.kernels.constants import (
-    ARCSEC_RAD,
     EARTH_RADIUS_KM,
     LU_KM,
     MOON_RADIUS_KM,
     MU,
     TU_S,
-    VU_KMS,
-    km_to_lu,
-    mps_to_vu,
-    s_to_tu,
 )
 from sim.kernels import bcr4bp
 from sim.kernels.bcr4bp import Sun
@@ -52,7 +47,6 @@ from sim.loop.feasibility import (
     AllowEverything,
     FeasibilityModel,
     Realism,
-    is_active,
     magnitude_offsets,
 )
 from sim.loop.filter_bank import FilterBank
@@ -264,15 +258,6 @@ def load_config(path: str | Path, overrides: dict[str, Any] | None = None) -> Ru
     return config
 
 
-def initial_covariance(config: RunConfig) -> np.ndarray:
-    """The initial covariance ``(6, 6)`` in nondimensional units."""
-    init = config.estimator.initial
-    scale = np.array([1.0 / LU_KM] * 3 + [1.0 / (VU_KMS * 1000.0)] * 3)
-    if init.covariance is not None:
-        return np.asarray(init.covariance, dtype=float) * np.outer(scale, scale)
-    return np.diag([km_to_lu(init.pos_sigma_km) ** 2] * 3 + [mps_to_vu(init.vel_sigma_mps) ** 2] * 3)
-
-
 def _spacecraft(config: RunConfig, role: str) -> tuple[Spacecraft, ...]:
     catalog = load_catalog()
     refs = config.scenario.observers if role == "observer" else config.scenario.targets
@@ -284,13 +269,6 @@ def _spacecraft(config: RunConfig, role: str) -> tuple[Spacecraft, ...]:
             rec = catalog.get(role, ref.id)
             out.append(Spacecraft(rec.id, rec.family, ref.label or rec.label, rec.start_state(config.scenario.start_tu)))
     return tuple(out)
-
-
-def process_noise(psd_m2_s3: float | None) -> ProcessNoise | None:
-    """White acceleration noise in LU^2/TU^3 from a PSD in m^2/s^3, or None."""
-    if psd_m2_s3 is None:
-        return None
-    return ProcessNoise(psd_m2_s3 * TU_S**3 / (LU_KM * 1000.0) ** 2)
 
 
 def truth_dynamics(
@@ -306,7 +284,7 @@ def truth_dynamics(
     """
     if config.truth.dynamics == "cr3bp":
         return propagate, observers, targets, None
-    sun = Sun(angle0=math.radians(config.visibility.sun_angle0_deg))
+    sun = Sun(angle0=config.visibility.model().sun_angle0_rad)
     resonant = load_resonant_catalog()
     usable = resonant.sun_angle0 == sun.angle0
 
@@ -336,20 +314,17 @@ def build_scenario(config: RunConfig) -> Scenario:
     check_config(config)
     tic = time.perf_counter()
     sensor = config.sensor
-    grid = mission_grid(config.scenario.start_tu, s_to_tu(sensor.exposure_s), s_to_tu(sensor.buffer_s), config.run.duration)
+    grid = mission_grid(config.scenario.start_tu, sensor.exposure_tu, sensor.buffer_tu, config.run.duration)
     observers = _spacecraft(config, "observer")
     targets = _spacecraft(config, "target")
-    sigma = np.array(
-        [(sensor.observers[o.id].sigma_arcsec if o.id in sensor.observers else sensor.sigma_arcsec) * ARCSEC_RAD for o in observers]
-    )
-    p0 = initial_covariance(config)
-    noise = process_noise(config.filter_psd_m2_s3)
-    truth_noise = config.truth.process_noise
+    sigma = np.array([sensor.sigma_rad(o.id) for o in observers])
+    p0 = config.estimator.initial.covariance_lu()
+    noise = config.filter_process_noise
     try:
         dynamics, observers, targets, observer_states = truth_dynamics(config, grid.measurement_times, observers, targets)
         world = build_world(
             grid, observers, targets, sigma_rad=sigma, initial_covariance=p0, seed=config.run.seed, noise_on=sensor.noise,
-            process_noise=None if truth_noise is None else process_noise(float(truth_noise.accel_psd_m2_s3)),
+            process_noise=config.truth.process_noise_model,
             initial_error=config.estimator.initial.draw_error, dynamics=dynamics, observer_states=observer_states,
         )
     except PropagationError as exc:
@@ -371,7 +346,7 @@ def build_scenario(config: RunConfig) -> Scenario:
 def build_feasibility(config: RunConfig, buffer_tu: float) -> FeasibilityModel:
     """The config's feasibility model with per-target optics; every look allowed when every constraint is off."""
     model = config.visibility.model()
-    if not is_active(model):
+    if not model.active:
         return AllowEverything()
     diameters, albedos = config.visibility.optics([ref.id for ref in config.scenario.targets])
     return Realism(model, buffer_tu, magnitude_offsets(np.array(diameters), np.array(albedos), model))

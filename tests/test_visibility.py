@@ -27,7 +27,7 @@ EARTH = np.array([-MU, 0.0, 0.0])
 MOON = np.array([1.0 - MU, 0.0, 0.0])
 R_E = EARTH_RADIUS_KM / LU_KM
 R_M = MOON_RADIUS_KM / LU_KM
-SUN0 = np.array([AU_LU, 0.0, 0.0])  # Sun position at t = 0 with sun_angle0_deg = 0
+SUN0 = np.array([AU_LU, 0.0, 0.0])  # Sun position at t = 0 with sun_angle0_rad = 0
 
 
 def states(positions) -> np.ndarray:
@@ -106,12 +106,12 @@ def test_target_along_sun_direction_is_excluded():
         observer + 0.2 * (c20 * to_sun + s20 * perp),  # 20 deg
         observer + 0.2 * perp,  # 90 deg
     ]
-    assert run(VisibilityModel(sun_exclusion_deg=25.0), [observer], targets).reason("sun")[0, :, 0].tolist() == [
+    assert run(VisibilityModel(sun_exclusion_rad=math.radians(25.0)), [observer], targets).reason("sun")[0, :, 0].tolist() == [
         True,
         True,
         False,
     ]
-    assert run(VisibilityModel(sun_exclusion_deg=15.0), [observer], targets).reason("sun")[0, :, 0].tolist() == [
+    assert run(VisibilityModel(sun_exclusion_rad=math.radians(15.0)), [observer], targets).reason("sun")[0, :, 0].tolist() == [
         True,
         False,
         False,
@@ -122,7 +122,7 @@ def test_sun_exclusion_follows_the_sun_in_time():
     # Sun starts at +y (90 deg) and is at +x a quarter synodic month later.
     observer = np.array([0.0, 0.0, 0.0])
     target = observer + [0.1, 0.0, 0.0]
-    model = VisibilityModel(sun_exclusion_deg=10.0, sun_angle0_deg=90.0)
+    model = VisibilityModel(sun_exclusion_rad=math.radians(10.0), sun_angle0_rad=math.radians(90.0))
     f = run(model, [[observer, observer]], [[target, target]], times=(0.0, SYNODIC_MONTH_TU / 4.0))
     assert f.reason("sun")[0, 0].tolist() == [False, True]
 
@@ -157,14 +157,14 @@ def test_magnitude_matches_hand_computation():
     # m = -26.74 - 2.5 log10((2/3) 0.2 1e-6 / 1.6e9) = -26.74 - 2.5 (-16.079181) = 13.457953
     # and alpha = 90 deg adds 2.5 log10(pi) = 1.242875: 14.700828.
     d_lu = 40000.0 / LU_KM
-    m = visual_magnitude(np.array([d_lu, d_lu]), np.array([0.0, math.pi / 2]), 2.0, 0.2)
+    m = visual_magnitude(np.array([d_lu, d_lu]), np.array([0.0, math.pi / 2]), 2.0e-3 / LU_KM, 0.2)
     np.testing.assert_allclose(m, [13.457953, 14.700828], atol=2e-6)
     # Same geometry through feasibility: target at the origin (1 AU from the Sun), observer on +y.
-    model = VisibilityModel(target_diameter_m=2.0, target_albedo=0.2)
+    model = VisibilityModel(target_diameter_lu=2.0 / 1000.0 / LU_KM, target_albedo=0.2)
     f = run(model, [[0.0, d_lu, 0.0]], [[0.0, 0.0, 0.0]])
     assert f.magnitude[0, 0, 0] == pytest.approx(14.700828, abs=2e-6)
     # A backlit target has no flux.
-    assert np.isinf(visual_magnitude(d_lu, math.pi, 2.0, 0.2))
+    assert np.isinf(visual_magnitude(d_lu, math.pi, 2.0e-3 / LU_KM, 0.2))
 
 
 def test_magnitude_conserves_reflected_power():
@@ -172,7 +172,7 @@ def test_magnitude_conserves_reflected_power():
     radius_lu, albedo, d_lu = 0.5e-3 / LU_KM, 0.3, 0.01
 
     def flux_ratio(alpha: float) -> float:
-        return 10.0 ** (-0.4 * (float(visual_magnitude(d_lu, alpha, 1.0, albedo)) - SUN_MAGNITUDE))
+        return 10.0 ** (-0.4 * (float(visual_magnitude(d_lu, alpha, 2.0 * radius_lu, albedo)) - SUN_MAGNITUDE))
 
     power = 2.0 * math.pi * d_lu**2 * quad(lambda a: flux_ratio(a) * math.sin(a), 0.0, math.pi)[0]
     assert power == pytest.approx(albedo * math.pi * radius_lu**2, rel=1e-10)
@@ -204,21 +204,21 @@ def test_limb_angles_in_simple_geometry():
     observer = EARTH + [0.0, 10.0 * R_E, 0.0]
     side, beyond = observer + [0.3, 0.0, 0.0], EARTH - [0.0, 10.0 * R_E, 0.0]
     for limit, refused in ((84.2, False), (84.3, True)):
-        assert bool(run(VisibilityModel(earth_limb_deg=limit), [observer], [side]).reason("earth_limb")[0, 0, 0]) is refused
+        assert bool(run(VisibilityModel(earth_limb_rad=math.radians(limit)), [observer], [side]).reason("earth_limb")[0, 0, 0]) is refused
     # Looking through Earth's centre: limb angle -5.739 deg.
     for limit, refused in ((-5.8, False), (-5.7, True)):
-        assert bool(run(VisibilityModel(earth_limb_deg=limit), [observer], [beyond]).reason("earth_limb")[0, 0, 0]) is refused
+        assert bool(run(VisibilityModel(earth_limb_rad=math.radians(limit)), [observer], [beyond]).reason("earth_limb")[0, 0, 0]) is refused
     # Observer 5 Moon radii above the Moon looking straight away: 180 - asin(0.2) = 168.463 deg.
     observer = MOON + [0.0, 0.0, 5.0 * R_M]
     away = observer + [0.0, 0.0, 0.1]
     for limit, refused in ((168.4, False), (168.5, True)):
-        f = run(VisibilityModel(moon_limb_deg=limit), [observer], [away])
+        f = run(VisibilityModel(moon_limb_rad=math.radians(limit)), [observer], [away])
         assert bool(f.reason("moon_limb")[0, 0, 0]) is refused
         assert not f.reason("earth_limb").any()
 
 
 def test_max_range():
-    model = VisibilityModel(max_range_km=40000.0)
+    model = VisibilityModel(max_range_lu=40000.0 / LU_KM)
     targets = [[0.0, 39999.0 / LU_KM, 0.0], [0.0, 40001.0 / LU_KM, 0.0]]
     assert run(model, [[0.0, 0.0, 0.0]], targets).reason("range")[0, :, 0].tolist() == [False, True]
 
@@ -240,7 +240,7 @@ def test_slew_conflicts_in_hand_geometry():
     angles = np.radians([0.0, 30.0, 90.0])
     targets = [[[0.1 * math.cos(a), 0.1 * math.sin(a), 0.0]] * 3 for a in angles]
     observers = [[[0.0, 0.0, 0.0]] * 3, [[-10.0, 0.0, 0.0]] * 3]
-    model = VisibilityModel(slew_rate_deg_s=1.0, settle_s=10.0)
+    model = VisibilityModel(slew_rate_rad_tu=math.radians(1.0) * TU_S, settle_tu=10.0 / TU_S)
     f = run(model, observers, targets, times=(0.0, 1.0, 2.0), buffer_tu=50.0 / TU_S)
     expected = np.array([[False, False, True], [False, False, True], [True, True, False]])
     np.testing.assert_array_equal(f.slew_conflicts.step(0)[0], expected)
@@ -251,7 +251,7 @@ def test_slew_conflicts_in_hand_geometry():
     with pytest.raises(IndexError):
         f.slew_conflicts.step(2)
     # Settling alone exceeds the buffer: every retarget conflicts, tracking never does.
-    f = run(VisibilityModel(slew_rate_deg_s=1.0, settle_s=60.0), observers, targets, (0.0, 1.0, 2.0), 50.0 / TU_S)
+    f = run(VisibilityModel(slew_rate_rad_tu=math.radians(1.0) * TU_S, settle_tu=60.0 / TU_S), observers, targets, (0.0, 1.0, 2.0), 50.0 / TU_S)
     np.testing.assert_array_equal(f.slew_conflicts.step(0), np.broadcast_to(~np.eye(3, dtype=bool), (2, 3, 3)))
     assert f.allowed.all()
 
@@ -302,20 +302,20 @@ def _hits(p0, p1, centre, radius) -> bool:
 def test_vectorized_equals_scalar_loop(monkeypatch):
     obs, tgt, times = random_scene(7, 3, 6, 4)
     model = VisibilityModel(
-        sun_exclusion_deg=60.0,
-        earth_limb_deg=20.0,
-        moon_limb_deg=15.0,
+        sun_exclusion_rad=math.radians(60.0),
+        earth_limb_rad=math.radians(20.0),
+        moon_limb_rad=math.radians(15.0),
         occlusion=True,
         eclipse=True,
-        max_range_km=1.2 * LU_KM,
+        max_range_lu=1.2 * LU_KM / LU_KM,
         limiting_magnitude=18.0,
-        target_diameter_m=3.0,
+        target_diameter_lu=3.0 / 1000.0 / LU_KM,
         target_albedo=0.25,
         noise_ref_magnitude=15.0,
         noise_background_ratio=2.0,
-        slew_rate_deg_s=0.01,
-        settle_s=30.0,
-        sun_angle0_deg=40.0,
+        slew_rate_rad_tu=math.radians(0.01) * TU_S,
+        settle_tu=30.0 / TU_S,
+        sun_angle0_rad=math.radians(40.0),
     )
     buffer_tu = 3000.0 / TU_S
     f = feasibility(model, states(obs), states(tgt), times, buffer_tu)
@@ -377,7 +377,7 @@ def test_vectorized_equals_scalar_loop(monkeypatch):
 
 def test_shapes_and_errors():
     obs, tgt, times = random_scene(3, 2, 4, 5)
-    f = feasibility(VisibilityModel(noise_ref_magnitude=14.0, slew_rate_deg_s=1.0), states(obs), states(tgt), times, 0.0)
+    f = feasibility(VisibilityModel(noise_ref_magnitude=14.0, slew_rate_rad_tu=math.radians(1.0) * TU_S), states(obs), states(tgt), times, 0.0)
     assert f.allowed.shape == f.magnitude.shape == f.phase_angle.shape == f.range_lu.shape == (2, 4, 5)
     assert f.reasons.shape == (len(REASONS), 2, 4, 5) and f.sigma_scale.shape == (2, 4, 5)
     assert f.slew_conflicts.directions.shape == (2, 4, 5, 3)
@@ -391,13 +391,14 @@ def test_shapes_and_errors():
     with pytest.raises(KeyError, match="sun"):
         f.reason("cloudy")
     for bad in (
-        {"sun_exclusion_deg": -1.0},
-        {"moon_limb_deg": 200.0},
-        {"max_range_km": 0.0},
+        {"max_range_lu": 0.0},
+        {"target_diameter_lu": -1e-9},
         {"target_albedo": 0.0},
-        {"slew_rate_deg_s": -1.0},
-        {"settle_s": -1.0},
+        {"slew_rate_rad_tu": -1.0},
+        {"settle_tu": -1.0},
+        {"noise_background_ratio": -1.0},
         {"limiting_magnitude": float("nan")},
+        {"sun_exclusion_rad": float("inf")},
     ):
-        with pytest.raises(ValueError, match=f"visibility.{next(iter(bad))}"):
+        with pytest.raises(ValueError, match=f"VisibilityModel.{next(iter(bad))}"):
             VisibilityModel(**bad)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import csv
 import json
+import math
 from dataclasses import replace
 from pathlib import Path
 
@@ -18,6 +19,8 @@ from sim.api import build_scenario, run
 from sim.cli import main
 from sim.api import config_from_dict
 from sim.loop.feasibility import Previous, Realism
+from sim.config.schema import VisibilityConfig
+from sim.kernels.constants import LU_KM, TU_S
 from sim.kernels.visibility import REASONS, VisibilityModel
 
 TINY = {
@@ -212,10 +215,34 @@ def test_a_target_that_is_never_bright_enough_is_relaxed_and_reported(tmp_path, 
 
 
 def test_magnitude_offsets_follow_size_and_albedo():
-    model = VisibilityModel(target_diameter_m=2.0, target_albedo=0.2)
-    offsets = sim.loop.feasibility.magnitude_offsets(np.array([2.0, 20.0, 2.0]), np.array([0.2, 0.2, 0.02]), model)
+    metre = 1e-3 / LU_KM
+    model = VisibilityModel(target_diameter_lu=2.0 * metre, target_albedo=0.2)
+    offsets = sim.loop.feasibility.magnitude_offsets(
+        np.array([2.0, 20.0, 2.0]) * metre, np.array([0.2, 0.2, 0.02]), model
+    )
     np.testing.assert_allclose(offsets, [0.0, -5.0, 2.5], atol=1e-12)
-    assert sim.loop.feasibility.magnitude_offsets(np.array([2.0]), np.array([0.2]), model) is None
+    assert sim.loop.feasibility.magnitude_offsets(np.array([2.0 * metre]), np.array([0.2]), model) is None
+
+
+def test_config_converts_visibility_once_into_the_kernels_units():
+    config = VisibilityConfig(
+        sun_exclusion_deg=40.0, earth_limb_deg=10.0, moon_limb_deg=5.0, max_range_km=4.0e5, target_diameter_m=3.0,
+        slew_rate_deg_s=1.0, settle_s=10.0, sun_angle0_deg=90.0, targets={2: {"diameter_m": 30.0}},
+    )
+    model = config.model()
+    assert model.sun_exclusion_rad == pytest.approx(math.radians(40.0))
+    assert (model.earth_limb_rad, model.moon_limb_rad) == pytest.approx((math.radians(10.0), math.radians(5.0)))
+    assert model.max_range_lu == pytest.approx(4.0e5 / LU_KM)
+    assert model.target_diameter_lu == pytest.approx(3.0e-3 / LU_KM)
+    assert model.slew_rate_rad_tu == pytest.approx(math.radians(1.0) * TU_S)
+    assert model.settle_tu == pytest.approx(10.0 / TU_S)
+    assert model.sun_angle0_rad == pytest.approx(math.pi / 2)
+    diameters, _ = config.optics([1, 2])
+    assert diameters == pytest.approx([3.0e-3 / LU_KM, 30.0e-3 / LU_KM])
+    assert sim.loop.feasibility.magnitude_offsets(np.array(diameters), np.array([0.2, 0.2]), model) == pytest.approx(
+        [0.0, -5.0]
+    )
+    assert not VisibilityConfig().model().active and model.active
 
 
 @pytest.mark.parametrize(

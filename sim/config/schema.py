@@ -1,7 +1,10 @@
 """Run configuration: the pydantic v2 schema of a run config (YAML reading and errors: :mod:`sim.config.loading`).
 
-A run config has seven sections (physical units, converted to nondimensional once, in
-:mod:`sim.api`):
+A run config has seven sections in physical units. The nondimensional values the kernels take (LU,
+TU, rad) come from the sections' own properties and methods below (``sensor.exposure_tu``,
+``sensor.sigma_rad(id)``, ``estimator.initial.covariance_lu()``, ``filter_process_noise``,
+``truth.process_noise_model``, ``visibility.model()``, ``run.duration``): this module is the one
+boundary where units change.
 
 - ``scenario``: observers and targets, each by catalog id (``3`` or ``{id: 3}``) or explicit
   (``{id: 8, state: [6 numbers, LU and LU/TU at the start time], family: halo, label: ...}``), and the
@@ -36,8 +39,12 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from sim.kernels.constants import ARCSEC_RAD, TU_S, days_to_tu
+import numpy as np
+
 from sim.errors import UserError
+from sim.kernels.constants import ARCSEC_RAD, LU_KM, TU_S, VU_KMS, days_to_tu, km_to_lu, mps_to_vu, s_to_tu
+from sim.kernels.process_noise import ProcessNoise
+from sim.kernels.visibility import VisibilityModel
 
 # ---------------------------------------------------------------- physical ranges (each declared once)
 
@@ -128,6 +135,21 @@ class SensorConfig(_Section):
     noise: bool = Field(default=True, description="Add measurement noise (false: exact measurements).")
     observers: dict[int, ObserverSensor] = Field(default_factory=dict, description="Overrides by observer id.")
 
+    @property
+    def exposure_tu(self) -> float:
+        """Exposure dt, TU."""
+        return s_to_tu(self.exposure_s)
+
+    @property
+    def buffer_tu(self) -> float:
+        """Steering buffer eps, TU."""
+        return s_to_tu(self.buffer_s)
+
+    def sigma_rad(self, observer_id: int) -> float:
+        """Angle-noise 1-sigma of observer ``observer_id`` (its override, else the shared one), rad."""
+        own = self.observers.get(observer_id)
+        return (own.sigma_arcsec if own is not None else self.sigma_arcsec) * ARCSEC_RAD
+
 
 class InitialUncertainty(_Section):
     """Initial estimate error: diagonal 1-sigmas or a full covariance."""
@@ -150,12 +172,24 @@ class InitialUncertainty(_Section):
         description="Start the truth at nominal + an error drawn from this covariance (false: a perfect initial estimate).",
     )
 
+    def covariance_lu(self) -> np.ndarray:
+        """The initial covariance ``(6, 6)`` in LU and LU/TU."""
+        if self.covariance is not None:
+            scale = np.array([1.0 / LU_KM] * 3 + [1.0 / (VU_KMS * 1000.0)] * 3)
+            return np.asarray(self.covariance, dtype=float) * np.outer(scale, scale)
+        return np.diag([km_to_lu(self.pos_sigma_km) ** 2] * 3 + [mps_to_vu(self.vel_sigma_mps) ** 2] * 3)
+
 
 TUNED_PROCESS_NOISE_M2_S3: dict[str, float] = {"cr3bp": 1e-12, "bcr4bp": 1e-5}
 """The filters' white-acceleration PSD per truth model (``accel_psd_m2_s3: auto``), m^2/s^3, chosen by
 ``benchmarks/sweep_process_noise.py`` (the smallest PSD keeping the paper scenario's time-averaged NEES
 in band; see the README). cr3bp: only linearisation error to cover; bcr4bp: the Sun's unmodelled tidal
 acceleration (~1.5e-5 m/s^2 near the Moon)."""
+
+
+def process_noise_lu(psd_m2_s3: float) -> ProcessNoise:
+    """White acceleration noise in LU^2/TU^3 from a PSD in m^2/s^3."""
+    return ProcessNoise(psd_m2_s3 * TU_S**3 / (LU_KM * 1000.0) ** 2)
 
 
 class ProcessNoiseConfig(_Section):
@@ -199,6 +233,12 @@ class TruthConfig(_Section):
     process_noise: ProcessNoiseConfig | None = Field(
         default=None, description="Random acceleration kicks on the truth after each step; off when absent."
     )
+
+    @property
+    def process_noise_model(self) -> ProcessNoise | None:
+        """The truth's kicks, nondimensional, or None when off."""
+        pn = self.process_noise
+        return None if pn is None else process_noise_lu(float(pn.accel_psd_m2_s3))
 
 
 class PlannerConfig(_Section):
@@ -280,19 +320,37 @@ class VisibilityConfig(_Section):
         default=0.0, ge=-360, le=360, description="Sun angle from +x in the rotating frame at t = 0, deg (0: new Moon)."
     )
 
-    def model(self) -> Any:
-        """The kernel's :class:`sim.kernels.visibility.VisibilityModel` (default target optics)."""
-        from sim.kernels.visibility import VisibilityModel
+    def model(self) -> VisibilityModel:
+        """The kernel's nondimensional :class:`~sim.kernels.visibility.VisibilityModel` (default target optics):
+        the one place these parameters change units."""
 
-        fields = self.model_dump(exclude={"targets"})
-        return VisibilityModel(**fields)
+        def rad(deg: float | None) -> float | None:
+            return None if deg is None else math.radians(deg)
+
+        return VisibilityModel(
+            sun_exclusion_rad=rad(self.sun_exclusion_deg),
+            earth_limb_rad=rad(self.earth_limb_deg),
+            moon_limb_rad=rad(self.moon_limb_deg),
+            occlusion=self.occlusion,
+            eclipse=self.eclipse,
+            max_range_lu=None if self.max_range_km is None else km_to_lu(self.max_range_km),
+            limiting_magnitude=self.limiting_magnitude,
+            target_diameter_lu=km_to_lu(self.target_diameter_m / 1000.0),
+            target_albedo=self.target_albedo,
+            noise_ref_magnitude=self.noise_ref_magnitude,
+            noise_background_ratio=self.noise_background_ratio,
+            slew_rate_rad_tu=None if self.slew_rate_deg_s is None else math.radians(self.slew_rate_deg_s) * TU_S,
+            settle_tu=s_to_tu(self.settle_s),
+            sun_angle0_rad=math.radians(self.sun_angle0_deg),
+        )
 
     def optics(self, target_ids: list[int]) -> tuple[list[float], list[float]]:
-        """Diameters (m) and albedos of the targets ``target_ids``, overrides applied."""
+        """Diameters (LU) and albedos of the targets ``target_ids``, overrides applied."""
         diameters, albedos = [], []
         for tid in target_ids:
             own = self.targets.get(tid)
-            diameters.append(own.diameter_m if own is not None and own.diameter_m is not None else self.target_diameter_m)
+            diameter_m = own.diameter_m if own is not None and own.diameter_m is not None else self.target_diameter_m
+            diameters.append(km_to_lu(diameter_m / 1000.0))
             albedos.append(own.albedo if own is not None and own.albedo is not None else self.target_albedo)
         return diameters, albedos
 
@@ -344,6 +402,12 @@ class RunConfig(_Section):
         return TUNED_PROCESS_NOISE_M2_S3[self.truth.dynamics] if pn.accel_psd_m2_s3 == "auto" else float(pn.accel_psd_m2_s3)
 
     @property
+    def filter_process_noise(self) -> ProcessNoise | None:
+        """The filters' process noise, nondimensional (:attr:`filter_psd_m2_s3`), or None when off."""
+        psd = self.filter_psd_m2_s3
+        return None if psd is None else process_noise_lu(psd)
+
+    @property
     def step_s(self) -> float:
         """Decision-step length dt + eps, s."""
         return self.sensor.exposure_s + self.sensor.buffer_s
@@ -381,12 +445,12 @@ class PaperTableParameters(_Section):
     @property
     def exposure_tu(self) -> float:
         """Exposure, TU."""
-        return self.exposure_s / TU_S
+        return s_to_tu(self.exposure_s)
 
     @property
     def buffer_tu(self) -> float:
         """Buffer, TU."""
-        return self.buffer_s / TU_S
+        return s_to_tu(self.buffer_s)
 
     @property
     def t_l_tu(self) -> float:
@@ -446,8 +510,6 @@ def check_consistency(config: RunConfig, source: str) -> None:
         )
     cov = config.estimator.initial.covariance
     if cov is not None:
-        import numpy as np
-
         mat = np.array(cov, dtype=float)
         if not np.allclose(mat, mat.T, rtol=1e-12, atol=0.0) or np.any(np.linalg.eigvalsh(0.5 * (mat + mat.T)) <= 0):
             raise UserError(

@@ -1,10 +1,12 @@
 """Observation feasibility: Sun, Earth and Moon constraints, target brightness, sensor slewing.
 
-A pure, vectorized kernel. :class:`VisibilityModel` is the configuration (physical units at this
-edge: deg, km, m, deg/s, s; each constraint off by default); :func:`feasibility` turns observer and
+A pure, vectorized kernel in nondimensional units throughout (LU, TU, rad).
+:class:`VisibilityModel` holds the parameters (each constraint off by default); the run config's
+``visibility`` section declares them in physical units with their ranges and converts them into this
+model once (:meth:`sim.config.schema.VisibilityConfig.model`). :func:`feasibility` turns observer and
 target trajectories sampled on one time grid into an allowed-mask ``(M, N, L)``, the reason of each
 refusal, the target's apparent magnitude and solar phase angle, an optional noise scale, and the
-slew conflicts between consecutive steps. Inside, everything is nondimensional (LU, TU, rad).
+slew conflicts between consecutive steps.
 
 Geometry, in the Earth-Moon rotating frame (barycentre at the origin, Earth at (-mu, 0, 0), Moon at
 (1 - mu, 0, 0)):
@@ -20,15 +22,15 @@ Geometry, in the Earth-Moon rotating frame (barycentre at the origin, Earth at (
   negligible next to a few-degree limb margin, and exact costs nothing).
 - **Look direction** of observer i at target j, step k: ``v = r_j - r_i``, range ``d = |v|``.
 - **Sun exclusion**: the angle between ``v`` and the observer-to-Sun vector; refused if below
-  ``sun_exclusion_deg``.
+  ``sun_exclusion_rad``.
 - **Occlusion**: the segment observer-target meets the sphere of Earth (EARTH_RADIUS_KM) or of the
   Moon (MOON_RADIUS_KM): the point of the segment closest to the body's centre is inside the sphere.
   A body beyond the target (or behind the observer) never occludes.
 - **Limb exclusion**: ``limb = angle(v, body centre) - arcsin(radius / distance to centre)``, the
   angle between the look direction and the body's limb as the observer sees it (negative when the
-  line of sight crosses the disk); refused if below ``earth_limb_deg`` / ``moon_limb_deg``. Applied
+  line of sight crosses the disk); refused if below ``earth_limb_rad`` / ``moon_limb_rad``. Applied
   whether the body is in front of or behind the target: a bright limb washes out either way.
-- **Range**: refused if ``d`` exceeds ``max_range_km``.
+- **Range**: refused if ``d`` exceeds ``max_range_lu``.
 - **Eclipse**: the target is in the shadow of Earth or Moon: the segment target-Sun meets the body
   (point Sun, no penumbra; Earth's umbra is ~1.4e6 km long, so this is the umbra out to there).
 - **Phase angle** ``alpha``: the angle Sun-target-observer (0 = fully lit face, pi = backlit).
@@ -54,8 +56,8 @@ Geometry, in the Earth-Moon rotating frame (barycentre at the origin, Earth at (
   ``b = 0``: photon-limited, ``10^(0.2 (m - m_ref))``; ``b >> 1``: background-limited,
   ``10^(0.4 (m - m_ref))``. Never below 1: the configured sigma is the floor (systematics), reached
   by targets at or brighter than ``m_ref``.
-- **Slewing** (``slew_rate_deg_s`` set): retargeting from the look direction at target j in step k
-  to target j' in step k+1 takes ``angle / slew_rate + settle_s``; the pair conflicts if that exceeds
+- **Slewing** (``slew_rate_rad_tu`` set): retargeting from the look direction at target j in step k
+  to target j' in step k+1 takes ``angle / slew_rate + settle``; the pair conflicts if that exceeds
   the steering buffer ``buffer_tu`` (the paper's epsilon_t). Staying on the same target (j' = j) is
   tracking, never a conflict. Only consecutive steps are constrained. See :class:`SlewConflicts`.
 """
@@ -73,7 +75,6 @@ from sim.kernels.constants import (
     MOON_RADIUS_KM,
     MU,
     SYNODIC_MONTH_TU,
-    TU_S,
 )
 
 AU_KM: float = 149597870.7
@@ -113,67 +114,61 @@ _CHUNK_ELEMENTS = 1 << 17
 
 @dataclass(frozen=True)
 class VisibilityModel:
-    """Feasibility configuration; every constraint is off by default.
+    """Feasibility parameters, nondimensional; every constraint is off by default.
 
-    Angles in deg, ranges in km, sizes in m, rates in deg/s, times in s; ``None`` switches the
-    constraint off. ``eclipse`` requires the target to be sunlit, ``occlusion`` requires a line of
-    sight clear of Earth and Moon. Target size and albedo enter the magnitude (always reported) and
-    the ``limiting_magnitude`` and noise checks.
+    Angles in rad, lengths in LU, times in TU, rates in rad/TU; ``None`` switches the constraint off.
+    ``eclipse`` requires the target to be sunlit, ``occlusion`` requires a line of sight clear of Earth
+    and Moon. Target size and albedo enter the magnitude (always reported) and the
+    ``limiting_magnitude`` and noise checks. Only what the formulas need is checked here (sizes and
+    rates positive, everything finite); the physical ranges of each parameter are declared once, in
+    the config schema.
     """
 
-    sun_exclusion_deg: float | None = None
-    earth_limb_deg: float | None = None
-    moon_limb_deg: float | None = None
+    sun_exclusion_rad: float | None = None
+    earth_limb_rad: float | None = None
+    moon_limb_rad: float | None = None
     occlusion: bool = False
     eclipse: bool = False
-    max_range_km: float | None = None
+    max_range_lu: float | None = None
     limiting_magnitude: float | None = None
-    target_diameter_m: float = 2.0
+    target_diameter_lu: float = 2.0e-3 / LU_KM
     target_albedo: float = 0.2
     noise_ref_magnitude: float | None = None
     noise_background_ratio: float = 0.0
-    slew_rate_deg_s: float | None = None
-    settle_s: float = 0.0
-    sun_angle0_deg: float = 0.0
+    slew_rate_rad_tu: float | None = None
+    settle_tu: float = 0.0
+    sun_angle0_rad: float = 0.0
 
     def __post_init__(self) -> None:
-        if self.sun_exclusion_deg is not None and not 0.0 <= self.sun_exclusion_deg <= 180.0:
-            raise ValueError(f"visibility.sun_exclusion_deg={self.sun_exclusion_deg}: use a value in [0, 180] deg")
-        for name in ("earth_limb_deg", "moon_limb_deg"):
+        for name, value in vars(self).items():
+            if isinstance(value, float) and not math.isfinite(value):
+                raise ValueError(f"VisibilityModel.{name}={value}: use a finite number")
+        positive = ("max_range_lu", "target_diameter_lu", "target_albedo", "slew_rate_rad_tu")
+        for name in positive:
             value = getattr(self, name)
-            if value is not None and not -90.0 <= value <= 180.0:
-                raise ValueError(f"visibility.{name}={value}: use a value in [-90, 180] deg")
-        if self.max_range_km is not None and not self.max_range_km > 0.0:
-            raise ValueError(f"visibility.max_range_km={self.max_range_km}: use a positive range in km")
-        if not self.target_diameter_m > 0.0:
-            raise ValueError(f"visibility.target_diameter_m={self.target_diameter_m}: use a positive size in m")
-        if not 0.0 < self.target_albedo <= 1.0:
-            raise ValueError(f"visibility.target_albedo={self.target_albedo}: use a value in (0, 1]")
-        if not self.noise_background_ratio >= 0.0:
-            raise ValueError(
-                f"visibility.noise_background_ratio={self.noise_background_ratio}: use a value >= 0"
-            )
-        if self.slew_rate_deg_s is not None and not self.slew_rate_deg_s > 0.0:
-            raise ValueError(f"visibility.slew_rate_deg_s={self.slew_rate_deg_s}: use a positive rate in deg/s")
-        if not self.settle_s >= 0.0:
-            raise ValueError(f"visibility.settle_s={self.settle_s}: use a time >= 0 s")
-        for name in ("limiting_magnitude", "noise_ref_magnitude", "sun_angle0_deg"):
-            value = getattr(self, name)
-            if value is not None and not math.isfinite(value):
-                raise ValueError(f"visibility.{name}={value}: use a finite number")
+            if value is not None and not value > 0.0:
+                raise ValueError(f"VisibilityModel.{name}={value}: use a positive value")
+        for name in ("noise_background_ratio", "settle_tu"):
+            if not getattr(self, name) >= 0.0:
+                raise ValueError(f"VisibilityModel.{name}={getattr(self, name)}: use a value >= 0")
 
     @property
     def any_mask_constraint(self) -> bool:
         """True if any constraint that can refuse a single look is on."""
         return (
-            self.sun_exclusion_deg is not None
-            or self.earth_limb_deg is not None
-            or self.moon_limb_deg is not None
+            self.sun_exclusion_rad is not None
+            or self.earth_limb_rad is not None
+            or self.moon_limb_rad is not None
             or self.occlusion
             or self.eclipse
-            or self.max_range_km is not None
+            or self.max_range_lu is not None
             or self.limiting_magnitude is not None
         )
+
+    @property
+    def active(self) -> bool:
+        """Any constraint, slewing or the brightness noise is on (otherwise every look is allowed as is)."""
+        return self.any_mask_constraint or self.slew_rate_rad_tu is not None or self.noise_ref_magnitude is not None
 
 
 @dataclass(frozen=True, eq=False)
@@ -276,16 +271,16 @@ def lambert_phase(alpha: np.ndarray) -> np.ndarray:
 def visual_magnitude(
     range_lu: np.ndarray,
     phase_angle: np.ndarray,
-    diameter_m: float,
+    diameter_lu: float,
     albedo: float,
     sun_distance_lu: np.ndarray | float = AU_LU,
 ) -> np.ndarray:
     """Apparent visual magnitude of a diffuse Lambertian sphere (module docstring), broadcast.
 
-    range_lu: observer-target distance, LU; phase_angle: rad; diameter_m: sphere diameter, m;
+    range_lu: observer-target distance, LU; phase_angle: rad; diameter_lu: sphere diameter, LU;
     albedo: diffuse (Lambert) albedo; sun_distance_lu: target-Sun distance, LU.
     """
-    radius_lu = 0.5 * diameter_m / 1000.0 / LU_KM
+    radius_lu = 0.5 * diameter_lu
     ratio = (
         (2.0 / 3.0)
         * albedo
@@ -365,10 +360,10 @@ def feasibility(
     """
     obs, tgt, t = _check_inputs(observer_states, target_states, times)
     num_obs, num_tgt, num_steps = obs.shape[0], tgt.shape[0], t.shape[0]
-    if model.slew_rate_deg_s is not None and not buffer_tu >= 0.0:
+    if model.slew_rate_rad_tu is not None and not buffer_tu >= 0.0:
         raise ValueError(f"buffer_tu={buffer_tu}: use a steering buffer >= 0 TU")
 
-    sun = sun_position(t, math.radians(model.sun_angle0_deg))  # (L, 3)
+    sun = sun_position(t, model.sun_angle0_rad)  # (L, 3)
     r_obs = obs[..., :3]  # (M, L, 3)
     r_tgt = tgt[..., :3]  # (N, L, 3)
 
@@ -377,10 +372,10 @@ def feasibility(
     obs_sun_dist = np.linalg.norm(obs_to_sun, axis=-1)
     tgt_to_sun = sun - r_tgt
     tgt_sun_dist2 = _rowdot(tgt_to_sun, tgt_to_sun)
-    # (centre, radius LU, occlusion reason, limb reason, limb limit deg or None) per body.
+    # (centre, radius LU, occlusion reason, limb reason, limb limit rad or None) per body.
     bodies = (
-        (EARTH_CENTRE, EARTH_RADIUS_LU, "earth_occluded", "earth_limb", model.earth_limb_deg),
-        (MOON_CENTRE, MOON_RADIUS_LU, "moon_occluded", "moon_limb", model.moon_limb_deg),
+        (EARTH_CENTRE, EARTH_RADIUS_LU, "earth_occluded", "earth_limb", model.earth_limb_rad),
+        (MOON_CENTRE, MOON_RADIUS_LU, "moon_occluded", "moon_limb", model.moon_limb_rad),
     )
     obs_to_body = [centre - r_obs for centre, *_ in bodies]
     obs_body_dist2 = [_rowdot(w, w) for w in obs_to_body]
@@ -390,7 +385,7 @@ def feasibility(
     magnitude = np.empty(shape)
     phase = np.empty(shape)
     rng_all = np.empty(shape)
-    directions = np.empty(shape + (3,)) if model.slew_rate_deg_s is not None else None
+    directions = np.empty(shape + (3,)) if model.slew_rate_rad_tu is not None else None
 
     if model.eclipse:
         eclipsed = np.zeros((num_tgt, num_steps), dtype=bool)
@@ -401,8 +396,7 @@ def feasibility(
             )
         reasons[_R["eclipsed"]] = eclipsed[None]
 
-    sun_cos_limit = None if model.sun_exclusion_deg is None else math.cos(math.radians(model.sun_exclusion_deg))
-    range_limit = None if model.max_range_km is None else model.max_range_km / LU_KM
+    sun_cos_limit = None if model.sun_exclusion_rad is None else math.cos(model.sun_exclusion_rad)
     chunk = max(1, _CHUNK_ELEMENTS // max(1, num_obs * num_steps))
     for j0 in range(0, num_tgt, chunk):
         js = slice(j0, min(j0 + chunk, num_tgt))
@@ -418,25 +412,23 @@ def feasibility(
         cos_phase = -_rowdot(look, tgt_to_sun[None, js]) / (rng * np.sqrt(tgt_sun_dist2[None, js]))
         phase[:, js] = _angle(cos_phase)
         magnitude[:, js] = visual_magnitude(
-            rng, phase[:, js], model.target_diameter_m, model.target_albedo, np.sqrt(tgt_sun_dist2[None, js])
+            rng, phase[:, js], model.target_diameter_lu, model.target_albedo, np.sqrt(tgt_sun_dist2[None, js])
         )
 
         if sun_cos_limit is not None:
             cos_sun = _rowdot(look, obs_to_sun[:, None]) / (rng * obs_sun_dist[:, None])
             reasons[_R["sun"], :, js] = cos_sun > sun_cos_limit
-        for b, (_, radius, occluded_reason, limb_reason, limb_deg) in enumerate(bodies):
-            if not model.occlusion and limb_deg is None:
+        for b, (_, radius, occluded_reason, limb_reason, limb_rad) in enumerate(bodies):
+            if not model.occlusion and limb_rad is None:
                 continue
             proj = _rowdot(look, obs_to_body[b][:, None])
             centre2 = obs_body_dist2[b][:, None]
             if model.occlusion:
                 reasons[_R[occluded_reason], :, js] = _segment_hits_sphere(proj, rng2, centre2, radius)
-            if limb_deg is not None:
-                reasons[_R[limb_reason], :, js] = _limb_refused(
-                    proj, rng, np.sqrt(centre2), radius, math.radians(limb_deg)
-                )
-        if range_limit is not None:
-            reasons[_R["range"], :, js] = rng > range_limit
+            if limb_rad is not None:
+                reasons[_R[limb_reason], :, js] = _limb_refused(proj, rng, np.sqrt(centre2), radius, limb_rad)
+        if model.max_range_lu is not None:
+            reasons[_R["range"], :, js] = rng > model.max_range_lu
 
     if model.limiting_magnitude is not None:
         reasons[_R["faint"]] = ~(magnitude <= model.limiting_magnitude)
@@ -448,6 +440,6 @@ def feasibility(
 
     slew = None
     if directions is not None:
-        rate_rad_tu = math.radians(model.slew_rate_deg_s) * TU_S
-        slew = SlewConflicts(directions, rate_rad_tu * (buffer_tu - model.settle_s / TU_S))
+        assert model.slew_rate_rad_tu is not None
+        slew = SlewConflicts(directions, model.slew_rate_rad_tu * (buffer_tu - model.settle_tu))
     return Feasibility(allowed, reasons, magnitude, phase, rng_all, sigma_scale, slew)

@@ -160,7 +160,7 @@ class Realism:
     @property
     def slew(self) -> bool:
         """Slewing is constrained."""
-        return self.model.slew_rate_deg_s is not None
+        return self.model.slew_rate_rad_tu is not None
 
     def evaluate(self, observer_states: np.ndarray, target_states: np.ndarray, times: np.ndarray) -> Feasibility:
         """The kernel's :func:`~sim.kernels.visibility.feasibility` with per-target optics and zero-flux looks refused."""
@@ -285,16 +285,11 @@ def _blocked(looks: np.ndarray, conflicts: np.ndarray) -> np.ndarray:
     return np.any(looks[:, :, None] & conflicts, axis=1)
 
 
-def magnitude_offsets(diameters_m: np.ndarray, albedos: np.ndarray, model: VisibilityModel) -> np.ndarray | None:
-    """Per-target magnitude corrections ``(N,)`` relative to the model's default optics; None if all default."""
-    d = np.asarray(diameters_m, dtype=float)
+def magnitude_offsets(diameters_lu: np.ndarray, albedos: np.ndarray, model: VisibilityModel) -> np.ndarray | None:
+    """Per-target magnitude corrections ``(N,)`` relative to the model's default optics (diameters in LU);
+    None if all default."""
+    d = np.asarray(diameters_lu, dtype=float)
     a = np.asarray(albedos, dtype=float)
-    if np.all(d == model.target_diameter_m) and np.all(a == model.target_albedo):
+    if np.all(d == model.target_diameter_lu) and np.all(a == model.target_albedo):
         return None
-    return -2.5 * np.log10(a * d**2 / (model.target_albedo * model.target_diameter_m**2))
-
-
-def is_active(model: VisibilityModel) -> bool:
-    """Any constraint, slewing or the brightness noise is on (else the loop skips the kernel)."""
-    return model.any_mask_constraint or model.slew_rate_deg_s is not None or model.noise_ref_magnitude is not None
-
+    return -2.5 * np.log10(a * d**2 / (model.target_albedo * model.target_diameter_lu**2))
