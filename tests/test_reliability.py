@@ -166,6 +166,23 @@ def test_a_real_full_disk_is_one_line_and_an_honest_folder(tmp_path, size, file)
     assert ".tmp" not in proc.stdout and ".part" not in proc.stdout and "summary.json\n" not in proc.stdout
 
 
+@pytest.mark.skipif(not _unshare_works(), reason="needs unshare -rm (user + mount namespaces) to mount a tmpfs")
+def test_a_read_only_mount_is_one_line_for_runs_and_campaigns(tmp_path) -> None:
+    cfg = _config(tmp_path)
+    campaign = tmp_path / "campaign.yaml"
+    campaign.write_text(yaml.safe_dump({"name": "ro", "base": cfg.name, "sweep": {"policies": ["myopic"], "seeds": 1}}))
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    script = (f"mount -t tmpfs -o ro tmpfs {disk} && "
+              f"{sys.executable} -m sim.cli run {cfg} --out {disk}/run; echo rc=$?; "
+              f"{sys.executable} -m sim.cli campaign {campaign} --out {disk}/campaign --workers 1; echo rc=$?")
+    proc = subprocess.run(["unshare", "-rm", "sh", "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    err = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert err == [f"cislunar: error: {disk}/run: Read-only file system",
+                   f"cislunar: error: {disk}/campaign: Read-only file system"], proc.stderr
+    assert proc.stdout.split() == ["rc=2", "rc=2"]
+
+
 # ----------------------------------------------------------------------------- run-folder lifecycle
 
 
