@@ -150,6 +150,11 @@ def _unshare_works() -> bool:
     return probe.returncode == 0
 
 
+def _in_namespace(script: str) -> subprocess.CompletedProcess:
+    """Run a shell script as root of a new user + mount namespace (its mounts vanish with it)."""
+    return subprocess.run(["unshare", "-rm", "sh", "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=300)
+
+
 @pytest.mark.skipif(not _unshare_works(), reason="needs unshare -rm (user + mount namespaces) to mount a tiny tmpfs")
 @pytest.mark.parametrize(("size", "file"), [("40k", "recording.rrd"), ("8k", "")])
 def test_a_real_full_disk_is_one_line_and_an_honest_folder(tmp_path, size, file) -> None:
@@ -159,7 +164,7 @@ def test_a_real_full_disk_is_one_line_and_an_honest_folder(tmp_path, size, file)
     script = (f"mount -t tmpfs -o size={size} tmpfs {disk} && "
               f"{sys.executable} -m sim.cli run {cfg} --out {disk}/run; echo rc=$?; "
               f"cat {disk}/run/manifest.json; ls -a {disk}/run")
-    proc = subprocess.run(["unshare", "-rm", "sh", "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    proc = _in_namespace(script)
     err = [line for line in proc.stderr.splitlines() if line.strip()]
     assert len(err) == 1 and "No space left on device" in err[0] and f"{disk}/run/{file}" in err[0], proc.stderr
     assert "rc=2" in proc.stdout and '"status": "failed"' in proc.stdout
@@ -176,7 +181,7 @@ def test_a_read_only_mount_is_one_line_for_runs_and_campaigns(tmp_path) -> None:
     script = (f"mount -t tmpfs -o ro tmpfs {disk} && "
               f"{sys.executable} -m sim.cli run {cfg} --out {disk}/run; echo rc=$?; "
               f"{sys.executable} -m sim.cli campaign {campaign} --out {disk}/campaign --workers 1; echo rc=$?")
-    proc = subprocess.run(["unshare", "-rm", "sh", "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    proc = _in_namespace(script)
     err = [line for line in proc.stderr.splitlines() if line.strip()]
     assert err == [f"cislunar: error: {disk}/run: Read-only file system",
                    f"cislunar: error: {disk}/campaign: Read-only file system"], proc.stderr

@@ -125,7 +125,22 @@ class ObserverSensor(_Section):
     sigma_arcsec: SigmaArcsec = Field(description="Angle noise 1-sigma of this observer, arcsec.")
 
 
-class SensorConfig(_Section):
+class _ExposureInTu:
+    """``exposure_tu`` and ``buffer_tu`` of a section declaring the fields ``exposure_s`` and ``buffer_s`` (not
+    annotated here: pydantic would order them ahead of the section's own fields)."""
+
+    @property
+    def exposure_tu(self) -> float:
+        """Exposure dt, TU."""
+        return s_to_tu(self.exposure_s)  # type: ignore[attr-defined]
+
+    @property
+    def buffer_tu(self) -> float:
+        """Steering buffer eps, TU."""
+        return s_to_tu(self.buffer_s)  # type: ignore[attr-defined]
+
+
+class SensorConfig(_ExposureInTu, _Section):
     """Optical sensor shared by the observers (overrides per observer id)."""
 
     sigma_arcsec: SigmaArcsec = Field(default=2.0, description="Angle noise 1-sigma, arcsec.")
@@ -134,16 +149,6 @@ class SensorConfig(_Section):
     n_min: int = Field(default=2, ge=0, le=1000, description="Minimum looks per target in each window's executed steps.")
     noise: bool = Field(default=True, description="Add measurement noise (false: exact measurements).")
     observers: dict[int, ObserverSensor] = Field(default_factory=dict, description="Overrides by observer id.")
-
-    @property
-    def exposure_tu(self) -> float:
-        """Exposure dt, TU."""
-        return s_to_tu(self.exposure_s)
-
-    @property
-    def buffer_tu(self) -> float:
-        """Steering buffer eps, TU."""
-        return s_to_tu(self.buffer_s)
 
     def sigma_rad(self, observer_id: int) -> float:
         """Angle-noise 1-sigma of observer ``observer_id`` (its override, else the shared one), rad."""
@@ -413,7 +418,7 @@ class RunConfig(_Section):
         return self.sensor.exposure_s + self.sensor.buffer_s
 
 
-class PaperTableParameters(_Section):
+class PaperTableParameters(_ExposureInTu, _Section):
     """The paper table's scenario and solver parameters (``configs/paper-table.yaml``), physical units;
     the properties give the nondimensional values the kernels take.
 
@@ -441,16 +446,6 @@ class PaperTableParameters(_Section):
     def sigma_rad(self) -> float:
         """Angle noise, rad."""
         return self.sigma_arcsec * ARCSEC_RAD
-
-    @property
-    def exposure_tu(self) -> float:
-        """Exposure, TU."""
-        return s_to_tu(self.exposure_s)
-
-    @property
-    def buffer_tu(self) -> float:
-        """Buffer, TU."""
-        return s_to_tu(self.buffer_s)
 
     @property
     def t_l_tu(self) -> float:
