@@ -12,4 +12,4 @@ overrides:
   run.duration_days: 28.0
 sweep:
   policies: [predictive-minmax-position, round-robin, greedy-covariance, myopic, random]
-  seeds: 2
+  seeds: 1
