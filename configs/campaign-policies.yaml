@@ -8,7 +8,8 @@
 #   cislunar compare runs/campaign-policies --baseline round-robin
 # The whole grid is 10 policies x 4 grid points x 20 seeds = 800 runs; the covariance-aware policies
 # plan ~1-4 s a window on a loaded 2-core machine (28 days: 336 windows), so the 28-day points take
-# CPU-hours. A subset: sweep.seeds and the grid's duration can be cut by editing a copy of this file.
+# CPU-hours. The subsets the README's study ran (policies at their defaults): campaign-policies-1d.yaml,
+# campaign-policies-28d-paper.yaml, campaign-policies-28d-realistic.yaml.
 name: campaign-policies
 base: paper.yaml
 seed: 20261216
