@@ -65,7 +65,7 @@ def test_auto_process_noise_is_for_filters_only() -> None:
 
 def test_consistency_figures() -> None:
     low, high = NEES_BAND
-    assert (low, high) == pytest.approx((1.2373, 14.4494), abs=1e-4)
+    assert (low, high) == (float(chi2.ppf(0.025, 6)), float(chi2.ppf(0.975, 6)))
     out = consistency(np.array([5.0, 100.0, 6.0, 2.0, 0.5]), np.array([1, 0, 2, 1, 1]))
     assert out["nees_in_band_fraction"] == pytest.approx(0.75)
     assert out["nees_update_mean"] == pytest.approx(13.5 / 4)

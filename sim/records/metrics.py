@@ -35,7 +35,6 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from scipy.stats import chi2
 
 from sim.kernels.constants import LU_KM, VU_KMS, tu_to_days
 from sim.estimation.base import nees
@@ -45,8 +44,9 @@ from sim.kernels.measurement import information_gain
 from sim.kernels.visibility import REASONS
 from sim.loop.world import World
 
-NEES_BAND: tuple[float, float] = (float(chi2.ppf(0.025, 6)), float(chi2.ppf(0.975, 6)))
-"""Two-sided 95% band of one chi-square(6) NEES value: (1.237, 14.449)."""
+NEES_BAND: tuple[float, float] = (1.2373442457912027, 14.44937533544792)
+"""Two-sided 95% band of one chi-square(6) NEES value, ``chi2.ppf((0.025, 0.975), 6)`` written out so that
+recording a run does not import scipy.stats (~2 CPU-s)."""
 
 STEP_COLUMNS: tuple[str, ...] = (
     "step", "time_tu", "time_days", "target", "looks", "looks_total", "pos_sigma_km", "vel_sigma_mps",
