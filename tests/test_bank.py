@@ -215,18 +215,31 @@ def test_closed_loop_with_the_batched_ekf_equals_the_filterpy_loop(config: str, 
     deciding): the same schedule, means and covariances, to 1e-10 and in fact bit for bit."""
     from sim.api import load_config, run
 
+    class Covariances:  # the full covariances of every step, as the windows pass (the result keeps less)
+        def __init__(self) -> None:
+            self.windows: list[np.ndarray] = []
+
+        def start(self, world, settings) -> None:
+            pass
+
+        def window(self, record, world) -> None:
+            self.windows.append(record.covariances)
+
     def loop(kind: str):
         cfg = load_config(f"configs/{config}", overrides={
             "run.duration_days": days, "planner.policy": policy, "planner.time_limit_s": 600.0,
             "estimator.kind": kind, "run.recording": False, "run.figures": False})
-        return run(cfg).loop
+        seen = Covariances()
+        return run(cfg, recorders=(seen,)).loop, np.concatenate(seen.windows, axis=1)
 
-    batched, reference = loop("ekf"), loop("ekf-filterpy")
+    (batched, cov_b), (reference, cov_r) = loop("ekf"), loop("ekf-filterpy")
     assert np.array_equal(batched.allocation, reference.allocation)
     assert _close(batched.means.reshape(-1, 6), reference.means.reshape(-1, 6), 1e-10)
-    assert _close(batched.covariances.reshape(-1, 6, 6), reference.covariances.reshape(-1, 6, 6), 1e-10)
+    assert cov_b.shape == (reference.means.shape[0], batched.steps_done, 6, 6)
+    assert _close(cov_b.reshape(-1, 6, 6), cov_r.reshape(-1, 6, 6), 1e-10)
     assert _close(batched.final_information, reference.final_information, 1e-10)
-    assert np.array_equal(batched.means, reference.means) and np.array_equal(batched.covariances, reference.covariances)
+    assert np.array_equal(batched.means, reference.means) and np.array_equal(cov_b, cov_r)
+    assert np.array_equal(batched.position_covariances, cov_b[..., :3, :3])
     assert batched.steps_done == round(240 * days)
     if policy == "random":
         assert np.any(batched.allocation.sum(axis=0) > 1)

@@ -73,8 +73,11 @@ def test_ekf_and_eif_loops_agree():
     a = run(_config(**{"estimator.kind": "ekf"}))
     b = run(_config(**{"estimator.kind": "eif"}))
     assert np.array_equal(a.loop.allocation, b.loop.allocation)
-    rel = np.abs(a.loop.covariances - b.loop.covariances).max(axis=(-2, -1)) / np.abs(a.loop.covariances).max(axis=(-2, -1))
+    pa, pb = a.loop.position_covariances, b.loop.position_covariances
+    rel = np.abs(pa - pb).max(axis=(-2, -1)) / np.abs(pa).max(axis=(-2, -1))
     assert rel.max() < 1e-8
+    assert np.abs(a.loop.velocity_variance - b.loop.velocity_variance).max() < 1e-8 * a.loop.velocity_variance.max()
+    assert np.abs(a.loop.nees - b.loop.nees).max() < 1e-6 * a.loop.nees.max()
     assert np.abs(a.loop.means - b.loop.means).max() < 1e-8 * np.abs(a.loop.means).max()
 
 

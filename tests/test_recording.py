@@ -70,8 +70,8 @@ def test_ellipsoids_rebuild_the_position_covariance() -> None:
 def test_trace_rejects_wrong_shapes() -> None:
     good = synthetic_trace(steps=5, execute=5, orbit_samples=20)
     fields = {f: getattr(good, f) for f in good.__dataclass_fields__}
-    with pytest.raises(ValueError, match="covariance"):
-        RunTrace(**{**fields, "covariance": good.covariance[:, :4]})
+    with pytest.raises(ValueError, match="position_covariance"):
+        RunTrace(**{**fields, "position_covariance": good.position_covariance[:, :4]})
     with pytest.raises(ValueError, match="look_step"):
         RunTrace(**{**fields, "look_step": good.look_step + 5})
 

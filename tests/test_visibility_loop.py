@@ -87,7 +87,8 @@ def test_non_binding_constraints_run_the_kernel_and_change_nothing(tmp_path):
     for key in ("targets", "overall"):
         assert json.dumps(with_model.summary[key]) == json.dumps(without.summary[key])
     np.testing.assert_array_equal(with_model.loop.allocation, without.loop.allocation)
-    np.testing.assert_array_equal(with_model.loop.covariances, without.loop.covariances)
+    for name in ("position_covariances", "velocity_variance", "nees"):
+        np.testing.assert_array_equal(getattr(with_model.loop, name), getattr(without.loop, name))
     assert with_model.summary["visibility"]["allowed_fraction"] == 1.0
 
 

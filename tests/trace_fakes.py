@@ -58,7 +58,7 @@ def synthetic_trace(
         observer_states=obs_states,
         truth=truth,
         estimate=estimate,
-        covariance=covariance,
+        position_covariance=covariance[..., :3, :3],
         info_trace=info_trace,
         look_step=look_step,
         look_observer=look_observer,

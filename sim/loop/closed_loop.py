@@ -261,7 +261,7 @@ class ClosedLoop:
                 )
                 window_record = WindowRecord(window, ex_steps, ctx, schedule, exec_plan, w_means, w_covs,
                                              exec_plan.sum(axis=0), record)
-                history.add(window_record, coef.projected, coef.measurement)
+                history.add(window_record, coef.projected, coef.measurement, world.truth_states[:, ex_steps])
                 views.append(view)
                 executions.append(outcome)
                 last = s + executed - 1

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from policies.base import PlanningContext, Schedule
+from sim.estimation.base import nees
 from sim.loop.feasibility import VisibilityRecord
 
 
@@ -93,7 +94,10 @@ class LoopResult:
 
     Attributes:
         steps_done: K' completed steps (K unless interrupted).
-        means: ``(N, K', 6)``; covariances: ``(N, K', 6, 6)`` at t_k'.
+        means: ``(N, K', 6)`` at t_k' (after that step's updates).
+        position_covariances: P_rr ``(N, K', 3, 3)`` at t_k' (LU^2).
+        velocity_variance: tr P_vv ``(N, K')`` at t_k' ((LU/TU)^2).
+        nees: e^T P^-1 e ``(N, K')`` of the full 6-D error against the truth at t_k'.
         looks: ``(N, K')`` int looks per target and step.
         allocation: executed looks ``(M, N, K')`` bool.
         look_information: the plan's projected tr(I) of each executed look, indexed like an ``(M, N, K')``
@@ -109,7 +113,9 @@ class LoopResult:
 
     steps_done: int
     means: np.ndarray
-    covariances: np.ndarray
+    position_covariances: np.ndarray
+    velocity_variance: np.ndarray
+    nees: np.ndarray
     looks: np.ndarray
     allocation: np.ndarray
     look_information: LookValues
@@ -125,6 +131,10 @@ class History:
     """The loop's own recorder of what it executed, written into arrays of the whole mission as windows
     finish and returned over the completed steps (no copies, no per-window objects kept).
 
+    Of each step's covariance it keeps what the records read (the position block, the velocity
+    variance and the NEES against the truth, computed here per window with the same per-matrix
+    arithmetic as on the whole history), 11 numbers instead of 36.
+
     ``m``, ``n``, ``k``: observers, targets and mission steps.
     """
 
@@ -132,18 +142,26 @@ class History:
         self.m, self.n, self.k = m, n, k
         self.done = 0
         self.means = np.zeros((n, k, 6))
-        self.covariances = np.zeros((n, k, 6, 6))
+        self.position_covariances = np.zeros((n, k, 3, 3))
+        self.velocity_variance = np.zeros((n, k))
+        self.nees = np.zeros((n, k))
         self.looks = np.zeros((n, k), dtype=np.int64)
         self.allocation = np.zeros((m, n, k), dtype=bool)
         self.planner: list[PlannerRecord] = []
         self._looks: list[tuple[np.ndarray, ...]] = []
 
-    def add(self, record: WindowRecord, c_projected: np.ndarray, c_measurement: np.ndarray) -> None:
-        """Keep one executed window and the coefficients ``(M, N, >= E)`` its executed looks earned."""
+    def add(self, record: WindowRecord, c_projected: np.ndarray, c_measurement: np.ndarray,
+            truth: np.ndarray) -> None:
+        """Keep one executed window, the coefficients ``(M, N, >= E)`` its executed looks earned and the
+        NEES against the ``truth`` ``(N, E, 6)`` at its steps."""
         executed = record.executed
         span = executed.shape[2]
         sl = slice(self.done, self.done + span)
-        self.means[:, sl], self.covariances[:, sl] = record.means, record.covariances
+        cov = record.covariances
+        self.means[:, sl] = record.means
+        self.position_covariances[:, sl] = cov[..., :3, :3]
+        self.velocity_variance[:, sl] = np.trace(cov[..., 3:, 3:], axis1=-2, axis2=-1)
+        self.nees[:, sl] = nees(record.means - truth, cov)
         self.looks[:, sl], self.allocation[:, :, sl] = record.looks, executed
         k_idx, i_idx, j_idx = np.nonzero(np.moveaxis(executed, -1, 0))
         self._looks.append((k_idx + self.done, i_idx, j_idx, c_projected[i_idx, j_idx, k_idx],
@@ -161,7 +179,9 @@ class History:
         return LoopResult(
             steps_done=done,
             means=self.means[:, :done],
-            covariances=self.covariances[:, :done],
+            position_covariances=self.position_covariances[:, :done],
+            velocity_variance=self.velocity_variance[:, :done],
+            nees=self.nees[:, :done],
             looks=self.looks[:, :done],
             allocation=self.allocation[:, :, :done],
             look_information=LookValues(shape, step, observer, target, info),

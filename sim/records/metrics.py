@@ -37,7 +37,6 @@ from typing import Any
 import numpy as np
 
 from sim.kernels.constants import LU_KM, VU_KMS, tu_to_days
-from sim.estimation.base import nees
 from sim.kernels.information import backward_stm
 from sim.loop.result import LoopResult
 from sim.kernels.measurement import information_gain
@@ -72,16 +71,15 @@ def step_arrays(result: LoopResult, world: World) -> dict[str, np.ndarray]:
     """Per-target, per-step arrays ``(N, K')``: pos/vel sigma and error (km, m/s) and NEES."""
     k = result.steps_done
     err = result.means - world.truth_states[:, :k]
-    cov = result.covariances
     if k == 0:
         empty = np.zeros((len(world.targets), 0))
         return {"pos_sigma_km": empty, "vel_sigma_mps": empty, "pos_err_km": empty, "vel_err_mps": empty, "nees": empty}
     return {
-        "pos_sigma_km": np.sqrt(np.trace(cov[..., :3, :3], axis1=-2, axis2=-1)) * LU_KM,
-        "vel_sigma_mps": np.sqrt(np.trace(cov[..., 3:, 3:], axis1=-2, axis2=-1)) * VU_KMS * 1000.0,
+        "pos_sigma_km": np.sqrt(np.trace(result.position_covariances, axis1=-2, axis2=-1)) * LU_KM,
+        "vel_sigma_mps": np.sqrt(result.velocity_variance) * VU_KMS * 1000.0,
         "pos_err_km": np.linalg.norm(err[..., :3], axis=-1) * LU_KM,
         "vel_err_mps": np.linalg.norm(err[..., 3:], axis=-1) * VU_KMS * 1000.0,
-        "nees": nees(err, cov),
+        "nees": result.nees,
     }
 
 
@@ -103,7 +101,7 @@ def executed_look_information(result: LoopResult, world: World) -> tuple[np.ndar
     i_idx, j_idx, k_idx = np.nonzero(result.allocation)
     if i_idx.size == 0:
         return j_idx, k_idx, np.zeros((0, 6, 6))
-    phi = backward_stm(world.truth_stms[j_idx, k_idx][:, None], world.truth_end_stm[j_idx])[:, 0]
+    phi = backward_stm(world.truth_stms.at(j_idx, k_idx)[:, None], world.truth_end_stm[j_idx])[:, 0]
     gain = information_gain(
         world.observer_states[i_idx, k_idx], world.truth_states[j_idx, k_idx], look_sigma(result, world, i_idx, j_idx, k_idx),
         world.exposure_tu,

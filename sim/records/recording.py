@@ -93,7 +93,8 @@ def _refusal_changes(refusal: np.ndarray) -> np.ndarray:
 
 
 def covariance_ellipsoids(covariance: np.ndarray, scale: float = SIGMA_SCALE) -> tuple[np.ndarray, np.ndarray]:
-    """Half sizes and rotations of the position ellipsoids of ``(..., 6, 6)`` covariances (LU^2).
+    """Half sizes and rotations of the position ellipsoids of ``(..., 3, 3)`` position covariances (LU^2;
+    full ``(..., 6, 6)`` covariances are read at their position block).
 
     Returns ``(half_sizes_km (..., 3), quaternions_xyzw (..., 4))``: ``scale`` times the square roots of
     the eigenvalues of the 3x3 position block in km^2, and the rotation whose columns are the eigenvectors
@@ -301,7 +302,7 @@ def _encode(out: Path, trace: RunTrace) -> bytes:
     for k, i in enumerate(trace.observer_ids):
         _log_points(rec, f"world/observers/{i}", index, trace.observer_states[k], OBSERVER_VIEWER_RGB,
                     short_label("observer", i))
-    half_sizes, quats = covariance_ellipsoids(trace.covariance)
+    half_sizes, quats = covariance_ellipsoids(trace.position_covariance)
     pos_sigma_km = trace.pos_sigma * LU_KM
     for k, j in enumerate(trace.target_ids):
         base = f"world/targets/{j}"

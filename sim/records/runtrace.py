@@ -52,7 +52,7 @@ class RunTrace:
         policy: policy id; t0: mission start, TU.
         times: ``(L,)`` sample times, TU (the measurement times t_k').
         observer_ids: ``(M,)``; target_ids: ``(N,)``.
-        observer_states: ``(M, L, 6)``; truth, estimate: ``(N, L, 6)``; covariance: ``(N, L, 6, 6)``.
+        observer_states: ``(M, L, 6)``; truth, estimate: ``(N, L, 6)``; position_covariance: P_rr ``(N, L, 3, 3)`` (LU^2).
         info_trace: ``(N, L)`` trace of the Fisher information of the target's looks executed up to each
             sample, projected to the mission end along the truth (nondimensional; the last value is the
             summary's ``info_trace``).
@@ -77,7 +77,7 @@ class RunTrace:
     observer_states: np.ndarray
     truth: np.ndarray
     estimate: np.ndarray
-    covariance: np.ndarray
+    position_covariance: np.ndarray
     info_trace: np.ndarray
     look_step: np.ndarray
     look_observer: np.ndarray
@@ -100,7 +100,7 @@ class RunTrace:
             "observer_states": (self.observer_states.shape, (m, length, 6)),
             "truth": (self.truth.shape, (n, length, 6)),
             "estimate": (self.estimate.shape, (n, length, 6)),
-            "covariance": (self.covariance.shape, (n, length, 6, 6)),
+            "position_covariance": (self.position_covariance.shape, (n, length, 3, 3)),
             "info_trace": (self.info_trace.shape, (n, length)),
         }
         for name, (got, want) in shapes.items():
@@ -127,7 +127,7 @@ class RunTrace:
     @property
     def pos_sigma(self) -> np.ndarray:
         """``(N, L)`` position 1-sigma sqrt(trace P_rr), LU."""
-        return np.sqrt(np.trace(self.covariance[..., :3, :3], axis1=-2, axis2=-1))
+        return np.sqrt(np.trace(self.position_covariance, axis1=-2, axis2=-1))
 
 
 def orbit_paths(records: tuple[OrbitRecord, ...], samples: int = 400) -> tuple[OrbitPath, ...]:
@@ -184,7 +184,7 @@ def trace_from_loop(world: World, result: LoopResult, policy: str, orbits: tuple
         observer_states=world.observer_states[:, :k],
         truth=world.truth_states[:, :k],
         estimate=result.means,
-        covariance=result.covariances,
+        position_covariance=result.position_covariances,
         info_trace=cumulative_information_trace(result, world),
         look_step=k_idx,
         look_observer=obs_ids[i_idx],
