@@ -24,13 +24,18 @@ def _craft(role: str, ids: tuple[int, ...]) -> tuple[Spacecraft, ...]:
     )
 
 
-def _world(seed=0, obs=(1, 2), tgts=(3, 6), steps=20, noise_on=True, process_noise=None):
+def _world(seed=0, obs=(1, 2), tgts=(3, 6), steps=20, noise_on=True, process_noise=None, **kwargs):
     grid = mission_grid(0.0, DT, EPS, steps * (DT + EPS))
     sigma = np.full(len(obs), 2.0 * ARCSEC_RAD)
     return build_world(
         grid, _craft("observer", obs), _craft("target", tgts), sigma_rad=sigma, initial_covariance=P0,
-        seed=seed, noise_on=noise_on, process_noise=process_noise,
+        seed=seed, noise_on=noise_on, process_noise=process_noise, **kwargs,
     )
+
+
+def _all_stms(world, j):
+    k = world.grid.steps
+    return world.truth_stms.at(np.full(k, j), np.arange(k))
 
 
 def test_mission_grid_counts_whole_steps():
@@ -70,7 +75,7 @@ def test_truth_is_the_flow_of_the_perturbed_start_and_measurements_are_exact_wit
     w = _world(noise_on=False)
     traj = propagate(w.truth_initial[1], w.grid.measurement_times, 0.0)
     assert np.abs(w.truth_states[1] - traj.states).max() < 1e-12
-    assert np.abs(w.truth_stms[1] - traj.stms).max() < 1e-9 * np.abs(traj.stms).max()
+    assert np.abs(_all_stms(w, 1) - traj.stms).max() < 1e-9 * np.abs(traj.stms).max()
     nominal = np.stack([t.state for t in w.targets])
     assert np.allclose(w.truth_initial - nominal, initial_errors(0, (3, 6), P0), rtol=1e-9, atol=1e-15)
     assert np.array_equal(w.measurement(0, 1, 7), measure(w.observer_states[0, 7], w.truth_states[1, 7]))
@@ -114,10 +119,24 @@ def test_process_noise_kicks_spread_the_truth_like_Q():
         spread.append(w.truth_states[0, 1] - ref.truth_states[0, 1])
     spread = np.array(spread)
     # one kick after t_0' propagated to t_1': covariance Phi Q Phi^T with Phi = Phi(t_1', t_0')
-    phi = base.truth_stms[0, 1] @ np.linalg.inv(base.truth_stms[0, 0])
+    stms = _all_stms(base, 0)
+    phi = stms[1] @ np.linalg.inv(stms[0])
     expected = phi @ q.covariance(base.grid.step_tu) @ phi.T
     ratio = np.diag(np.cov(spread.T)) / np.diag(expected)
     assert np.all((ratio > 0.65) & (ratio < 1.45))
     # with zero spectral density the truth is the deterministic one
     zero = _world(steps=steps, process_noise=ProcessNoise(0.0))
     assert np.array_equal(zero.truth_states, base.truth_states)
+
+
+@pytest.mark.parametrize("process_noise", [None, ProcessNoise(5e-7)], ids=["deterministic", "process-noise"])
+def test_truth_stms_over_the_budget_are_integrated_again_to_the_same_numbers(process_noise):
+    kept = _world(steps=6, process_noise=process_noise)
+    again = _world(steps=6, process_noise=process_noise, stm_budget_bytes=0)
+    assert kept.truth_stms.stms is not None and again.truth_stms.stms is None
+    assert np.array_equal(kept.truth_states, again.truth_states)
+    targets, steps = np.array([1, 0, 1, 1, 0]), np.array([5, 0, 2, 2, 3])
+    expected = kept.truth_stms.at(targets, steps)
+    assert np.array_equal(again.truth_stms.at(targets, steps), expected)
+    assert np.array_equal(again.truth_stms.at(targets, steps), expected)  # the remembered answer
+    assert np.array_equal(again.truth_stms.at(targets[:2], steps[:2]), expected[:2])

@@ -15,12 +15,16 @@ times and the end (with the truth's STMs, used for the Fisher-information metric
 noise the truth receives, after each measurement time, a kick drawn from Q(dt + eps) and is integrated
 step by step (its STM composes the segments' STMs).
 
+The truth's STMs are kept whole up to :data:`TRUTH_STM_BUDGET_BYTES` (a 7-target 28-day run needs 14 MB,
+200 targets 390 MB); beyond it each target's are integrated again when read at the executed looks,
+by the same integration, so the numbers are the same.
+
 The truth's dynamics is a propagator handed in by the composition root: the CR3BP (the filters' own
 model) or the Sun-perturbed BCR4BP (:mod:`sim.kernels.bcr4bp`); measurements are always taken on
 the truth, so the filters, which predict with the CR3BP, see the model error.
 
 Units: nondimensional (LU, TU, rad) throughout; shapes ``(M, K, 6)`` observers, ``(N, K, 6)``
-truth, ``(N, K, 6, 6)`` truth STMs Phi(t_k', t0).
+truth, ``(N, K, 6, 6)`` truth STMs Phi(t_k', t0) (read through :class:`TruthStms`).
 """
 
 from __future__ import annotations
@@ -40,6 +44,8 @@ MEASUREMENT_NOISE: int = 2
 PROCESS_NOISE: int = 3
 NOISE_CHUNK: int = 256
 """Steps per lazily drawn block of measurement noise."""
+TRUTH_STM_BUDGET_BYTES: int = 128 * 2**20
+"""Truth STMs ``(N, K, 6, 6)`` up to this size are kept; larger ones are integrated again when read."""
 
 
 def keyed_rng(seed: int, *key: int) -> np.random.Generator:
@@ -91,7 +97,7 @@ class World:
         observer_states: ``(M, K, 6)`` at t_k'.
         truth_initial: ``(N, 6)`` true target states at t0 (nominal + initial error).
         truth_states: ``(N, K, 6)`` true target states at t_k'.
-        truth_stms: ``(N, K, 6, 6)`` Phi(t_k', t0) along the truth.
+        truth_stms: Phi(t_k', t0) along the truth, read at (target, step) pairs (:class:`TruthStms`).
         truth_end: ``(N, 6)`` at t_K; truth_end_stm: ``(N, 6, 6)`` Phi(t_K, t0).
         sigma_rad: ``(M,)`` angle noise per observer; exposure_tu: dt.
         noise_on: add measurement noise.
@@ -104,7 +110,7 @@ class World:
     observer_states: np.ndarray
     truth_initial: np.ndarray
     truth_states: np.ndarray
-    truth_stms: np.ndarray
+    truth_stms: TruthStms
     truth_end: np.ndarray
     truth_end_stm: np.ndarray
     sigma_rad: np.ndarray
@@ -177,6 +183,61 @@ def _truth_with_process_noise(
     return states[:-1], stms[:-1], states[-1], stms[-1]
 
 
+@dataclass(frozen=True)
+class TruthIntegration:
+    """How target ``j``'s truth is integrated from its start ``truth0[j]`` over the mission grid (every
+    measurement time and the end, with STMs): one integration, or segments with process-noise kicks
+    keyed by ``(seed, PROCESS_NOISE, target id)``. Calling it again gives the same numbers."""
+
+    truth0: np.ndarray
+    target_ids: tuple[int, ...]
+    grid: DecisionGrid
+    seed: int
+    process_noise: ProcessNoise | None
+    dynamics: Propagator
+
+    def __call__(self, j: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """States ``(K, 6)`` and STMs ``(K, 6, 6)`` at the measurement times, state and STM at the end."""
+        grid, noise = self.grid, self.process_noise
+        if noise is not None and noise.accel_psd > 0:
+            rng = keyed_rng(self.seed, PROCESS_NOISE, self.target_ids[j])
+            return _truth_with_process_noise(self.truth0[j], grid, noise, rng, self.dynamics)
+        traj = self.dynamics(self.truth0[j], np.append(grid.measurement_times, grid.end_time), grid.t0, stm=True)
+        assert traj.stms is not None
+        return traj.states[:-1], traj.stms[:-1], traj.states[-1], traj.stms[-1]
+
+
+class TruthStms:
+    """Phi(t_k', t0) along the truth ``(N, K, 6, 6)``, read at (target, step) pairs.
+
+    ``stms``: the whole array when it was kept, else None: then each target read is integrated again
+    by ``integrate`` (:class:`TruthIntegration`) and only the requested matrices are kept; the last
+    request's answer is remembered (the metrics read the executed looks more than once).
+    """
+
+    def __init__(self, shape: tuple[int, int], stms: np.ndarray | None, integrate: TruthIntegration) -> None:
+        self.shape = shape
+        self.stms = stms
+        self.integrate = integrate
+        self._last: tuple[bytes, bytes, np.ndarray] | None = None
+
+    def at(self, targets: np.ndarray, steps: np.ndarray) -> np.ndarray:
+        """Phi(t_k', t0) of target index ``targets[p]`` at step ``steps[p]``, ``(P, 6, 6)``."""
+        targets = np.asarray(targets, dtype=np.int64)
+        steps = np.asarray(steps, dtype=np.int64)
+        if self.stms is not None:
+            return self.stms[targets, steps]
+        key = (targets.tobytes(), steps.tobytes())
+        if self._last is not None and self._last[:2] == key:
+            return self._last[2].copy()
+        out = np.empty((targets.size, 6, 6))
+        for j in np.unique(targets).tolist():
+            rows = np.flatnonzero(targets == j)
+            out[rows] = self.integrate(j)[1][steps[rows]]
+        self._last = (*key, out)
+        return out.copy()
+
+
 def build_world(
     grid: DecisionGrid,
     observers: tuple[Spacecraft, ...],
@@ -190,6 +251,7 @@ def build_world(
     initial_error: bool = True,
     dynamics: Propagator = propagate,
     observer_states: np.ndarray | None = None,
+    stm_budget_bytes: int = TRUTH_STM_BUDGET_BYTES,
 ) -> World:
     """Integrate observers and truth on the mission grid (one integration per spacecraft without process noise).
 
@@ -203,10 +265,10 @@ def build_world(
         dynamics: the truth's propagator (the CR3BP's, or e.g. the BCR4BP's with its Sun bound).
         observer_states: ``(M, K, 6)`` observers at the measurement times when they are known otherwise
             (e.g. periodic BCR4BP orbits); by default each observer's state is integrated with ``dynamics``.
+        stm_budget_bytes: keep the truth STMs when they fit, else integrate them again when read (:class:`TruthStms`).
     """
     sigma = np.asarray(sigma_rad, dtype=float).reshape(len(observers))
     t_meas = grid.measurement_times
-    times = np.append(t_meas, grid.end_time)
     if observer_states is None:
         obs_states = np.stack([dynamics(s.state, t_meas, grid.t0, stm=False).states for s in observers])
     else:
@@ -216,17 +278,14 @@ def build_world(
         errors = np.zeros_like(errors)
     truth0 = np.stack([t.state for t in targets]) + errors
     n, k = len(targets), grid.steps
-    states, stms = np.empty((n, k, 6)), np.empty((n, k, 6, 6))
+    integrate = TruthIntegration(truth0, tuple(t.id for t in targets), grid, int(seed), process_noise, dynamics)
+    keep = n * k * 36 * 8 <= stm_budget_bytes
+    states, stms = np.empty((n, k, 6)), np.empty((n, k, 6, 6)) if keep else None
     end, end_stm = np.empty((n, 6)), np.empty((n, 6, 6))
-    for j, tgt in enumerate(targets):
-        if process_noise is not None and process_noise.accel_psd > 0:
-            states[j], stms[j], end[j], end_stm[j] = _truth_with_process_noise(
-                truth0[j], grid, process_noise, keyed_rng(seed, PROCESS_NOISE, tgt.id), dynamics
-            )
-        else:
-            traj = dynamics(truth0[j], times, grid.t0, stm=True)
-            assert traj.stms is not None
-            states[j], stms[j], end[j], end_stm[j] = traj.states[:-1], traj.stms[:-1], traj.states[-1], traj.stms[-1]
+    for j in range(n):
+        states[j], stm_j, end[j], end_stm[j] = integrate(j)
+        if stms is not None:
+            stms[j] = stm_j
     return World(
         grid=grid,
         observers=observers,
@@ -234,7 +293,7 @@ def build_world(
         observer_states=obs_states,
         truth_initial=truth0,
         truth_states=states,
-        truth_stms=stms,
+        truth_stms=TruthStms((n, k), stms, integrate),
         truth_end=end,
         truth_end_stm=end_stm,
         sigma_rad=sigma,
