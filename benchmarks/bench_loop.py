@@ -2,15 +2,22 @@
 duration with each policy; wall time split into integration (world + forecasts), coefficient building,
 planning and filtering, and the share of planning + coefficients in the run (aim: < 25%).
 
+``loop s`` is the loop alone (the world built, imports, files, recording and figures outside; aim for
+the 28-day run: < 10 s on an idle machine); ``filter/bare`` divides the loop's filtering time by a bare
+numpy per-update EKF (``bench_scaling.bare_numpy_ekf_update_s``) timed right after it in this process
+on the run's own number of looks (aim: <= 2).
+
     .venv/bin/python benchmarks/bench_loop.py [--days 2] [--policies myopic,predictive-max,...] [--backend auto]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from pathlib import Path
 
+from bench_scaling import bare_numpy_ekf_update_s
 from sim.api import build_scenario, run
 from sim.api import load_config
 
@@ -25,8 +32,8 @@ def main() -> None:
     parser.add_argument("--backend", default=None, help="backend option of the predictive policies (auto|pyomo|direct)")
     args = parser.parse_args()
     print(f"paper scenario, {args.days} days, configs/paper.yaml otherwise")
-    head = (f"{'policy':<18} {'windows':>7} {'total s':>8} {'integr s':>9} {'coeff s':>8} {'plan s':>8} "
-            f"{'filter s':>9} {'other s':>8} {'plan+coef %':>11} {'worst 1-sig km':>15}")
+    head = (f"{'policy':<18} {'windows':>7} {'total s':>8} {'loop s':>7} {'integr s':>9} {'coeff s':>8} {'plan s':>8} "
+            f"{'filter s':>9} {'other s':>8} {'plan+coef %':>11} {'filter/bare':>11} {'worst 1-sig km':>15}  load")
     print(head)
     print("-" * len(head))
     for policy in args.policies.split(","):
@@ -40,9 +47,12 @@ def main() -> None:
         t = result.timings
         parts = t["integration_s"] + t["coefficients_s"] + t["planning_s"] + t["filtering_s"]
         share = (t["planning_s"] + t["coefficients_s"]) / t["total_s"]
-        print(f"{policy:<18} {len(result.loop.planner):>7d} {wall:>8.2f} {t['integration_s']:>9.2f} "
+        looks = int(result.loop.allocation.sum())
+        bare = bare_numpy_ekf_update_s(looks) * looks
+        print(f"{policy:<18} {len(result.loop.planner):>7d} {wall:>8.2f} {t['total_s'] - t['world_s']:>7.2f} {t['integration_s']:>9.2f} "
               f"{t['coefficients_s']:>8.2f} {t['planning_s']:>8.2f} {t['filtering_s']:>9.2f} {t['total_s'] - parts:>8.2f} "
-              f"{100 * share:>10.1f}% {result.summary['overall']['worst_pos_sigma_km']:>15.4g}")
+              f"{100 * share:>10.1f}% {t['filtering_s'] / bare:>11.2f} {result.summary['overall']['worst_pos_sigma_km']:>15.4g}  "
+              f"{os.getloadavg()[0]:.2f}", flush=True)
 
 
 if __name__ == "__main__":
