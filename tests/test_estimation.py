@@ -115,6 +115,18 @@ def test_process_noise_covariance_composes_like_a_double_integrator():
         ProcessNoise(-1.0)
 
 
+def test_stacked_process_noise_is_the_textbook_block_matrix_bit_for_bit():
+    noise = ProcessNoise(3.7e-9)
+    dts = np.concatenate([[0.0], np.random.default_rng(1).uniform(0.0, 0.5, 200)])
+    eye = np.eye(3)
+    blocks = np.stack([
+        noise.accel_psd * np.block([[dt**3 / 3.0 * eye, dt**2 / 2.0 * eye], [dt**2 / 2.0 * eye, dt * eye]])
+        for dt in dts.tolist()
+    ])
+    assert np.array_equal(noise.covariances(dts), blocks)
+    assert np.array_equal(noise.covariance(float(dts[7])), blocks[7])
+
+
 def test_exact_measurements_from_the_truth_leave_the_estimate_on_it():
     cat = load_catalog()
     obs = cat.get("observer", 3).start_state()

@@ -27,7 +27,7 @@ from scipy.linalg import cho_factor, cho_solve, inv
 
 from sim.estimation.base import Estimator, positive_definite
 from sim.kernels.measurement import measure_and_jacobian, noise_covariance
-from sim.kernels.process_noise import ProcessNoise, process_covariance
+from sim.kernels.process_noise import ProcessNoise
 
 __all__ = ["BatchedEkf", "PerTargetFilters", "Filters", "NoiseDiagonals", "ekf_update_stack", "spd_inverse_stack"]
 
@@ -189,7 +189,7 @@ class BatchedEkf:
                 return
         cov = phi @ self._p[idx] @ np.swapaxes(phi, -1, -2)
         if self._noise is not None and self._noise.accel_psd != 0.0:
-            cov = cov + np.stack([process_covariance(self._noise, float(dt)) for dt in dts])
+            cov = cov + self._noise.covariances(dts)
         self._p[idx] = symmetrize_stack(cov)
         self._x[idx] = states
         self._t[idx] = float(t)

@@ -24,9 +24,21 @@ class ProcessNoise:
 
     def covariance(self, dt: float) -> np.ndarray:
         """Discrete process-noise covariance Q(dt) ``(6, 6)`` over an interval ``dt`` >= 0 (TU)."""
+        return self.covariances(np.array([dt], dtype=float))[0]
+
+    def covariances(self, dts: np.ndarray) -> np.ndarray:
+        """Q(dt) ``(B, 6, 6)`` of each interval of ``dts`` ``(B,)`` >= 0 (TU), Q(0) = 0."""
         q = self.accel_psd
-        eye = np.eye(3)
-        return q * np.block([[dt**3 / 3.0 * eye, dt**2 / 2.0 * eye], [dt**2 / 2.0 * eye, dt * eye]])
+        steps = np.asarray(dts, dtype=float).reshape(-1).tolist()
+        # the powers in Python floats: numpy's vectorised power may round differently from libm's pow
+        cubic = q * np.array([dt**3 / 3.0 for dt in steps])
+        square = q * np.array([dt**2 / 2.0 for dt in steps])
+        linear = q * np.array(steps)
+        out = np.zeros((len(steps), 6, 6))
+        for a in range(3):
+            out[:, a, a], out[:, a + 3, a + 3] = cubic, linear
+            out[:, a, a + 3] = out[:, a + 3, a] = square
+        return out
 
 
 def process_covariance(noise: ProcessNoise | None, dt: float) -> np.ndarray | None:

@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from sim.estimation.bank import Filters
-from sim.kernels.process_noise import ProcessNoise, process_covariance
+from sim.kernels.process_noise import ProcessNoise
 from sim.kernels.propagate import propagate_batch
 from sim.loop.forecast import Forecast
 from sim.loop.world import World
@@ -69,7 +69,7 @@ class FilterBank:
                 phi = track_stms[idle, k]
                 cov = phi @ anchor_cov[idle] @ np.swapaxes(phi, -1, -2)
                 if self.process_noise is not None and self.process_noise.accel_psd != 0.0:
-                    cov = cov + np.stack([_q(self.process_noise, t_k - float(t)) for t in anchor_time[idle]])
+                    cov = cov + self.process_noise.covariances(t_k - anchor_time[idle])
                 means[idle, k], covs[idle, k] = track_states[idle, k], cov
             if tgt_idx.size == 0:
                 continue
@@ -99,8 +99,3 @@ class FilterBank:
                 anchor_time[looked], anchor_cov[looked] = t_k, post_covs
                 refresh += time.perf_counter() - tic
         return means, covs, refresh
-
-
-def _q(noise: ProcessNoise, dt: float) -> np.ndarray:
-    q = process_covariance(noise, dt)
-    return np.zeros((6, 6)) if q is None else q
