@@ -262,8 +262,9 @@ class ClosedLoop:
                 window_record = WindowRecord(window, ex_steps, ctx, schedule, exec_plan, w_means, w_covs,
                                              exec_plan.sum(axis=0), record)
                 history.add(window_record, coef.projected, coef.measurement, world.truth_states[:, ex_steps])
-                views.append(view)
-                executions.append(outcome)
+                if self.feasibility.active:  # what a feasibility model records; nothing to keep without one
+                    views.append(view)
+                    executions.append(outcome)
                 last = s + executed - 1
                 t_last = float(grid.measurement_times[last])
                 last_estimate = Previous(t_last, world.observer_states[:, last], w_means[:, -1], exec_plan[:, :, -1])
