@@ -73,8 +73,9 @@ MAX_START_TU: float = 100.0
 """Latest |scenario.start_tu|, TU (~1.2 years): catalog states are integrated from t = 0 to the start,
 and the unstable libration orbits leave their periodic solution long before that."""
 MAX_MISSION_STEPS: int = 200_000
-"""Most decision steps in one mission (duration / (exposure_s + buffer_s)): the truth keeps a (6, 6)
-STM per target and step (288 bytes), so 7 targets x 200000 steps hold 400 MB."""
+"""Most decision steps in one mission (duration / (exposure_s + buffer_s)): a run keeps ~190 bytes per target
+and step (truth and estimate states, the position covariance, the velocity variance, NEES, looks; the
+truth's STMs only up to their budget), so 7 targets x 200000 steps hold ~270 MB."""
 ESCAPE_RADIUS_KM: float = 1.5e6
 """Farthest distance from the Earth-Moon barycentre, km (~the Earth's Hill radius): beyond it the
 Sun dominates and the CR3BP is no model of the motion."""
