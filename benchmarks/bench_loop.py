@@ -5,7 +5,8 @@ planning and filtering, and the share of planning + coefficients in the run (aim
 ``loop s`` is the loop alone (the world built, imports, files, recording and figures outside; aim for
 the 28-day run: < 10 s on an idle machine); ``filter/bare`` divides the loop's filtering time by a bare
 numpy per-update EKF (``bench_scaling.bare_numpy_ekf_update_s``) timed right after it in this process
-on the run's own number of looks (aim: <= 2).
+on the run's own number of looks (aim: <= 2). ``cpu s`` is the process's CPU time over the run (loop and
+summary; the world built before it), the figure to read on a loaded machine.
 
     .venv/bin/python benchmarks/bench_loop.py [--days 2] [--policies myopic,predictive-max,...] [--backend auto]
 """
@@ -32,7 +33,7 @@ def main() -> None:
     parser.add_argument("--backend", default=None, help="backend option of the predictive policies (auto|pyomo|direct)")
     args = parser.parse_args()
     print(f"paper scenario, {args.days} days, configs/paper.yaml otherwise")
-    head = (f"{'policy':<18} {'windows':>7} {'total s':>8} {'loop s':>7} {'integr s':>9} {'coeff s':>8} {'plan s':>8} "
+    head = (f"{'policy':<18} {'windows':>7} {'total s':>8} {'loop s':>7} {'cpu s':>6} {'integr s':>9} {'coeff s':>8} {'plan s':>8} "
             f"{'filter s':>9} {'other s':>8} {'plan+coef %':>11} {'filter/bare':>11} {'worst 1-sig km':>15}  load")
     print(head)
     print("-" * len(head))
@@ -42,14 +43,17 @@ def main() -> None:
             overrides["planner.options"] = {"backend": args.backend}
         cfg = load_config(REPO / "configs" / "paper.yaml", overrides=overrides)
         tic = time.perf_counter()
-        result = run(build_scenario(cfg))
+        scenario = build_scenario(cfg)
+        cpu = time.process_time()
+        result = run(scenario)
+        cpu = time.process_time() - cpu
         wall = time.perf_counter() - tic
         t = result.timings
         parts = t["integration_s"] + t["coefficients_s"] + t["planning_s"] + t["filtering_s"]
         share = (t["planning_s"] + t["coefficients_s"]) / t["total_s"]
         looks = int(result.loop.allocation.sum())
         bare = bare_numpy_ekf_update_s(looks) * looks
-        print(f"{policy:<18} {len(result.loop.planner):>7d} {wall:>8.2f} {t['total_s'] - t['world_s']:>7.2f} {t['integration_s']:>9.2f} "
+        print(f"{policy:<18} {len(result.loop.planner):>7d} {wall:>8.2f} {t['total_s'] - t['world_s']:>7.2f} {cpu:>6.2f} {t['integration_s']:>9.2f} "
               f"{t['coefficients_s']:>8.2f} {t['planning_s']:>8.2f} {t['filtering_s']:>9.2f} {t['total_s'] - parts:>8.2f} "
               f"{100 * share:>10.1f}% {t['filtering_s'] / bare:>11.2f} {result.summary['overall']['worst_pos_sigma_km']:>15.4g}  "
               f"{os.getloadavg()[0]:.2f}", flush=True)
