@@ -33,3 +33,10 @@ def test_a_run_without_figures_or_recording_loads_no_heavy_module(tmp_path: Path
         f"run(cfg).write({str(tmp_path / 'run')!r}, force=True)"
     )
     assert _loaded_after(code, tmp_path) == []
+
+
+def test_cli_run_without_figures_loads_no_figure_or_statistics_module(tmp_path: Path) -> None:
+    args = ["run", str(ROOT / "configs" / "paper.yaml"), "--no-figures", "--set", "run.duration_days=0.05",
+            "--set", "planner.window_steps=4", "--set", "planner.execute_steps=2", "--out", str(tmp_path / "run")]
+    code = f"from sim.cli import main\nassert main({args!r}) == 0"
+    assert _loaded_after(code, tmp_path) == ["rerun"]  # the recording is on: rerun, and nothing else heavy
