@@ -222,20 +222,22 @@ class TruthStms:
         self._last: tuple[bytes, bytes, np.ndarray] | None = None
 
     def at(self, targets: np.ndarray, steps: np.ndarray) -> np.ndarray:
-        """Phi(t_k', t0) of target index ``targets[p]`` at step ``steps[p]``, ``(P, 6, 6)``."""
+        """Phi(t_k', t0) of target index ``targets[p]`` at step ``steps[p]``, ``(P, 6, 6)`` (read-only when
+        integrated again: the remembered answer itself)."""
         targets = np.asarray(targets, dtype=np.int64)
         steps = np.asarray(steps, dtype=np.int64)
         if self.stms is not None:
             return self.stms[targets, steps]
         key = (targets.tobytes(), steps.tobytes())
         if self._last is not None and self._last[:2] == key:
-            return self._last[2].copy()
+            return self._last[2]
         out = np.empty((targets.size, 6, 6))
         for j in np.unique(targets).tolist():
             rows = np.flatnonzero(targets == j)
             out[rows] = self.integrate(j)[1][steps[rows]]
+        out.flags.writeable = False
         self._last = (*key, out)
-        return out.copy()
+        return out
 
 
 def build_world(

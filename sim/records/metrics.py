@@ -32,6 +32,7 @@ each refused look to its first reason in :data:`sim.kernels.visibility.REASONS` 
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -92,36 +93,44 @@ def look_sigma(result: LoopResult, world: World, i_idx: np.ndarray, j_idx: np.nd
     return sigma
 
 
-def executed_look_information(result: LoopResult, world: World) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Each executed look's Fisher information projected to the mission end along the truth.
+LOOK_CHUNK: int = 8192
+"""Executed looks whose projected information is formed at once (bounds the summary's temporaries)."""
 
-    Returns target index ``(P,)``, step index ``(P,)`` and Phi(t_k', t_f)^T H^T R^-1 H Phi(t_k', t_f)
-    ``(P, 6, 6)`` for the P executed looks (in ``np.nonzero`` order of the allocation).
+
+def executed_look_information(result: LoopResult, world: World) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Each executed look's Fisher information projected to the mission end along the truth, in chunks of
+    :data:`LOOK_CHUNK` looks (in ``np.nonzero`` order of the allocation; the numbers do not depend on the
+    chunking).
+
+    Yields target index ``(P',)``, step index ``(P',)`` and Phi(t_k', t_f)^T H^T R^-1 H Phi(t_k', t_f)
+    ``(P', 6, 6)``; nothing without looks.
     """
     i_idx, j_idx, k_idx = np.nonzero(result.allocation)
     if i_idx.size == 0:
-        return j_idx, k_idx, np.zeros((0, 6, 6))
-    phi = backward_stm(world.truth_stms.at(j_idx, k_idx)[:, None], world.truth_end_stm[j_idx])[:, 0]
-    gain = information_gain(
-        world.observer_states[i_idx, k_idx], world.truth_states[j_idx, k_idx], look_sigma(result, world, i_idx, j_idx, k_idx),
-        world.exposure_tu,
-    )
-    return j_idx, k_idx, np.swapaxes(phi, -1, -2) @ gain @ phi
+        return
+    stms = world.truth_stms.at(j_idx, k_idx)
+    sigma = look_sigma(result, world, i_idx, j_idx, k_idx)
+    for lo in range(0, i_idx.size, LOOK_CHUNK):
+        sl = slice(lo, lo + LOOK_CHUNK)
+        i, j, k = i_idx[sl], j_idx[sl], k_idx[sl]
+        phi = backward_stm(stms[sl][:, None], world.truth_end_stm[j])[:, 0]
+        gain = information_gain(world.observer_states[i, k], world.truth_states[j, k], sigma[sl], world.exposure_tu)
+        yield j, k, np.swapaxes(phi, -1, -2) @ gain @ phi
 
 
 def fisher_information(result: LoopResult, world: World) -> np.ndarray:
     """Fisher information of the executed looks projected to the mission end along the truth ``(N, 6, 6)``."""
     out = np.zeros((len(world.targets), 6, 6))
-    j_idx, _, projected = executed_look_information(result, world)
-    np.add.at(out, j_idx, projected)
+    for j_idx, _, projected in executed_look_information(result, world):
+        np.add.at(out, j_idx, projected)
     return out
 
 
 def cumulative_information_trace(result: LoopResult, world: World) -> np.ndarray:
     """``(N, K')`` running sum over executed looks of tr(Phi^T H^T R^-1 H Phi), Phi = Phi(t_k', t_f), along the truth."""
     per_step = np.zeros((len(world.targets), result.steps_done))
-    j_idx, k_idx, projected = executed_look_information(result, world)
-    np.add.at(per_step, (j_idx, k_idx), np.trace(projected, axis1=-2, axis2=-1))
+    for j_idx, k_idx, projected in executed_look_information(result, world):
+        np.add.at(per_step, (j_idx, k_idx), np.trace(projected, axis1=-2, axis2=-1))
     return np.cumsum(per_step, axis=1)
 
 
