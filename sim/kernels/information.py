@@ -27,7 +27,8 @@ from sim.kernels.measurement import (
     information_factor,
     information_gain,
     information_trace,
-    weighted_information_trace,
+    weight_components,
+    weighted_information_trace_of_components,
 )
 from sim.kernels.propagate import Backend, propagate_many
 
@@ -180,9 +181,10 @@ def _projected_traces(
     shape = (obs.shape[0],) + tgt.shape[:2]
     sigma = np.broadcast_to(np.asarray(sigma_rad, dtype=float), shape)
     dt = np.broadcast_to(np.asarray(exposure_tu, dtype=float), shape)
+    components = weight_components(cgt)  # laid out once for every observer
     out = np.empty(shape)
     for i in range(shape[0]):
-        out[i] = weighted_information_trace(obs[i][None], tgt, sigma[i], dt[i], cgt)
+        out[i] = weighted_information_trace_of_components(obs[i][None], tgt, sigma[i], dt[i], components)
     return out
 
 

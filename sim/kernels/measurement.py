@@ -244,9 +244,26 @@ def weighted_information_trace(
     evaluated component-wise (only ``(...)`` intermediates; C may broadcast, e.g. ``(N, L, 6, 6)``
     against geometry ``(M, N, L)``).
     """
+    return weighted_information_trace_of_components(observer_state, target_state, sigma_rad, exposure_tu,
+                                                    weight_components(weight))
+
+
+def weight_components(weight: np.ndarray) -> np.ndarray:
+    """C ``(..., 6, 6)`` laid out component-major ``(6, 6, ...)`` (contiguous), as
+    :func:`weighted_information_trace_of_components` reads it (lay out once, evaluate for many observers)."""
+    return np.ascontiguousarray(np.moveaxis(np.asarray(weight, dtype=float), (-2, -1), (0, 1)))
+
+
+def weighted_information_trace_of_components(
+    observer_state: np.ndarray,
+    target_state: np.ndarray,
+    sigma_rad: ArrayLike,
+    exposure_tu: ArrayLike,
+    c: np.ndarray,
+) -> np.ndarray:
+    """:func:`weighted_information_trace` with C given as :func:`weight_components` ``(6, 6, ...)``."""
     los = _line_of_sight(observer_state, target_state)
     s1, s2 = _weights(sigma_rad, exposure_tu)
-    c = np.ascontiguousarray(np.moveaxis(np.asarray(weight, dtype=float), (-2, -1), (0, 1)))  # (6, 6, ...)
     u, w = los.u, los.w
     c11u = [c[a, 0] * u[0] + c[a, 1] * u[1] + c[a, 2] * u[2] for a in range(3)]
     c21u = [c[3 + a, 0] * u[0] + c[3 + a, 1] * u[1] + c[3 + a, 2] * u[2] for a in range(3)]
