@@ -16,6 +16,8 @@ look on single vectors) timed in the same process on the run's own number of upd
     .venv/bin/python benchmarks/bench_scaling.py                      # everything (minutes)
     .venv/bin/python benchmarks/bench_scaling.py --sizes 3x7,6x30 --days 1 --no-paper
     .venv/bin/python benchmarks/bench_scaling.py --only-paper --paper-days 28
+    nice -n 5 .venv/bin/python benchmarks/bench_scaling.py --sizes 20x200 --days 28 --policies predictive-max \
+        --no-realistic --no-paper                                     # the 28-day scale aim (< 10 min, < 1 GB)
 
 The machine's load is printed (``uptime``) beside every row: compare rows of one invocation only.
 """
