@@ -32,21 +32,21 @@ each refused look to its first reason in :data:`sim.kernels.visibility.REASONS` 
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
-from scipy.stats import chi2
 
 from sim.kernels.constants import LU_KM, VU_KMS, tu_to_days
-from sim.estimation.base import nees
 from sim.kernels.information import backward_stm
 from sim.loop.result import LoopResult
 from sim.kernels.measurement import information_gain
 from sim.kernels.visibility import REASONS
 from sim.loop.world import World
 
-NEES_BAND: tuple[float, float] = (float(chi2.ppf(0.025, 6)), float(chi2.ppf(0.975, 6)))
-"""Two-sided 95% band of one chi-square(6) NEES value: (1.237, 14.449)."""
+NEES_BAND: tuple[float, float] = (1.2373442457912027, 14.44937533544792)
+"""Two-sided 95% band of one chi-square(6) NEES value, ``chi2.ppf((0.025, 0.975), 6)`` written out so that
+recording a run does not import scipy.stats (~2 CPU-s)."""
 
 STEP_COLUMNS: tuple[str, ...] = (
     "step", "time_tu", "time_days", "target", "looks", "looks_total", "pos_sigma_km", "vel_sigma_mps",
@@ -72,16 +72,15 @@ def step_arrays(result: LoopResult, world: World) -> dict[str, np.ndarray]:
     """Per-target, per-step arrays ``(N, K')``: pos/vel sigma and error (km, m/s) and NEES."""
     k = result.steps_done
     err = result.means - world.truth_states[:, :k]
-    cov = result.covariances
     if k == 0:
         empty = np.zeros((len(world.targets), 0))
         return {"pos_sigma_km": empty, "vel_sigma_mps": empty, "pos_err_km": empty, "vel_err_mps": empty, "nees": empty}
     return {
-        "pos_sigma_km": np.sqrt(np.trace(cov[..., :3, :3], axis1=-2, axis2=-1)) * LU_KM,
-        "vel_sigma_mps": np.sqrt(np.trace(cov[..., 3:, 3:], axis1=-2, axis2=-1)) * VU_KMS * 1000.0,
+        "pos_sigma_km": np.sqrt(np.trace(result.position_covariances, axis1=-2, axis2=-1)) * LU_KM,
+        "vel_sigma_mps": np.sqrt(result.velocity_variance) * VU_KMS * 1000.0,
         "pos_err_km": np.linalg.norm(err[..., :3], axis=-1) * LU_KM,
         "vel_err_mps": np.linalg.norm(err[..., 3:], axis=-1) * VU_KMS * 1000.0,
-        "nees": nees(err, cov),
+        "nees": result.nees,
     }
 
 
@@ -94,36 +93,44 @@ def look_sigma(result: LoopResult, world: World, i_idx: np.ndarray, j_idx: np.nd
     return sigma
 
 
-def executed_look_information(result: LoopResult, world: World) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Each executed look's Fisher information projected to the mission end along the truth.
+LOOK_CHUNK: int = 8192
+"""Executed looks whose projected information is formed at once (bounds the summary's temporaries)."""
 
-    Returns target index ``(P,)``, step index ``(P,)`` and Phi(t_k', t_f)^T H^T R^-1 H Phi(t_k', t_f)
-    ``(P, 6, 6)`` for the P executed looks (in ``np.nonzero`` order of the allocation).
+
+def executed_look_information(result: LoopResult, world: World) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Each executed look's Fisher information projected to the mission end along the truth, in chunks of
+    :data:`LOOK_CHUNK` looks (in ``np.nonzero`` order of the allocation; the numbers do not depend on the
+    chunking).
+
+    Yields target index ``(P',)``, step index ``(P',)`` and Phi(t_k', t_f)^T H^T R^-1 H Phi(t_k', t_f)
+    ``(P', 6, 6)``; nothing without looks.
     """
     i_idx, j_idx, k_idx = np.nonzero(result.allocation)
     if i_idx.size == 0:
-        return j_idx, k_idx, np.zeros((0, 6, 6))
-    phi = backward_stm(world.truth_stms[j_idx, k_idx][:, None], world.truth_end_stm[j_idx])[:, 0]
-    gain = information_gain(
-        world.observer_states[i_idx, k_idx], world.truth_states[j_idx, k_idx], look_sigma(result, world, i_idx, j_idx, k_idx),
-        world.exposure_tu,
-    )
-    return j_idx, k_idx, np.swapaxes(phi, -1, -2) @ gain @ phi
+        return
+    stms = world.truth_stms.at(j_idx, k_idx)
+    sigma = look_sigma(result, world, i_idx, j_idx, k_idx)
+    for lo in range(0, i_idx.size, LOOK_CHUNK):
+        sl = slice(lo, lo + LOOK_CHUNK)
+        i, j, k = i_idx[sl], j_idx[sl], k_idx[sl]
+        phi = backward_stm(stms[sl][:, None], world.truth_end_stm[j])[:, 0]
+        gain = information_gain(world.observer_states[i, k], world.truth_states[j, k], sigma[sl], world.exposure_tu)
+        yield j, k, np.swapaxes(phi, -1, -2) @ gain @ phi
 
 
 def fisher_information(result: LoopResult, world: World) -> np.ndarray:
     """Fisher information of the executed looks projected to the mission end along the truth ``(N, 6, 6)``."""
     out = np.zeros((len(world.targets), 6, 6))
-    j_idx, _, projected = executed_look_information(result, world)
-    np.add.at(out, j_idx, projected)
+    for j_idx, _, projected in executed_look_information(result, world):
+        np.add.at(out, j_idx, projected)
     return out
 
 
 def cumulative_information_trace(result: LoopResult, world: World) -> np.ndarray:
     """``(N, K')`` running sum over executed looks of tr(Phi^T H^T R^-1 H Phi), Phi = Phi(t_k', t_f), along the truth."""
     per_step = np.zeros((len(world.targets), result.steps_done))
-    j_idx, k_idx, projected = executed_look_information(result, world)
-    np.add.at(per_step, (j_idx, k_idx), np.trace(projected, axis1=-2, axis2=-1))
+    for j_idx, k_idx, projected in executed_look_information(result, world):
+        np.add.at(per_step, (j_idx, k_idx), np.trace(projected, axis1=-2, axis2=-1))
     return np.cumsum(per_step, axis=1)
 
 
