@@ -18,8 +18,10 @@ The objectives of :mod:`policies.covariance` are concave in the relaxed looks ``
    (in time order, slew-feasible), repaired to n_min, then a local search of single-slot moves
    (candidates ranked by first-order gain, accepted on the exact objective; never more missing looks,
    never a slew conflict).
-4. Fallback: a greedy over slots in time order on the exact marginal objective (also when Frank-Wolfe
-   has no time left).
+4. Start and fallback: a greedy over slots in time order on the exact marginal objective
+   (:func:`greedy_slots` with :func:`marginal_score` here, the reference; the policies run the same
+   choices by rank-r updates, :mod:`policies.incremental_greedy`). Frank-Wolfe starts from it (the
+   bound holds from any start), and it is a rounding candidate.
 
 The integer optimum is <= the relaxed optimum <= the bound, so ``(bound - objective) / |bound|``
 certifies the schedule.
@@ -90,18 +92,23 @@ def linear_step(ctx: PlanningContext, weights: np.ndarray) -> np.ndarray:
 
 
 def frank_wolfe(
-    ctx: PlanningContext, objective: CovarianceObjective, *, rel_gap: float, max_iterations: int, deadline: float
+    ctx: PlanningContext, objective: CovarianceObjective, *, rel_gap: float, max_iterations: int, deadline: float,
+    start: np.ndarray | None = None,
 ) -> Solve:
-    """Frank-Wolfe on the relaxation (module docstring, steps 1-2)."""
+    """Frank-Wolfe on the relaxation (module docstring, steps 1-2), from ``start`` ``(M, N, L)`` (a
+    schedule, e.g. the greedy's; the first step then line-searches) or from no looks (the first step
+    goes all the way to the first vertex)."""
     info = ctx.look_information
     assert info is not None
     ev = objective.bind(info)
     minimum = objective.aggregate == "min"
     n = ctx.shape[1]
-    x = np.zeros(ctx.shape)
+    x = np.zeros(ctx.shape) if start is None else np.asarray(start, dtype=np.float64)
     lam_x = ev.information(x)
     h, grad = ev.values(lam_x)
     weights = ev.uniform_weights(n)
+    if minimum and start is not None:
+        weights = _dual_update(objective, weights, h, 1)
     bound = np.inf
     best: tuple[float, np.ndarray] | None = None
     it = 0
@@ -116,7 +123,7 @@ def frank_wolfe(
         if it > 1 and (_gap(ev.combine(h) + ev.offset, bound) <= rel_gap or time.perf_counter() >= deadline):
             break
         along = ev.segment(lam_x, lam_s)
-        step = 1.0 if it == 1 else _line_search(lambda gamma: float(np.sum(weights * along(gamma))))
+        step = 1.0 if it == 1 and start is None else _line_search(lambda gamma: float(np.sum(weights * along(gamma))))
         x = (1.0 - step) * x + step * s
         lam_x = (1.0 - step) * lam_x + step * lam_s
         h, grad = ev.values(lam_x)
@@ -204,19 +211,11 @@ def local_search(ctx: PlanningContext, objective: CovarianceObjective, alloc: np
         if ii.size == 0:
             break
         old = assign[ii, kk]
-        hit = ev.affected(kk)[:, :, None, None]  # (C, T, 1, 1)
-        fb = f[ii, jj, kk]
-        add = (fb @ np.swapaxes(fb, -1, -2))[:, None]
-        hb, _ = ev.values(lam[jj] + np.where(hit, add, 0.0), jj)
         h_new = np.broadcast_to(h, (ii.size,) + h.shape).copy()
-        rows = np.arange(ii.size)
-        h_new[rows, jj] = hb
-        busy = old >= 0
-        if busy.any():
-            fa = f[ii[busy], old[busy], kk[busy]]
-            sub = (fa @ np.swapaxes(fa, -1, -2))[:, None]
-            ha, _ = ev.values(lam[old[busy]] - np.where(hit[busy], sub, 0.0), old[busy])
-            h_new[rows[busy], old[busy]] = ha
+        _moved_values(ev, h_new, lam, f, ii, jj, kk, +1.0)
+        busy = np.flatnonzero(old >= 0)
+        if busy.size:
+            _moved_values(ev, h_new, lam, f, ii, old, kk, -1.0, busy)
         tol = 1e-12 * max(abs(value), 1e-300)
         totals = _totals(ev, h_new)
         if lexicographic:  # the sorted target values: ties at the minimum still make progress
@@ -241,6 +240,21 @@ def local_search(ctx: PlanningContext, objective: CovarianceObjective, alloc: np
         assign[i, k] = j
         h, grad = ev.values(lam)
     return to_allocation(assign.reshape(-1), ctx.shape)
+
+
+def _moved_values(ev: Evaluator, h_new: np.ndarray, lam: np.ndarray, f: np.ndarray, ii: np.ndarray, jj: np.ndarray,
+                  kk: np.ndarray, sign: float, rows: np.ndarray | None = None) -> None:
+    """Write into ``h_new`` ``(C, N, T)`` the values of target ``jj[c]``'s units after adding (sign +1)
+    or removing (-1) look (ii, jj, kk)[c], for the candidates ``rows`` (default all); only the units
+    the look changes are evaluated."""
+    rows = np.arange(ii.size) if rows is None else rows
+    cc, tt = np.nonzero(ev.affected(kk[rows]))
+    cand = rows[cc]
+    j = jj[cand]
+    fb = f[ii[cand], j, kk[cand]]
+    mats = lam[j, tt] + sign * (fb @ np.swapaxes(fb, -1, -2))
+    maps = None if ev.maps is None else ev.maps[j, tt]
+    h_new[cand, j, tt] = criterion_values(ev.objective.criterion, mats, maps)[0]
 
 
 def greedy_slots(
@@ -295,9 +309,8 @@ def marginal_score(objective: CovarianceObjective, info: LookInformation) -> Cal
     return score
 
 
-def better(ctx: PlanningContext, objective: CovarianceObjective, a: np.ndarray, b: np.ndarray | None) -> bool:
-    """Whether schedule ``a`` beats ``b``: fewer missing looks, then a larger objective."""
-    if b is None:
-        return True
-    ma, mb = missing_looks(a, ctx), missing_looks(b, ctx)
-    return ma < mb or (ma == mb and objective.value(a, ctx) > objective.value(b, ctx))
+def best_schedule(ctx: PlanningContext, objective: CovarianceObjective, candidates: list[np.ndarray]) -> np.ndarray:
+    """The candidate with the fewest missing looks, then the largest objective (the first on ties);
+    each candidate evaluated once."""
+    keys = [(-missing_looks(a, ctx), objective.value(a, ctx)) for a in candidates]
+    return candidates[max(range(len(candidates)), key=lambda q: (keys[q], -q))]
