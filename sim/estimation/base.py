@@ -1,4 +1,4 @@
-"""Estimator protocol and the numerical helpers shared by the EKF and the EIF.
+"""Estimator protocol and the numerical helpers shared by the EKF, the EIF and the UKF.
 
 One estimator tracks one target: mean ``(6,)`` (LU, LU/TU) at ``time`` (TU) with covariance
 ``(6, 6)``. ``predict(t)`` moves it to a later time with the CR3BP flow (the mean propagated with its
@@ -16,6 +16,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
+from sim.kernels.process_noise import ProcessNoise, process_covariance
 from sim.kernels.propagate import propagate_state
 
 Propagated = tuple[np.ndarray, np.ndarray]
@@ -114,3 +115,46 @@ def nees(error: np.ndarray, covariance: np.ndarray) -> np.ndarray:
     except np.linalg.LinAlgError:  # a numerically singular covariance somewhere in the stack
         sol = (np.linalg.pinv(covariance, hermitian=True) @ error[..., None])[..., 0]
     return np.sum(error * sol, axis=-1)
+
+
+class FilterpyAdapter:
+    """What the adapters around filterpy's Kalman filters share: the filter object ``_kf`` (its ``x``
+    and ``P``), the estimate's epoch, the process noise and the :class:`Estimator` properties.
+
+    Subclasses set ``_kf.x`` (``(6,)`` or ``(6, 1)``) and ``_kf.P`` ``(6, 6)`` and implement the
+    prediction between :meth:`_begin_prediction` and :meth:`_end_prediction`.
+    """
+
+    def __init__(self, kf: object, time: float, process_noise: ProcessNoise | None) -> None:
+        self._kf = kf
+        self._time = float(time)
+        self._noise = process_noise
+
+    @property
+    def time(self) -> float:
+        return self._time
+
+    @property
+    def mean(self) -> np.ndarray:
+        return self._kf.x.reshape(6).copy()
+
+    @property
+    def covariance(self) -> np.ndarray:
+        return self._kf.P.copy()
+
+    @property
+    def information(self) -> np.ndarray:
+        return inverse_spd(self._kf.P)
+
+    def _begin_prediction(self, t: float) -> bool:
+        """Set ``_kf.Q`` to Q(t - time); False when ``t`` is the estimate's epoch (nothing to predict)."""
+        dt = check_time(self._time, t)
+        if dt == 0.0:
+            return False
+        q = process_covariance(self._noise, dt)
+        self._kf.Q = np.zeros((6, 6)) if q is None else q
+        return True
+
+    def _end_prediction(self, t: float) -> None:
+        self._kf.P = positive_definite(self._kf.P)
+        self._time = float(t)

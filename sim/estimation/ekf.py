@@ -12,15 +12,9 @@ from __future__ import annotations
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
-from sim.estimation.base import (
-    Propagated,
-    check_time,
-    inverse_spd,
-    positive_definite,
-    propagate_mean,
-)
+from sim.estimation.base import FilterpyAdapter, Propagated, positive_definite, propagate_mean
 from sim.kernels.measurement import jacobian, measure, noise_covariance
-from sim.kernels.process_noise import ProcessNoise, process_covariance
+from sim.kernels.process_noise import ProcessNoise
 
 
 class _CR3BPExtendedKalmanFilter(ExtendedKalmanFilter):
@@ -34,7 +28,7 @@ class _CR3BPExtendedKalmanFilter(ExtendedKalmanFilter):
         self.x = self.next_x.copy()
 
 
-class EkfEstimator:
+class EkfEstimator(FilterpyAdapter):
     """EKF on one target (nondimensional units).
 
     Args:
@@ -46,41 +40,19 @@ class EkfEstimator:
     def __init__(
         self, mean: np.ndarray, covariance: np.ndarray, time: float, process_noise: ProcessNoise | None = None
     ) -> None:
-        self._kf = _CR3BPExtendedKalmanFilter()
+        super().__init__(_CR3BPExtendedKalmanFilter(), time, process_noise)
         self._kf.x = np.asarray(mean, dtype=float).reshape(6, 1).copy()
         self._kf.P = np.asarray(covariance, dtype=float).reshape(6, 6).copy()
-        self._time = float(time)
-        self._noise = process_noise
-
-    @property
-    def time(self) -> float:
-        return self._time
-
-    @property
-    def mean(self) -> np.ndarray:
-        return self._kf.x[:, 0].copy()
-
-    @property
-    def covariance(self) -> np.ndarray:
-        return self._kf.P.copy()
-
-    @property
-    def information(self) -> np.ndarray:
-        return inverse_spd(self._kf.P)
 
     def predict(self, t: float, propagated: Propagated | None = None) -> None:
         """Propagate the mean to ``t`` and P^- = Phi P Phi^T + Q(t - time)."""
-        dt = check_time(self._time, t)
-        if dt == 0.0:
+        if not self._begin_prediction(t):
             return
         state, stm = propagate_mean(self.mean, t, self._time, propagated)
-        q = process_covariance(self._noise, dt)
         self._kf.next_x = state.reshape(6, 1)
         self._kf.F = stm
-        self._kf.Q = np.zeros((6, 6)) if q is None else q
         self._kf.predict()
-        self._kf.P = positive_definite(self._kf.P)
-        self._time = float(t)
+        self._end_prediction(t)
 
     def update(self, z: np.ndarray, observer_state: np.ndarray, sigma_rad: float, exposure_tu: float) -> None:
         """Joseph-form EKF update with one measurement ``z`` ``(6,)``."""

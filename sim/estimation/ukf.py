@@ -20,14 +20,9 @@ from collections.abc import Callable
 import numpy as np
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
-from sim.estimation.base import (
-    Propagated,
-    check_time,
-    inverse_spd,
-    positive_definite,
-)
+from sim.estimation.base import FilterpyAdapter, Propagated, positive_definite
 from sim.kernels.measurement import measure, noise_covariance
-from sim.kernels.process_noise import ProcessNoise, process_covariance
+from sim.kernels.process_noise import ProcessNoise
 from sim.kernels.propagate import propagate_state
 
 Flow = Callable[[np.ndarray, float, float], np.ndarray]
@@ -52,7 +47,7 @@ def _sigma_points() -> MerweScaledSigmaPoints:
                                   sqrt_method=lambda p: np.linalg.cholesky(positive_definite(p)).T)
 
 
-class UkfEstimator:
+class UkfEstimator(FilterpyAdapter):
     """UKF on one target (nondimensional units).
 
     Args:
@@ -73,41 +68,20 @@ class UkfEstimator:
         flow: Flow = cr3bp_flow,
         measurement: Measurement = measure,
     ) -> None:
-        self._kf = UnscentedKalmanFilter(dim_x=6, dim_z=6, dt=0.0, hx=None, fx=None, points=_sigma_points())
+        kf = UnscentedKalmanFilter(dim_x=6, dim_z=6, dt=0.0, hx=None, fx=None, points=_sigma_points())
+        super().__init__(kf, time, process_noise)
         self._kf.x = np.asarray(mean, dtype=float).reshape(6).copy()
         self._kf.P = positive_definite(np.asarray(covariance, dtype=float).reshape(6, 6))
-        self._time = float(time)
-        self._noise = process_noise
         self._flow = flow
         self._measurement = measurement
 
-    @property
-    def time(self) -> float:
-        return self._time
-
-    @property
-    def mean(self) -> np.ndarray:
-        return self._kf.x.copy()
-
-    @property
-    def covariance(self) -> np.ndarray:
-        return self._kf.P.copy()
-
-    @property
-    def information(self) -> np.ndarray:
-        return inverse_spd(self._kf.P)
-
     def predict(self, t: float, propagated: Propagated | None = None) -> None:
         """Integrate the sigma points to ``t``; P^- = their weighted scatter + Q(t - time)."""
-        dt = check_time(self._time, t)
-        if dt == 0.0:
+        if not self._begin_prediction(t):
             return
-        q = process_covariance(self._noise, dt)
         t_from, t_to = self._time, float(t)
-        self._kf.Q = np.zeros((6, 6)) if q is None else q
         self._kf.predict(fx=lambda x, _dt: self._flow(x, t_from, t_to))
-        self._kf.P = positive_definite(self._kf.P)
-        self._time = t_to
+        self._end_prediction(t_to)
 
     def update(self, z: np.ndarray, observer_state: np.ndarray, sigma_rad: float, exposure_tu: float) -> None:
         """Unscented update with one measurement ``z`` ``(6,)`` (sigma points redrawn from the current x, P)."""
