@@ -117,22 +117,35 @@ def nees(error: np.ndarray, covariance: np.ndarray) -> np.ndarray:
     return np.sum(error * sol, axis=-1)
 
 
-class FilterpyAdapter:
-    """What the adapters around filterpy's Kalman filters share: the filter object ``_kf`` (its ``x``
-    and ``P``), the estimate's epoch, the process noise and the :class:`Estimator` properties.
+class EstimatorEpoch:
+    """What every estimator here keeps besides its mean and spread: the estimate's epoch (TU) and the
+    process noise of its predictions."""
 
-    Subclasses set ``_kf.x`` (``(6,)`` or ``(6, 1)``) and ``_kf.P`` ``(6, 6)`` and implement the
-    prediction between :meth:`_begin_prediction` and :meth:`_end_prediction`.
-    """
-
-    def __init__(self, kf: object, time: float, process_noise: ProcessNoise | None) -> None:
-        self._kf = kf
+    def __init__(self, time: float, process_noise: ProcessNoise | None) -> None:
         self._time = float(time)
         self._noise = process_noise
 
     @property
     def time(self) -> float:
         return self._time
+
+    def _prediction_noise(self, t: float) -> tuple[float, np.ndarray | None]:
+        """The interval t - time (TU, forward only) and its process covariance Q ``(6, 6)`` (None without noise)."""
+        dt = check_time(self._time, t)
+        return dt, process_covariance(self._noise, dt)
+
+
+class FilterpyAdapter(EstimatorEpoch):
+    """What the adapters around filterpy's Kalman filters share: the filter object ``_kf`` (its ``x``
+    and ``P``) and the :class:`Estimator` properties read from it.
+
+    Subclasses set ``_kf.x`` (``(6,)`` or ``(6, 1)``) and ``_kf.P`` ``(6, 6)`` and implement the
+    prediction between :meth:`_begin_prediction` and :meth:`_end_prediction`.
+    """
+
+    def __init__(self, kf: object, time: float, process_noise: ProcessNoise | None) -> None:
+        super().__init__(time, process_noise)
+        self._kf = kf
 
     @property
     def mean(self) -> np.ndarray:
@@ -148,10 +161,9 @@ class FilterpyAdapter:
 
     def _begin_prediction(self, t: float) -> bool:
         """Set ``_kf.Q`` to Q(t - time); False when ``t`` is the estimate's epoch (nothing to predict)."""
-        dt = check_time(self._time, t)
+        dt, q = self._prediction_noise(t)
         if dt == 0.0:
             return False
-        q = process_covariance(self._noise, dt)
         self._kf.Q = np.zeros((6, 6)) if q is None else q
         return True
 

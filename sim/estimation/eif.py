@@ -22,8 +22,8 @@ import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
 from sim.estimation.base import (
+    EstimatorEpoch,
     Propagated,
-    check_time,
     inverse_spd,
     positive_definite,
     propagate_mean,
@@ -36,10 +36,10 @@ from sim.kernels.measurement import (
     measure,
     noise_covariance,
 )
-from sim.kernels.process_noise import ProcessNoise, process_covariance
+from sim.kernels.process_noise import ProcessNoise
 
 
-class EifEstimator:
+class EifEstimator(EstimatorEpoch):
     """EIF on one target (nondimensional units).
 
     Args:
@@ -51,14 +51,9 @@ class EifEstimator:
     def __init__(
         self, mean: np.ndarray, covariance: np.ndarray, time: float, process_noise: ProcessNoise | None = None
     ) -> None:
+        super().__init__(time, process_noise)
         self._x = np.asarray(mean, dtype=float).reshape(6).copy()
         self._info = inverse_spd(np.asarray(covariance, dtype=float).reshape(6, 6))
-        self._time = float(time)
-        self._noise = process_noise
-
-    @property
-    def time(self) -> float:
-        return self._time
 
     @property
     def mean(self) -> np.ndarray:
@@ -74,13 +69,12 @@ class EifEstimator:
 
     def predict(self, t: float, propagated: Propagated | None = None) -> None:
         """Propagate the mean to ``t`` and the information with the backward STM."""
-        dt = check_time(self._time, t)
+        dt, q = self._prediction_noise(t)
         if dt == 0.0:
             return
         state, stm = propagate_mean(self._x, t, self._time, propagated)
         back = symplectic_inverse(stm)
         m = symmetrize(back.T @ self._info @ back)
-        q = process_covariance(self._noise, dt)
         self._info = m if q is None else symmetrize(np.linalg.solve(np.eye(6) + m @ q, m))
         self._x = state
         self._time = float(t)

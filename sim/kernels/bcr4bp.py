@@ -41,7 +41,7 @@ import numpy as np
 from sim.kernels.constants import MU
 from sim.kernels.dynamics import eom as cr3bp_eom
 from sim.kernels.dynamics import flow_jacobian as cr3bp_jacobian
-from sim.kernels.propagate import SCIPY_TOLERANCE, Backend, PropagationError, Trajectory
+from sim.kernels.propagate import Backend, Model, Trajectory, cr3bp_equations, propagate_model, with_variational
 from sim.kernels.visibility import AU_LU, SUN_RATE_TU
 
 SUN_MASS: float = 328900.54
@@ -121,65 +121,33 @@ def eom_with_stm(t: float, y: np.ndarray, mu: float = MU, sun: Sun = Sun()) -> n
 
 @lru_cache(maxsize=8)
 def _heyoka_integrator(mu: float, with_stm: bool):  # noqa: ANN202 - heyoka type
-    """Compiled integrator; the Sun (mass, distance, rate, angle0) are runtime parameters par[0..3]."""
+    """Compiled integrator: the CR3BP's equations plus the Sun's, whose mass, distance, rate and angle0 are
+    the runtime parameters par[0..3]."""
     import heyoka as hy
 
-    x, y, z, vx, vy, vz = hy.make_vars("x", "y", "z", "vx", "vy", "vz")
+    (x, y, z, *_), sys = cr3bp_equations(mu)
     m_s, a_s, rate, angle0 = hy.par[0], hy.par[1], hy.par[2], hy.par[3]
     theta = angle0 + rate * hy.time
     xs, ys = a_s * hy.cos(theta), a_s * hy.sin(theta)
-    r1 = hy.sqrt((x + mu) ** 2 + y**2 + z**2)
-    r2 = hy.sqrt((x - 1.0 + mu) ** 2 + y**2 + z**2)
-    k1 = (1.0 - mu) / r1**3
-    k2 = mu / r2**3
     d = hy.sqrt((x - xs) ** 2 + (y - ys) ** 2 + z**2)
     d2_minus_a2 = x**2 + y**2 + z**2 - 2.0 * (x * xs + y * ys)
     coef = d2_minus_a2 / (d + a_s) * (d**2 + d * a_s + a_s**2) / (a_s**3 * d**3)
     ks = m_s / d**3
-    sys = [
-        (x, vx),
-        (y, vy),
-        (z, vz),
-        (vx, 2.0 * vy + x - k1 * (x + mu) - k2 * (x - 1.0 + mu) - ks * x - m_s * coef * xs),
-        (vy, -2.0 * vx + y - k1 * y - k2 * y - ks * y - m_s * coef * ys),
-        (vz, -k1 * z - k2 * z - ks * z),
-    ]
-    if with_stm:
-        sys = hy.var_ode_sys(sys, hy.var_args.vars, order=1)
-    return hy.taylor_adaptive(sys, [1.0, 0.0, 0.0, 0.0, 0.5, 0.0], pars=[SUN_MASS, AU_LU, SUN_RATE_TU, 0.0],
-                              compact_mode=True)
+    (vx, ax), (vy, ay), (vz, az) = sys[3:]
+    sys = sys[:3] + [(vx, ax - ks * x - m_s * coef * xs), (vy, ay - ks * y - m_s * coef * ys), (vz, az - ks * z)]
+    return hy.taylor_adaptive(with_variational(sys, with_stm), [1.0, 0.0, 0.0, 0.0, 0.5, 0.0],
+                              pars=[SUN_MASS, AU_LU, SUN_RATE_TU, 0.0], compact_mode=True)
 
 
-def _run_heyoka(state0: np.ndarray, t0: float, grid: np.ndarray, with_stm: bool, mu: float, sun: Sun) -> np.ndarray:
-    """Integrate along a monotonic grid on one side of t0; ``(G, 6 or 42)``."""
-    ta = _heyoka_integrator(mu, with_stm)
-    ta.pars[:] = [sun.mass, sun.distance, sun.rate, sun.angle0]
-    ta.time = t0
-    ta.state[:6] = state0
-    if with_stm:
-        ta.state[6:] = np.eye(6).ravel()
-    drop = 0
-    if grid[0] != t0:
-        grid = np.concatenate([[t0], grid])
-        drop = 1
-    out = ta.propagate_grid(grid)
-    outcome, res = out[0], out[-1]
-    if str(outcome) != "taylor_outcome.time_limit":
-        raise PropagationError(f"heyoka (BCR4BP) stopped with {outcome} near t = {ta.time:.6g} TU")
-    return res[drop:]
+def bcr4bp_model(mu: float = MU, sun: Sun = Sun()) -> Model:
+    """The BCR4BP with ``sun`` for :func:`sim.kernels.propagate.propagate_model`."""
 
+    def integrator(with_stm: bool):  # noqa: ANN202 - heyoka type
+        ta = _heyoka_integrator(mu, with_stm)
+        ta.pars[:] = [sun.mass, sun.distance, sun.rate, sun.angle0]
+        return ta
 
-def _run_scipy(state0: np.ndarray, t0: float, grid: np.ndarray, with_stm: bool, mu: float, sun: Sun) -> np.ndarray:
-    from scipy.integrate import solve_ivp  # the reference path only: scipy.integrate costs ~1 CPU-s to import
-
-    y0 = np.concatenate([state0, np.eye(6).ravel()]) if with_stm else state0
-    rhs = (lambda t, y: eom_with_stm(t, y, mu, sun)) if with_stm else (lambda t, y: eom(t, y, mu, sun))
-    sol = solve_ivp(
-        rhs, (t0, grid[-1]), y0, method="DOP853", t_eval=grid, rtol=SCIPY_TOLERANCE, atol=SCIPY_TOLERANCE
-    )
-    if not sol.success:
-        raise PropagationError(f"DOP853 (BCR4BP) failed: {sol.message}")
-    return sol.y.T
+    return Model("BCR4BP", integrator, lambda t, y: eom(t, y, mu, sun), lambda t, y: eom_with_stm(t, y, mu, sun))
 
 
 def propagate(
@@ -196,21 +164,7 @@ def propagate(
 
     Same contract as :func:`sim.kernels.propagate.propagate`, in the BCR4BP with ``sun``.
     """
-    state0 = np.asarray(state0, dtype=float).reshape(6)
-    times = np.atleast_1d(np.asarray(times, dtype=float))
-    if not np.all(np.isfinite(state0)):
-        raise ValueError(f"state0 must be finite, got {state0}")
-    if backend not in ("heyoka", "scipy"):
-        raise ValueError(f"backend must be 'heyoka' or 'scipy', got {backend!r}")
-    run = _run_heyoka if backend == "heyoka" else _run_scipy
-    out = np.empty((times.size, 42 if stm else 6))
-    order = np.argsort(times, kind="stable")
-    split = np.searchsorted(times[order], t0, side="left")
-    for idx in (order[split:], order[:split][::-1]):
-        if idx.size:
-            out[idx] = run(state0, float(t0), times[idx], stm, mu, sun)
-    stms = out[:, 6:].reshape(-1, 6, 6).copy() if stm else None
-    return Trajectory(times=times.copy(), states=out[:, :6].copy(), stms=stms, t0=float(t0))
+    return propagate_model(bcr4bp_model(mu, sun), state0, times, float(t0), stm=stm, backend=backend)
 
 
 def propagate_state(

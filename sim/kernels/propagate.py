@@ -12,9 +12,10 @@ Shapes: a grid of L times gives states ``(L, 6)`` and STMs ``Phi(t_k, t0)`` ``(L
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -48,8 +49,26 @@ class Trajectory:
     t0: float
 
 
-def _cr3bp_system(mu: float, with_stm: bool) -> list:
-    """The CR3BP equations of motion as heyoka expressions (with the first-order variational equations)."""
+@dataclass(frozen=True)
+class Model:
+    """Equations of motion for the shared driver (:func:`propagate_model`).
+
+    Attributes:
+        name: in error messages, e.g. ``"CR3BP"``.
+        heyoka: ``with_stm -> heyoka.taylor_adaptive`` of the 6- or 42-state system, its parameters set.
+        rhs: ``(t, y (6,)) -> dy/dt`` for the scipy reference.
+        rhs_stm: ``(t, y (42,)) -> dy/dt`` of the state and its STM (row-major) for the scipy reference.
+    """
+
+    name: str
+    heyoka: Callable[[bool], Any]
+    rhs: Callable[[float, np.ndarray], np.ndarray]
+    rhs_stm: Callable[[float, np.ndarray], np.ndarray]
+
+
+def cr3bp_equations(mu: float) -> tuple[list, list]:
+    """The CR3BP equations of motion as heyoka expressions: the variables ``[x, y, z, vx, vy, vz]`` and
+    the ``(variable, derivative)`` pairs, for other models to add their terms to."""
     import heyoka as hy
 
     x, y, z, vx, vy, vz = hy.make_vars("x", "y", "z", "vx", "vy", "vz")
@@ -65,9 +84,18 @@ def _cr3bp_system(mu: float, with_stm: bool) -> list:
         (vy, -2.0 * vx + y - k1 * y - k2 * y),
         (vz, -k1 * z - k2 * z),
     ]
-    if with_stm:
-        sys = hy.var_ode_sys(sys, hy.var_args.vars, order=1)
-    return sys
+    return [x, y, z, vx, vy, vz], sys
+
+
+def with_variational(sys: list, with_stm: bool) -> list:
+    """``sys`` with its first-order variational equations in the state when ``with_stm``."""
+    import heyoka as hy
+
+    return hy.var_ode_sys(sys, hy.var_args.vars, order=1) if with_stm else sys
+
+
+def _cr3bp_system(mu: float, with_stm: bool) -> list:
+    return with_variational(cr3bp_equations(mu)[1], with_stm)
 
 
 @lru_cache(maxsize=8)
@@ -92,9 +120,20 @@ def _heyoka_batch_integrator(mu: float, with_stm: bool):  # noqa: ANN202 - heyok
     return hy.taylor_adaptive_batch(_cr3bp_system(mu, with_stm), state, compact_mode=True)
 
 
-def _run_heyoka(state0: np.ndarray, t0: float, grid: np.ndarray, with_stm: bool, mu: float) -> np.ndarray:
+def cr3bp_model(mu: float = MU) -> Model:
+    """The CR3BP for :func:`propagate_model`."""
+    return Model(
+        "CR3BP",
+        lambda with_stm: _heyoka_integrator(mu, with_stm),
+        lambda t, y: eom(y, mu),
+        lambda t, y: eom_with_stm(y, mu),
+    )
+
+
+def _run_heyoka(
+    ta: Any, state0: np.ndarray, t0: float, grid: np.ndarray, with_stm: bool, name: str  # noqa: ANN401 - heyoka type
+) -> np.ndarray:
     """Integrate along a monotonic grid (starting at or after t0 in its direction); ``(G, 6 or 42)``."""
-    ta = _heyoka_integrator(mu, with_stm)
     ta.time = t0
     ta.state[:6] = state0
     if with_stm:
@@ -107,21 +146,50 @@ def _run_heyoka(state0: np.ndarray, t0: float, grid: np.ndarray, with_stm: bool,
     out = ta.propagate_grid(grid)
     outcome, res = out[0], out[-1]
     if str(outcome) != "taylor_outcome.time_limit":
-        raise PropagationError(f"heyoka stopped with {outcome} near t = {ta.time:.6g} TU")
+        raise PropagationError(f"heyoka ({name}) stopped with {outcome} near t = {ta.time:.6g} TU")
     return res[drop:]
 
 
-def _run_scipy(state0: np.ndarray, t0: float, grid: np.ndarray, with_stm: bool, mu: float) -> np.ndarray:
+def _run_scipy(model: Model, state0: np.ndarray, t0: float, grid: np.ndarray, with_stm: bool) -> np.ndarray:
     from scipy.integrate import solve_ivp  # the reference path only: scipy.integrate costs ~1 CPU-s to import
 
     y0 = np.concatenate([state0, np.eye(6).ravel()]) if with_stm else state0
-    rhs = (lambda t, y: eom_with_stm(y, mu)) if with_stm else (lambda t, y: eom(y, mu))
+    rhs = model.rhs_stm if with_stm else model.rhs
     sol = solve_ivp(
         rhs, (t0, grid[-1]), y0, method="DOP853", t_eval=grid, rtol=SCIPY_TOLERANCE, atol=SCIPY_TOLERANCE
     )
     if not sol.success:
-        raise PropagationError(f"DOP853 failed: {sol.message}")
+        raise PropagationError(f"DOP853 ({model.name}) failed: {sol.message}")
     return sol.y.T
+
+
+def propagate_model(
+    model: Model, state0: np.ndarray, times: np.ndarray, t0: float = 0.0, *, stm: bool = True,
+    backend: Backend = "heyoka",
+) -> Trajectory:
+    """Propagate one state with ``model`` to every time of ``times`` (any order, either side of ``t0``).
+
+    One integration per direction, stopping on the grid. Arguments as :func:`propagate`'s.
+    """
+    state0 = np.asarray(state0, dtype=float).reshape(6)
+    times = np.atleast_1d(np.asarray(times, dtype=float))
+    if not np.all(np.isfinite(state0)):
+        raise ValueError(f"state0 must be finite, got {state0}")
+    if backend not in ("heyoka", "scipy"):
+        raise ValueError(f"backend must be 'heyoka' or 'scipy', got {backend!r}")
+    out = np.empty((times.size, 42 if stm else 6))
+    order = np.argsort(times, kind="stable")
+    split = np.searchsorted(times[order], t0, side="left")
+    for idx in (order[split:], order[:split][::-1]):
+        if not idx.size:
+            continue
+        if backend == "heyoka":
+            out[idx] = _run_heyoka(model.heyoka(stm), state0, t0, times[idx], stm, model.name)
+        else:
+            out[idx] = _run_scipy(model, state0, t0, times[idx], stm)
+    states = out[:, :6].copy()
+    stms = out[:, 6:].reshape(-1, 6, 6).copy() if stm else None
+    return Trajectory(times=times.copy(), states=states, stms=stms, t0=float(t0))
 
 
 def propagate(
@@ -145,27 +213,7 @@ def propagate(
     Returns:
         The sampled :class:`Trajectory`, in the order of ``times``.
     """
-    state0 = np.asarray(state0, dtype=float).reshape(6)
-    times = np.atleast_1d(np.asarray(times, dtype=float))
-    if not np.all(np.isfinite(state0)):
-        raise ValueError(f"state0 must be finite, got {state0}")
-    if backend not in ("heyoka", "scipy"):
-        raise ValueError(f"backend must be 'heyoka' or 'scipy', got {backend!r}")
-    run = _run_heyoka if backend == "heyoka" else _run_scipy
-    width = 42 if stm else 6
-    out = np.empty((times.size, width))
-    order = np.argsort(times, kind="stable")
-    sorted_t = times[order]
-    split = np.searchsorted(sorted_t, t0, side="left")
-    backward_idx = order[:split][::-1]
-    forward_idx = order[split:]
-    if forward_idx.size:
-        out[forward_idx] = run(state0, t0, times[forward_idx], stm, mu)
-    if backward_idx.size:
-        out[backward_idx] = run(state0, t0, times[backward_idx], stm, mu)
-    states = out[:, :6].copy()
-    stms = out[:, 6:].reshape(-1, 6, 6).copy() if stm else None
-    return Trajectory(times=times.copy(), states=states, stms=stms, t0=float(t0))
+    return propagate_model(cr3bp_model(mu), state0, times, t0, stm=stm, backend=backend)
 
 
 def propagate_many(
@@ -257,7 +305,7 @@ def propagate_batch(
             one_by_one[rest[-1]] = True
             rest = rest[:-1]
         for b in np.flatnonzero(one_by_one):
-            out[b] = _run_heyoka(states0[b], float(epochs[b]), times, stm, mu)
+            out[b] = _run_heyoka(_heyoka_integrator(mu, stm), states0[b], float(epochs[b]), times, stm, "CR3BP")
         import heyoka as hy
 
         ta = _heyoka_batch_integrator(mu, stm)
