@@ -1,10 +1,15 @@
 """Truth-model benchmark: the paper scenario under each truth model x filter with the tuned process noise
 (``accel_psd_m2_s3: auto``): share of (run, target) pairs whose time-averaged NEES at the update times is in
 the 95% chi-square(6) band, the worst such average, worst-target position 1-sigma and true error at the end,
-wall time per run (the filters' share differs most: the UKF integrates 13 sigma points per prediction).
+wall time per run and of its filtering (the filters differ most there: the UKF integrates 13 sigma points
+per prediction).
 
     .venv/bin/python benchmarks/bench_truth_models.py [--truth cr3bp,bcr4bp] [--kinds ekf,ukf] [--seeds 0,1,2]
         [--days 2] [--policy predictive-maxmin]
+
+or the same table from a finished campaign over that grid (the 28-day study, configs/campaign-truth-models.yaml):
+
+    .venv/bin/python benchmarks/bench_truth_models.py --campaign runs/campaign-truth-models
 """
 
 from __future__ import annotations
@@ -15,7 +20,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from consistency import HEADER, measure_cell  # noqa: E402
+from consistency import HEADER, measure_cell, summarise_campaign  # noqa: E402
 
 from sim.config.schema import TUNED_PROCESS_NOISE_M2_S3  # noqa: E402
 
@@ -27,7 +32,13 @@ def main() -> None:
     parser.add_argument("--seeds", default="0,1,2")
     parser.add_argument("--days", type=float, default=2.0)
     parser.add_argument("--policy", default="predictive-maxmin")
+    parser.add_argument("--campaign", type=Path, help="summarise this finished campaign folder instead of running")
     args = parser.parse_args()
+    if args.campaign is not None:
+        print(HEADER)
+        for cell in summarise_campaign(args.campaign):
+            print(cell.row())
+        return
     seeds = [int(s) for s in args.seeds.split(",")]
     print(f"paper scenario, {args.days} days, seeds {seeds}, {args.policy}; load {os.getloadavg()[0]:.1f}")
     print(HEADER, flush=True)

@@ -35,25 +35,25 @@ class Cell:
     worst_sigma_km: float
     worst_err_km: float
     seconds_per_run: float
+    filter_seconds_per_run: float
 
     def row(self) -> str:
         return (
             f"| {self.truth} | {self.kind} | {self.psd_m2_s3:.0e} | {self.runs} | {self.pairs_in_band:.0%} | "
             f"{self.worst_nees:.3g} | {self.mean_nees:.3g} | {self.worst_sigma_km:.3g} | {self.worst_err_km:.3g} | "
-            f"{self.seconds_per_run:.0f} |"
+            f"{self.seconds_per_run:.0f} | {self.filter_seconds_per_run:.0f} |"
         )
 
 
 HEADER = (
     "| truth | filter | PSD m^2/s^3 | runs | pairs in band | worst avg NEES | mean avg NEES | worst-target 1-sigma km "
-    "| worst-target error km | s per run |\n|---|---|---|---|---|---|---|---|---|---|"
+    "| worst-target error km | s per run | filter s per run |\n|---|---|---|---|---|---|---|---|---|---|---|"
 )
 
 
 def measure_cell(truth: str, kind: str, psd_m2_s3: float, seeds: list[int], days: float, policy: str) -> Cell:
     """Run every seed of one setting and summarise it."""
-    low, high = NEES_BAND
-    nees, sigma, err, walls = [], [], [], []
+    summaries, walls, filtering = [], [], []
     for seed in seeds:
         overrides = {
             "run.duration_days": days, "run.seed": seed, "truth.dynamics": truth, "estimator.kind": kind,
@@ -62,14 +62,40 @@ def measure_cell(truth: str, kind: str, psd_m2_s3: float, seeds: list[int], days
         overrides["estimator.process_noise"] = None if psd_m2_s3 == 0 else {"accel_psd_m2_s3": psd_m2_s3}
         cfg = load_config(REPO / "configs" / "paper.yaml", overrides=overrides)
         tic = time.perf_counter()
-        summary = run(build_scenario(cfg)).summary
+        result = run(build_scenario(cfg))
         walls.append(time.perf_counter() - tic)
-        rows = summary["targets"].values()
-        nees += [r["nees_update_mean"] for r in rows if r["nees_update_mean"] is not None]
-        sigma.append(summary["overall"]["worst_pos_sigma_km"])
-        err.append(summary["overall"]["worst_pos_err_km"])
+        filtering.append(result.timings.get("filtering_s", np.nan))
+        summaries.append(result.summary)
+    return summarise(truth, kind, psd_m2_s3, summaries, walls, filtering)
+
+
+def summarise(
+    truth: str, kind: str, psd_m2_s3: float, summaries: list[dict], walls: list[float], filtering: list[float]
+) -> Cell:
+    """One cell's figures from its runs' ``summary.json`` contents and wall / filtering seconds."""
+    low, high = NEES_BAND
+    nees = [r["nees_update_mean"] for s in summaries for r in s["targets"].values() if r["nees_update_mean"] is not None]
     arr = np.array(nees)
     return Cell(
-        truth, kind, psd_m2_s3, len(seeds), float(np.mean((arr >= low) & (arr <= high))), float(arr.max()),
-        float(arr.mean()), float(np.mean(sigma)), float(np.mean(err)), float(np.mean(walls)),
+        truth, kind, psd_m2_s3, len(summaries), float(np.mean((arr >= low) & (arr <= high))), float(arr.max()),
+        float(arr.mean()), float(np.mean([s["overall"]["worst_pos_sigma_km"] for s in summaries])),
+        float(np.mean([s["overall"]["worst_pos_err_km"] for s in summaries])), float(np.mean(walls)),
+        float(np.mean(filtering)),
     )
+
+
+def summarise_campaign(root: Path) -> list[Cell]:
+    """Cells of a finished campaign folder whose grid is ``truth.dynamics`` x ``estimator.kind``, in folder order."""
+    import json
+
+    from sim.config.schema import TUNED_PROCESS_NOISE_M2_S3
+
+    groups: dict[tuple[str, str], tuple[list, list, list]] = {}
+    for folder in sorted(p for p in root.iterdir() if (p / "summary.json").is_file()):
+        grid = json.loads((folder / "run.json").read_text())["grid"]
+        timings = json.loads((folder / "timings.json").read_text())
+        summaries, walls, filtering = groups.setdefault((grid["truth.dynamics"], grid["estimator.kind"]), ([], [], []))
+        summaries.append(json.loads((folder / "summary.json").read_text()))
+        walls.append(timings["total_s"])
+        filtering.append(timings["filtering_s"])
+    return [summarise(truth, kind, TUNED_PROCESS_NOISE_M2_S3[truth], *groups[truth, kind]) for truth, kind in groups]
