@@ -77,7 +77,58 @@ def test_states_follow_the_patches_and_repeat_every_cycle() -> None:
 def test_the_corrector_reproduces_the_stored_dro() -> None:
     rec = load_catalog().get("observer", 3)
     stored = CATALOG.get("observer", 3)
-    again = continue_orbit(rec, Sun())
+    again, _ = continue_orbit(rec, Sun())
     assert again is not None
     np.testing.assert_allclose(again.patch_states, stored.patch_states, atol=1e-9)
     assert again.max_deviation_km > 100.0  # the Sun moves the DRO by ~1,400 km: a real correction
+
+
+def _dro_problem() -> tuple[np.ndarray, np.ndarray, float]:
+    stored = CATALOG.get("observer", 3)
+    return stored.patch_states, stored.patch_times, stored.cycle_tu
+
+
+def test_at_zero_sun_mass_the_repeated_cr3bp_orbit_closes_at_every_start_phase() -> None:
+    from sim.orbits.bcr4bp import cr3bp_guess, sun_mass_residual
+
+    rec = load_catalog().get("observer", 3)
+    _, times, cycle = _dro_problem()
+    for shift in (0.0, 0.3):
+        z = np.concatenate([cr3bp_guess(rec, shift, times).ravel(), [0.0]])
+        f, _ = sun_mass_residual(z, times, cycle, Sun(), jacobian=False)
+        assert np.max(np.abs(f)) < 1e-9
+
+
+def test_the_sun_mass_column_of_the_continuation_jacobian_matches_a_wider_difference() -> None:
+    from sim.orbits.bcr4bp import sun_mass_residual
+
+    patches, times, cycle = _dro_problem()
+    z = np.concatenate([patches.ravel(), [0.5]])
+    _, jac = sun_mass_residual(z, times, cycle, Sun())
+    h = 1e-3
+    up, _ = sun_mass_residual(z + np.eye(z.size)[-1] * h, times, cycle, Sun(), jacobian=False)
+    down, _ = sun_mass_residual(z - np.eye(z.size)[-1] * h, times, cycle, Sun(), jacobian=False)
+    np.testing.assert_allclose(jac[:, -1], (up - down) / (2 * h), rtol=1e-4, atol=1e-9)
+    # and the patch block is patch_defects' Jacobian at the scaled Sun
+    from dataclasses import replace
+
+    _, block = patch_defects(patches, times, cycle, replace(Sun(), mass=0.5 * Sun().mass))
+    np.testing.assert_array_equal(jac[:, :-1], block)
+
+
+def test_minimum_norm_newton_returns_to_a_stored_counterpart() -> None:
+    from sim.orbits.bcr4bp import newton_patches
+
+    patches, times, cycle = _dro_problem()
+    rng = np.random.default_rng(3)
+    again, err = newton_patches(patches + 1e-7 * rng.standard_normal(patches.shape), times, cycle, Sun(), iterations=6)
+    assert err < 1e-10
+    np.testing.assert_allclose(again, patches, atol=1e-9)
+
+
+def test_orbits_passing_close_to_the_moon_get_more_patches() -> None:
+    from sim.orbits.bcr4bp import CLOSE_PATCHES_PER_REV, PATCHES_PER_REV, record_patches_per_rev
+
+    cat = load_catalog()
+    assert record_patches_per_rev(cat.get("target", 2)) == CLOSE_PATCHES_PER_REV  # the NRHO
+    assert record_patches_per_rev(cat.get("observer", 3)) == PATCHES_PER_REV

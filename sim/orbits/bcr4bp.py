@@ -11,13 +11,17 @@ block-bidiagonal ``[Phi_i, -I]``).
 
 A nonautonomous periodic orbit is isolated: with the Sun's phase fixed, the Sun selects where along
 the CR3BP orbit the spacecraft must be at t = 0, and the CR3BP orbit from the catalog's start phase
-is in general not near a solution along the orbit (its Jacobian's weakest direction is a slide
-along the orbit, where Newton overshoots and Levenberg-Marquardt crawls). So the start phase is
-found first (a Lyapunov-Schmidt-style reduction, :func:`phase_residual`): scanned outward from the
-catalog's, each start phase corrected in every direction but that one, the residual left along it
-bracketed by sign changes and bisected; the whole problem is then corrected from there. (Levenberg-Marquardt from the catalog's own phase is tried first: it
-sometimes slides far enough along the orbit by itself.) The counterpart kept is the first converged one whose patches stay within :data:`MAX_DEVIATION_LU` of
-its guess (a counterpart, not a far-away orbit); its start phase shift is recorded.
+is in general not near a solution (the multiple-shooting Jacobian's weakest direction is a slide
+along the orbit, where Newton overshoots and Levenberg-Marquardt crawls). Levenberg-Marquardt from
+the catalog's phase is tried first (it sometimes slides far enough by itself). Failing that, the
+counterpart is continued in the Sun's mass: at mass 0 the CR3BP orbit repeated over the cycle solves
+the problem at every start phase; a weak Sun (1% of its mass) keeps only the start phases where the
+defect left along the orbit (:func:`phase_residual`, a Lyapunov-Schmidt-style reduction) changes
+sign, found by a scan outward from the catalog's phase and bisection; each is followed to the full
+Sun by pseudo-arclength continuation in (patches, mass), which passes folds in the mass. The
+counterpart kept is the first whose patches close to :data:`ACCEPT_DEFECT` and stay within
+:data:`MAX_DEVIATION_LU` of its CR3BP guess (a counterpart, not a far-away orbit); its start phase
+shift is recorded. Orbits passing close to the Moon (the NRHO) get more patches per revolution.
 
 The Dragonfly row has no tabulated resonance that fits (its period 5.55 TU); its nearest small ratio
 6:5 (6 x 5.55 = 33.30 TU, 5 T_syn = 33.31 TU) is tried.
@@ -28,7 +32,7 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from importlib import resources
 from pathlib import Path
@@ -45,6 +49,10 @@ from sim.kernels.propagate import propagate as cr3bp_propagate
 
 PATCHES_PER_REV: int = 4
 """Patch points per revolution of the CR3BP orbit."""
+
+CLOSE_PATCHES_PER_REV: int = 8
+CLOSE_PASS_KM: float = 10000.0
+"""Patch points per revolution of an orbit passing within this distance of the Moon's centre."""
 
 DEFECT_TOLERANCE: float = 1e-11
 """The correction stops when every patch defect (max abs, LU and LU/TU) is below this."""
@@ -64,11 +72,30 @@ DIRECT_ITERATIONS: int = 300
 """Levenberg-Marquardt iterations from the catalog's own start phase, tried before the scan."""
 """Levenberg-Marquardt iterations per start phase."""
 
-SCAN_STEP_REV: float = 0.125
-"""Spacing of the start phases scanned, revolutions."""
+SCAN_STEP_REV: float = 1.0 / 16.0
+"""Spacing of the start phases scanned with a small Sun, revolutions."""
 
-BISECTIONS: int = 4
-"""Bisections of a bracketing pair of start phases before the full correction."""
+BISECTIONS: int = 10
+"""Bisections of a bracketing pair of start phases before the continuation."""
+
+CONTINUATION_START: float = 1e-2
+"""Sun mass fraction where the continuation starts (the phase roots are found there)."""
+
+MASS_STEP: float = 1e-4
+"""Central-difference step in the Sun mass fraction."""
+
+CONTINUATION_STEP: float = 0.02
+MIN_CONTINUATION_STEP: float = 1e-5
+MAX_CONTINUATION_STEP: float = 0.3
+"""Pseudo-arclength steps in the unknowns ``[patches (LU, LU/TU), Sun mass fraction]``: first, smallest, largest."""
+
+CONTINUATION_STEPS: int = 300
+CORRECTOR_ITERATIONS: int = 6
+CONTINUATION_DEFECT: float = 1e-9
+"""Continuation budget: steps, Newton iterations per step, defect (max abs) a step must reach."""
+
+MAX_BRANCHES: int = 4
+"""Phase roots followed per orbit before giving up."""
 
 TRANSVERSE_ITERATIONS: int = 5
 """Truncated-SVD Newton steps of :func:`phase_residual`."""
@@ -219,6 +246,43 @@ def correct_patches(
     return x, float(np.max(np.abs(f)))
 
 
+def newton_patches(
+    guess: np.ndarray, times: np.ndarray, cycle_tu: float, sun: Sun, *, iterations: int
+) -> tuple[np.ndarray, float]:
+    """Newton on the patch defects with minimum-norm steps (least squares: no step along a direction the
+    Jacobian hardly sees, such as the phase of an orbit a weak Sun barely selects), halved until the
+    largest defect drops: the patches ``(n, 6)`` and their largest defect."""
+    x = np.array(guess, dtype=float)
+    f, jac = patch_defects(x, times, cycle_tu, sun)
+    err = float(np.max(np.abs(f)))
+    for _ in range(iterations):
+        if err < DEFECT_TOLERANCE:
+            break
+        assert jac is not None
+        step = np.linalg.lstsq(jac, -f.ravel(), rcond=None)[0].reshape(x.shape)
+        for scale in 0.5 ** np.arange(8):
+            try:
+                f_trial, jac_trial = patch_defects(x + scale * step, times, cycle_tu, sun)
+            except PropagationError:
+                continue
+            if float(np.max(np.abs(f_trial))) < err:
+                x, f, jac = x + scale * step, f_trial, jac_trial
+                err = float(np.max(np.abs(f)))
+                break
+        else:
+            break
+    return x, err
+
+
+def record_patches_per_rev(record: OrbitRecord) -> int:
+    """Patches per revolution: :data:`PATCHES_PER_REV`, :data:`CLOSE_PATCHES_PER_REV` for an orbit passing
+    within :data:`CLOSE_PASS_KM` of the Moon (an NRHO: its perilune arcs are the most sensitive)."""
+    t = np.linspace(0.0, record.period_tu, 400)
+    r = cr3bp_propagate(record.state0, t, 0.0, stm=False).states[:, :3] - np.array([1.0 - MU, 0.0, 0.0])
+    close = float(np.min(np.linalg.norm(r, axis=1))) * LU_KM < CLOSE_PASS_KM
+    return CLOSE_PATCHES_PER_REV if close else PATCHES_PER_REV
+
+
 def orbit_resonance(record: OrbitRecord) -> tuple[int, int]:
     """The resonance ``(p, q)`` whose cycle is corrected (the Dragonfly's is :data:`DRAGONFLY_RESONANCE`)."""
     if record.family == "dragonfly" or record.resonance is None:
@@ -257,53 +321,124 @@ def phase_residual(
     return g, transverse
 
 
-def continue_orbit(
-    record: OrbitRecord, sun: Sun, *, patches_per_rev: int = PATCHES_PER_REV, scan_step: float = SCAN_STEP_REV
-) -> ResonantOrbit | None:
-    """The BCR4BP counterpart of a catalog orbit nearest its catalog start phase, or None if none is found.
+def sun_mass_residual(
+    z: np.ndarray, times: np.ndarray, cycle_tu: float, sun: Sun, *, jacobian: bool = True
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """Patch defects ``(6n,)`` of ``z = [patches (6n,), s]`` with the Sun's mass scaled by ``s``, and their
+    Jacobian ``(6n, 6n + 1)``: the patches' block and d/ds by central differences (step :data:`MASS_STEP`)."""
+    n = times.size
+    x, frac = z[:-1].reshape(n, 6), float(z[-1])
+    f, jac = patch_defects(x, times, cycle_tu, replace(sun, mass=sun.mass * frac), jacobian=jacobian)
+    if jac is None:
+        return f.ravel(), None
+    up, _ = patch_defects(x, times, cycle_tu, replace(sun, mass=sun.mass * (frac + MASS_STEP)), jacobian=False)
+    down, _ = patch_defects(x, times, cycle_tu, replace(sun, mass=sun.mass * (frac - MASS_STEP)), jacobian=False)
+    return f.ravel(), np.hstack([jac, ((up - down) / (2.0 * MASS_STEP)).reshape(-1, 1)])
 
-    First the whole problem is corrected from the catalog's start phase (:data:`DIRECT_ITERATIONS`);
-    failing that, start phases are scanned outward from the catalog's, ``scan_step`` revolutions apart, over half a
-    Sun period each way (p / (2 q) revolutions: the other start phases repeat these a Sun period
-    later); at each sign change of :func:`phase_residual` the bracket is bisected
-    :data:`BISECTIONS` times and the whole problem corrected from there (:func:`correct_patches`).
+
+def _tangent(jac: np.ndarray, previous: np.ndarray | None) -> np.ndarray:
+    """Unit null vector of the ``(6n, 6n + 1)`` Jacobian, oriented along ``previous`` (or towards more Sun)."""
+    t = np.linalg.svd(jac)[2][-1]
+    sign = (t @ previous) if previous is not None else t[-1]
+    return t if sign >= 0.0 else -t
+
+
+def follow_sun_mass(
+    start: np.ndarray, times: np.ndarray, cycle_tu: float, sun: Sun
+) -> tuple[np.ndarray | None, str]:
+    """Pseudo-arclength continuation of patches ``(n, 6)`` solving the problem at Sun mass fraction
+    :data:`CONTINUATION_START` to the full Sun: the patches there ``(n, 6)`` (None if not reached) and
+    what happened.
+
+    Unknowns ``z = [patches, s]``; each step predicts along the tangent of the solution curve and
+    corrects by Newton on the defects plus the arclength condition, so folds in ``s`` are passed
+    (natural continuation in ``s`` stalls at them); the step grows after quick corrections and
+    halves after failed ones. Where the curve crosses s = 1 the patches are corrected at s = 1.
+    """
+    z = np.concatenate([np.asarray(start, dtype=float).ravel(), [CONTINUATION_START]])
+    f, jac = sun_mass_residual(z, times, cycle_tu, sun)
+    assert jac is not None
+    t, h, s_max = _tangent(jac, None), CONTINUATION_STEP, float(z[-1])
+    for _ in range(CONTINUATION_STEPS):
+        predicted = z + h * t
+        trial, ok = predicted.copy(), False
+        try:
+            for _ in range(CORRECTOR_ITERATIONS):
+                f, jac = sun_mass_residual(trial, times, cycle_tu, sun)
+                if float(np.max(np.abs(f))) < CONTINUATION_DEFECT:
+                    ok = True
+                    break
+                assert jac is not None
+                rhs = -np.concatenate([f, [t @ (trial - predicted)]])
+                trial = trial + np.linalg.solve(np.vstack([jac, t]), rhs)
+        except (PropagationError, np.linalg.LinAlgError):
+            ok = False
+        if not ok:
+            h *= 0.5
+            if h < MIN_CONTINUATION_STEP:
+                return None, f"continuation stalled at Sun mass fraction {z[-1]:.3f} (step below {MIN_CONTINUATION_STEP})"
+            continue
+        assert jac is not None
+        previous, z, t = z, trial, _tangent(jac, t)
+        s_max = max(s_max, float(z[-1]))
+        if z[-1] >= 1.0:
+            w = (1.0 - previous[-1]) / (z[-1] - previous[-1])
+            at_one = (previous[:-1] + w * (z[:-1] - previous[:-1])).reshape(-1, 6)
+            patches, err = newton_patches(at_one, times, cycle_tu, sun, iterations=CORRECTOR_ITERATIONS)
+            return patches, f"continued to the full Sun (defect {err:.1e})"
+        if z[-1] <= 0.0:
+            return None, f"the solution curve turned back to the CR3BP (largest Sun mass fraction {s_max:.3f})"
+        h = min(h * 1.5, MAX_CONTINUATION_STEP)
+    return None, f"{CONTINUATION_STEPS} continuation steps reached Sun mass fraction {s_max:.3f} only"
+
+
+def continue_orbit(
+    record: OrbitRecord, sun: Sun, *, patches_per_rev: int | None = None, scan_step: float = SCAN_STEP_REV
+) -> tuple[ResonantOrbit | None, str]:
+    """The BCR4BP counterpart of a catalog orbit, or None, and a line saying how it was found or why not.
+
+    First the whole problem is corrected by Levenberg-Marquardt from the catalog's start phase
+    (:data:`DIRECT_ITERATIONS`). Failing that, continuation in the Sun's mass: at mass 0 the CR3BP
+    orbit repeated over the cycle solves the problem at every start phase; a small Sun
+    (:data:`CONTINUATION_START` of its mass) selects the phases where :func:`phase_residual` changes
+    sign, scanned outward from the catalog's, ``scan_step`` revolutions apart, over half a Sun period
+    each way (p / (2 q) revolutions); each bracket is bisected :data:`BISECTIONS` times, corrected and
+    followed to the full Sun (:func:`follow_sun_mass`), nearest first.
     """
     p, q = orbit_resonance(record)
     cycle = q * SYNODIC_MONTH_TU
-    n = p * patches_per_rev
+    n = p * (patches_per_rev or record_patches_per_rev(record))
     times = np.arange(n) * (cycle / n)
     half = p / (2.0 * q)
+    small = replace(sun, mass=sun.mass * CONTINUATION_START)
 
-    def residual(shift: float) -> float | None:
-        try:
-            g, transverse = phase_residual(cr3bp_guess(record, shift, times), times, cycle, sun)
-        except (PropagationError, np.linalg.LinAlgError):
-            return None
-        return g if transverse < TRANSVERSE_TOLERANCE else None
-
-    def corrected(shift: float, iterations: int) -> ResonantOrbit | None:
+    def accepted(shift: float, patches: np.ndarray, err: float) -> ResonantOrbit | None:
         guess = cr3bp_guess(record, shift, times)
-        patches, err = correct_patches(guess, times, cycle, sun, max_iterations=iterations)
         deviation = float(np.max(np.linalg.norm(patches[:, :3] - guess[:, :3], axis=1)))
         if not (err < ACCEPT_DEFECT and deviation < MAX_DEVIATION_LU):
             return None
         final, _ = patch_defects(patches, times, cycle, sun, jacobian=False)
         return ResonantOrbit(
-            role=record.role,
-            id=record.id,
-            label=record.label,
-            resonance=(p, q),
-            cycle_tu=float(cycle),
-            sun_angle0=float(sun.angle0),
-            patch_times=times,
-            patch_states=patches,
-            max_defect=float(np.max(np.abs(final))),
-            phase_shift=float(shift),
-            max_deviation_km=deviation * LU_KM,
+            role=record.role, id=record.id, label=record.label, resonance=(p, q), cycle_tu=float(cycle),
+            sun_angle0=float(sun.angle0), patch_times=times, patch_states=patches,
+            max_defect=float(np.max(np.abs(final))), phase_shift=float(shift), max_deviation_km=deviation * LU_KM,
         )
 
+    patches, err = correct_patches(cr3bp_guess(record, 0.0, times), times, cycle, sun, max_iterations=DIRECT_ITERATIONS)
+    direct = accepted(0.0, patches, err)
+    if direct is not None:
+        return direct, "Levenberg-Marquardt from the catalog's start phase"
+    outcomes: list[str] = []
+
+    def residual(shift: float) -> float | None:
+        try:
+            g, transverse = phase_residual(cr3bp_guess(record, shift, times), times, cycle, small)
+        except (PropagationError, np.linalg.LinAlgError):
+            return None
+        return g if transverse < TRANSVERSE_TOLERANCE else None
+
     def attempt(lo: float, g_lo: float, hi: float) -> ResonantOrbit | None:
-        """Bisect [lo, hi] (residual g_lo at lo, of the other sign at hi), then correct everything."""
+        """Bisect [lo, hi] (residual g_lo at lo, of the other sign at hi), then follow the root to the full Sun."""
         for _ in range(BISECTIONS):
             mid = 0.5 * (lo + hi)
             g_mid = residual(mid)
@@ -313,11 +448,19 @@ def continue_orbit(
                 lo, g_lo = mid, g_mid
             else:
                 hi = mid
-        return corrected(0.5 * (lo + hi), MAX_ITERATIONS)
+        shift = 0.5 * (lo + hi)
+        start, _ = newton_patches(cr3bp_guess(record, shift, times), times, cycle, small,
+                                  iterations=CORRECTOR_ITERATIONS)
+        patches, what = follow_sun_mass(start, times, cycle, sun)
+        found = None
+        if patches is not None:
+            final, _ = patch_defects(patches, times, cycle, sun, jacobian=False)
+            found = accepted(shift, patches, float(np.max(np.abs(final))))
+            if found is None:
+                what += ", rejected: defect or distance from the CR3BP orbit too large"
+        outcomes.append(f"phase {shift:+.3f} rev: {what}")
+        return found
 
-    direct = corrected(0.0, DIRECT_ITERATIONS)
-    if direct is not None:
-        return direct
     g0 = residual(0.0)
     last = {1: (0.0, g0), -1: (0.0, g0)}
     for k in range(1, int(np.floor(half / scan_step)) + 1):
@@ -330,9 +473,11 @@ def continue_orbit(
             if prev_g is not None and np.sign(g) != np.sign(prev_g):
                 found = attempt(prev_shift, prev_g, shift) if side > 0 else attempt(shift, g, prev_shift)
                 if found is not None:
-                    return found
+                    return found, f"continuation in the Sun's mass from start phase {found.phase_shift:+.3f} rev"
+                if len(outcomes) >= MAX_BRANCHES:
+                    return None, "; ".join(outcomes)
             last[side] = (shift, g)
-    return None
+    return None, "; ".join(outcomes) or "no start phase where a small Sun's residual changes sign"
 
 
 @dataclass(frozen=True)
@@ -359,20 +504,20 @@ def build_resonant_catalog(
     missing: dict[tuple[str, int], str] = {}
     for rec in catalog.records:
         tic = time.perf_counter()
-        orbit = continue_orbit(rec, sun)
+        orbit, how = continue_orbit(rec, sun)
         key = (rec.role, rec.id)
         p, q = orbit_resonance(rec)
         if orbit is None:
             missing[key] = (
-                f"no start phase within half a Sun period of the catalog's (scanned every {SCAN_STEP_REV} rev) "
-                f"converged to patch defects < {ACCEPT_DEFECT:.0e} within {MAX_DEVIATION_LU} LU of the CR3BP "
-                f"orbit over its {p}:{q} cycle"
+                f"not found over its {p}:{q} cycle: Levenberg-Marquardt from the catalog's start phase did not "
+                f"converge to patch defects < {ACCEPT_DEFECT:.0e} within {MAX_DEVIATION_LU} LU of the CR3BP orbit, "
+                f"nor did continuation in the Sun's mass: {how}"
             )
         else:
             found[key] = orbit
         if log is not None:
             what = missing.get(key) or (
-                f"defect {orbit.max_defect:.1e}, phase shift {orbit.phase_shift:+.3f} rev, "
+                f"{how}: defect {orbit.max_defect:.1e}, phase shift {orbit.phase_shift:+.3f} rev, "
                 f"max deviation {orbit.max_deviation_km:.0f} km"
             )
             log(f"{rec.role} {rec.id} {rec.label} {p}:{q}: {what} ({time.perf_counter() - tic:.0f} s)")
@@ -388,6 +533,7 @@ def resonant_catalog_to_json(cat: ResonantCatalog, sun: Sun) -> dict[str, Any]:
         "mu": MU,
         "sun": {"mass": sun.mass, "distance_lu": sun.distance, "rate_rad_tu": sun.rate, "angle0_rad": sun.angle0},
         "patches_per_rev": PATCHES_PER_REV,
+        "close_patches_per_rev": {"patches_per_rev": CLOSE_PATCHES_PER_REV, "within_km_of_moon": CLOSE_PASS_KM},
         "orbits": [o.to_json() for o in cat.orbits.values()],
         "missing": [{"role": k[0], "id": k[1], "reason": v} for k, v in cat.missing.items()],
     }
