@@ -67,10 +67,11 @@ MAX_STEP_LU: float = 0.02
 """Largest patch change (max abs) of one step of :func:`phase_residual`."""
 
 MAX_ITERATIONS: int = 200
+"""Levenberg-Marquardt iterations of :func:`correct_patches` by default."""
 
-DIRECT_ITERATIONS: int = 300
-"""Levenberg-Marquardt iterations from the catalog's own start phase, tried before the scan."""
-"""Levenberg-Marquardt iterations per start phase."""
+DIRECT_ITERATIONS: int = 120
+"""Levenberg-Marquardt iterations from the catalog's own start phase, tried before the continuation (the
+counterparts found that way converge within 100; the others only crawl)."""
 
 SCAN_STEP_REV: float = 1.0 / 16.0
 """Spacing of the start phases scanned with a small Sun, revolutions."""
@@ -361,6 +362,8 @@ def follow_sun_mass(
     t, h, s_max = _tangent(jac, None), CONTINUATION_STEP, float(z[-1])
     for _ in range(CONTINUATION_STEPS):
         predicted = z + h * t
+        if predicted[-1] < MASS_STEP and t[-1] < 0.0:
+            return None, f"the solution curve turned back to the CR3BP (largest Sun mass fraction {s_max:.3f})"
         trial, ok = predicted.copy(), False
         try:
             for _ in range(CORRECTOR_ITERATIONS):
@@ -371,7 +374,7 @@ def follow_sun_mass(
                 assert jac is not None
                 rhs = -np.concatenate([f, [t @ (trial - predicted)]])
                 trial = trial + np.linalg.solve(np.vstack([jac, t]), rhs)
-        except (PropagationError, np.linalg.LinAlgError):
+        except (PropagationError, np.linalg.LinAlgError, ValueError):  # ValueError: a corrector step to mass < 0
             ok = False
         if not ok:
             h *= 0.5
@@ -386,8 +389,6 @@ def follow_sun_mass(
             at_one = (previous[:-1] + w * (z[:-1] - previous[:-1])).reshape(-1, 6)
             patches, err = newton_patches(at_one, times, cycle_tu, sun, iterations=CORRECTOR_ITERATIONS)
             return patches, f"continued to the full Sun (defect {err:.1e})"
-        if z[-1] <= 0.0:
-            return None, f"the solution curve turned back to the CR3BP (largest Sun mass fraction {s_max:.3f})"
         h = min(h * 1.5, MAX_CONTINUATION_STEP)
     return None, f"{CONTINUATION_STEPS} continuation steps reached Sun mass fraction {s_max:.3f} only"
 
