@@ -497,6 +497,16 @@ class ResonantCatalog:
         raise KeyError(f"no BCR4BP counterpart of {role} {id}: {self.missing.get(key, 'not in the BCR4BP catalog')}")
 
 
+def missing_reason(record: OrbitRecord, how: str) -> str:
+    """The data file's reason for an orbit without a counterpart, from :func:`continue_orbit`'s line."""
+    p, q = orbit_resonance(record)
+    return (
+        f"not found over its {p}:{q} cycle: Levenberg-Marquardt from the catalog's start phase did not converge "
+        f"to patch defects < {ACCEPT_DEFECT:.0e} within {MAX_DEVIATION_LU} LU of the CR3BP orbit, nor did "
+        f"continuation in the Sun's mass: {how}"
+    )
+
+
 def build_resonant_catalog(
     catalog: Catalog, sun: Sun, *, log: Callable[[str], None] | None = None
 ) -> ResonantCatalog:
@@ -509,11 +519,7 @@ def build_resonant_catalog(
         key = (rec.role, rec.id)
         p, q = orbit_resonance(rec)
         if orbit is None:
-            missing[key] = (
-                f"not found over its {p}:{q} cycle: Levenberg-Marquardt from the catalog's start phase did not "
-                f"converge to patch defects < {ACCEPT_DEFECT:.0e} within {MAX_DEVIATION_LU} LU of the CR3BP orbit, "
-                f"nor did continuation in the Sun's mass: {how}"
-            )
+            missing[key] = missing_reason(rec, how)
         else:
             found[key] = orbit
         if log is not None:
