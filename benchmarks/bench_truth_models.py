@@ -9,7 +9,7 @@ per prediction).
 
 or the same table from a finished campaign over that grid (the 28-day study, configs/campaign-truth-models.yaml):
 
-    .venv/bin/python benchmarks/bench_truth_models.py --campaign runs/campaign-truth-models
+    .venv/bin/python benchmarks/bench_truth_models.py --campaign runs/campaign-truth-models [more folders]
 """
 
 from __future__ import annotations
@@ -32,11 +32,12 @@ def main() -> None:
     parser.add_argument("--seeds", default="0,1,2")
     parser.add_argument("--days", type=float, default=2.0)
     parser.add_argument("--policy", default="predictive-maxmin")
-    parser.add_argument("--campaign", type=Path, help="summarise this finished campaign folder instead of running")
+    parser.add_argument("--campaign", type=Path, nargs="+",
+                        help="summarise these finished campaign folders (pooled) instead of running")
     args = parser.parse_args()
     if args.campaign is not None:
         print(HEADER)
-        for cell in summarise_campaign(args.campaign):
+        for cell in summarise_campaign(*args.campaign):
             print(cell.row())
         return
     seeds = [int(s) for s in args.seeds.split(",")]

@@ -84,14 +84,14 @@ def summarise(
     )
 
 
-def summarise_campaign(root: Path) -> list[Cell]:
-    """Cells of a finished campaign folder whose grid is ``truth.dynamics`` x ``estimator.kind``, in folder order."""
+def summarise_campaign(*roots: Path) -> list[Cell]:
+    """Cells of finished campaign folders (pooled) whose grid is ``truth.dynamics`` x ``estimator.kind``."""
     import json
 
     from sim.config.schema import TUNED_PROCESS_NOISE_M2_S3
 
     groups: dict[tuple[str, str], tuple[list, list, list]] = {}
-    for folder in sorted(p for p in root.iterdir() if (p / "summary.json").is_file()):
+    for folder in sorted(p for root in roots for p in root.iterdir() if (p / "summary.json").is_file()):
         grid = json.loads((folder / "run.json").read_text())["grid"]
         timings = json.loads((folder / "timings.json").read_text())
         summaries, walls, filtering = groups.setdefault((grid["truth.dynamics"], grid["estimator.kind"]), ([], [], []))
