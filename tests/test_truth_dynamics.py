@@ -94,3 +94,15 @@ def test_shipped_defaults_keep_the_paper_filters_consistent(truth: str) -> None:
     count = len(values)
     low, high = chi2.ppf([0.025, 0.975], 6 * count) / count
     assert low <= np.mean(values) <= high, (truth, np.mean(values), low, high, values)
+
+
+def test_the_truth_model_campaign_expands_to_every_truth_and_filter() -> None:
+    from pathlib import Path
+
+    from sim.campaign.spec import load_campaign
+
+    campaign = load_campaign(Path(__file__).resolve().parents[1] / "configs" / "campaign-truth-models.yaml")
+    cells = {(r.grid["truth.dynamics"], r.grid["estimator.kind"]) for r in campaign.runs}
+    assert cells == {("cr3bp", "ekf"), ("cr3bp", "ukf"), ("bcr4bp", "ekf"), ("bcr4bp", "ukf")}
+    assert len(campaign.runs) == 4 * 30
+    assert all(r.config["run"]["duration_days"] == 28.0 and r.policy == "predictive-max" for r in campaign.runs)
