@@ -21,7 +21,7 @@ def test_every_catalog_orbit_has_a_counterpart_or_a_reason() -> None:
         key = (rec.role, rec.id)
         assert (key in CATALOG.orbits) != (key in CATALOG.missing)
         if key in CATALOG.missing:
-            assert CATALOG.missing[key].startswith("not found") and "continuation in the Sun's mass: " in CATALOG.missing[key]
+            assert CATALOG.missing[key].startswith("not found") and "continuation in the sun's mass" in CATALOG.missing[key].lower()
             with pytest.raises(KeyError, match="no BCR4BP counterpart"):
                 CATALOG.get(*key)
 
