@@ -104,6 +104,9 @@ class PlanningContext:
             (1 <= E <= L), or None (all of them); see the module docstring.
         warm_start: a previous window's schedule shifted onto this grid, ``(M, N, L)`` bool, used
             as a starting point by the optimisers; None for a cold start.
+        warm_prices: the previous window's target prices ``(N,)`` >= 0 (:attr:`Schedule.prices`), a
+            starting point of the optimisers' price searches; None for a cold start. Any values give
+            the same certified bounds' validity: prices only steer the search.
         look_information: the looks' projected information and the targets' current information
             at the evaluation time (:class:`LookInformation`), for the covariance-aware policies;
             None when the caller has only the traces.
@@ -119,6 +122,7 @@ class PlanningContext:
     executed_steps: int | None = None
     warm_start: np.ndarray | None = None
     look_information: LookInformation | None = None
+    warm_prices: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         c = _frozen_array(self.c_projected, "c_projected", np.float64, None)
@@ -158,6 +162,10 @@ class PlanningContext:
             set_(self, "executed_steps", int(e))
         if self.warm_start is not None:
             set_(self, "warm_start", _frozen_array(self.warm_start, "warm_start", bool, c.shape))
+        if self.warm_prices is not None:
+            set_(self, "warm_prices", _frozen_array(self.warm_prices, "warm_prices", np.float64, (n,)))
+            if np.any(self.warm_prices < 0):
+                raise UserError("PlanningContext.warm_prices: prices must be >= 0")
         if self.look_information is not None and self.look_information.factors.shape[:3] != c.shape:
             raise UserError(
                 f"PlanningContext.look_information: factors of shape {self.look_information.factors.shape[:3]} "
@@ -236,6 +244,8 @@ class Schedule:
         wall_time_s: wall-clock time of ``plan``, s.
         backend: which path produced it (e.g. "pyomo", "direct-assignment", "direct-highs", "greedy").
         timings: named wall-clock parts of the plan, s (e.g. "build_s", "solve_s").
+        prices: target prices ``(N,)`` on the simplex behind the certified bound (max-min), handed
+            to the next window as :attr:`PlanningContext.warm_prices`; None when the policy has none.
     """
 
     allocation: np.ndarray
@@ -247,6 +257,7 @@ class Schedule:
     wall_time_s: float = 0.0
     backend: str = ""
     timings: Mapping[str, float] = field(default_factory=dict)
+    prices: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         alloc = np.array(self.allocation, dtype=bool, copy=True)
@@ -260,6 +271,12 @@ class Schedule:
         object.__setattr__(self, "allocation", alloc)
         object.__setattr__(self, "relaxed", MappingProxyType(dict(self.relaxed)))
         object.__setattr__(self, "timings", MappingProxyType(dict(self.timings)))
+        if self.prices is not None:
+            prices = np.array(self.prices, dtype=np.float64, copy=True)
+            if prices.shape != (alloc.shape[1],) or not np.all(np.isfinite(prices)) or np.any(prices < 0):
+                raise ValueError(f"Schedule.prices: expected finite values >= 0 of shape ({alloc.shape[1]},)")
+            prices.setflags(write=False)
+            object.__setattr__(self, "prices", prices)
 
     def looks(self, steps: int | None = None) -> np.ndarray:
         """Looks per target, ``(N,)`` int, over the first ``steps`` steps (default all)."""

@@ -47,14 +47,14 @@ from typing import ClassVar
 import highspy
 import numpy as np
 
-from policies.base import PlanningContext, Schedule, missing_looks
+from policies.base import PlanningContext, Schedule, counted_looks, missing_looks
 from policies.budget import DEFAULT_NODE_LIMIT, DEFAULT_ROUNDS, Clock
 from policies.highs_direct import allocation_from, build_program, quiet_stdout, solve_program, start_vector
 from policies.maxmin_lp import RestrictedLP, lagrangian_bound, lp_duals_bound, lp_solve, round_fractions
 from policies.myopic import greedy_allocation, repair_min_looks
 from policies.objectives import MAX_MIN, LinearObjective
 from policies.result import finish
-from policies.slew_dp import best_paths
+from policies.slew_dp import best_paths, repair_with_idling
 from policies.slots import (
     SlotData, assign_with_minimum_looks, assignment_value, slew_ok, slot_data, to_allocation, to_assignment,
 )
@@ -73,41 +73,66 @@ def _counted_looks(data: SlotData, assign: np.ndarray) -> np.ndarray:
 
 
 class _Master:
-    """The column-generation master LP: max z s.t. z <= sum_q w_q V_jq, sum_q w_q = 1, w >= 0."""
+    """The column-generation master LP: max z - penalty sum_j m_j s.t. z <= sum_q w_q V_jq,
+    sum_q w_q = 1, and (with ``need``) sum_q w_q looks_jq + m_j >= need_j, 0 <= m_j <= need_j, w >= 0."""
 
-    def __init__(self, n: int) -> None:
+    def __init__(self, n: int, need: np.ndarray | None = None, penalty: float = 0.0) -> None:
         self.n = n
+        self.counts = need is not None
         with quiet_stdout():
             self.h = highspy.Highs()
             self.h.setOptionValue("output_flag", False)
             self.h.setOptionValue("log_to_console", False)
         inf = highspy.kHighsInf
-        self.h.addRows(n, np.full(n, -inf), np.zeros(n), 0, np.array([], np.int32), np.array([], np.int32), np.array([]))
-        self.h.addRows(1, np.array([1.0]), np.array([1.0]), 0, np.array([], np.int32), np.array([], np.int32), np.array([]))
+        none_i, none_f = np.array([], np.int32), np.array([])
+        self.h.addRows(n, np.full(n, -inf), np.zeros(n), 0, none_i, none_i, none_f)
+        self.h.addRows(1, np.array([1.0]), np.array([1.0]), 0, none_i, none_i, none_f)
         self.h.addCol(-1.0, -inf, inf, n, np.arange(n, dtype=np.int32), np.ones(n))
+        if self.counts:
+            need = np.asarray(need, np.float64)
+            self.h.addRows(n, need, np.full(n, inf), 0, none_i, none_i, none_f)
+            for j in range(n):
+                self.h.addCol(float(penalty), 0.0, float(need[j]), 1, np.array([n + 1 + j], np.int32), np.array([1.0]))
+        self.first = 1 + (n if self.counts else 0)
         self.columns: list[np.ndarray] = []
 
-    def add(self, values: np.ndarray, assign: np.ndarray) -> None:
-        idx = np.arange(self.n + 1, dtype=np.int32)
-        self.h.addCol(0.0, 0.0, highspy.kHighsInf, self.n + 1, idx, np.append(-values, 1.0))
+    def add(self, values: np.ndarray, assign: np.ndarray, looks: np.ndarray) -> None:
+        if self.counts:
+            idx = np.arange(2 * self.n + 1, dtype=np.int32)
+            vals = np.concatenate([-values, [1.0], looks.astype(np.float64)])
+        else:
+            idx = np.arange(self.n + 1, dtype=np.int32)
+            vals = np.append(-values, 1.0)
+        self.h.addCol(0.0, 0.0, highspy.kHighsInf, idx.size, idx, vals)
         self.columns.append(assign)
 
-    def solve(self) -> tuple[float, np.ndarray, np.ndarray]:
-        """(master value z, duals lam on the simplex (N,), column weights (Q,))."""
+    def solve(self) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+        """(master value z - penalty sum m, target duals lam on the simplex (N,), minimum-look duals
+        mu (N,) >= 0 scaled alike (zeros without ``need``), column weights (Q,))."""
         with quiet_stdout():
             self.h.resetGlobalScheduler(True)
             self.h.run()
         sol = self.h.getSolution()
         z = -self.h.getInfo().objective_function_value
-        lam = np.maximum(-np.array(sol.row_dual[: self.n]), 0.0)
+        duals = np.array(sol.row_dual)
+        lam = np.maximum(-duals[: self.n], 0.0)
+        mu = np.maximum(duals[self.n + 1 : 2 * self.n + 1], 0.0) if self.counts else np.zeros(self.n)
         total = lam.sum()
-        lam = lam / total if total > 0 else np.full(self.n, 1.0 / self.n)
-        return z, lam, np.maximum(np.array(sol.col_value[1:]), 0.0)
+        if total > 0:
+            lam, mu = lam / total, mu / total
+        else:
+            lam, mu = np.full(self.n, 1.0 / self.n), np.zeros(self.n)
+        return z, lam, mu, np.maximum(np.array(sol.col_value[self.first :]), 0.0)
 
 
 @dataclass
 class _Search:
-    """State of the heuristic solve (scaled units)."""
+    """State of the heuristic solve (scaled units).
+
+    ``bound`` holds for every schedule; ``priced_bound`` (prices on the minimum looks too, slew
+    conflicts only) bounds ``min - penalty * m`` of every schedule missing ``m`` of the needed
+    looks ``need`` (n_min capped by each target's allowed counted slots), so with the incumbent's
+    missing looks it certifies among the schedules with the fewest (:meth:`certified`)."""
 
     data: SlotData
     conf: np.ndarray | None
@@ -118,19 +143,33 @@ class _Search:
     value: float = -np.inf
     missing: int | None = None
     iterations: int = 0
+    need: np.ndarray | None = None
+    penalty: float = 0.0
+    priced_bound: float = np.inf
+    priced_at: tuple[np.ndarray, np.ndarray] | None = None
 
-    def price(self, lam: np.ndarray) -> tuple[np.ndarray, float]:
-        """Best schedule for weights ``lam`` and the Lagrangian bound it certifies."""
+    def price(self, lam: np.ndarray, mu: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+        """Best schedule for target prices ``lam`` (and minimum-look prices ``mu``, slew conflicts
+        only) and the Lagrangian bound it certifies."""
         d = self.data
         weights = d.c * lam[None, :]
         if self.conf is not None:
-            # slew conflicts: one longest path per observer, the minimum looks dropped (a relaxation,
-            # so the bound stays valid) and every column slew-feasible
+            # slew conflicts: one longest path per observer, the minimum looks priced by mu (or
+            # dropped: a relaxation either way, so the bound stays valid) and every column slew-feasible
             m, n, l_steps = d.shape
+            priced = weights if mu is None else weights + mu[None, :] * d.counted[:, None]
             paths, _ = best_paths(
-                weights.reshape(m, l_steps, n).transpose(0, 2, 1), d.allowed.reshape(m, l_steps, n).transpose(0, 2, 1), self.conf
+                priced.reshape(m, l_steps, n).transpose(0, 2, 1), d.allowed.reshape(m, l_steps, n).transpose(0, 2, 1), self.conf
             )
             assign = paths.reshape(-1)
+            if mu is not None and self.need is not None:
+                h = float(lam @ d.prior + assignment_value(priced, assign).sum() - self.need @ mu
+                          + self.need @ np.maximum(mu - self.penalty, 0.0))
+                if h < self.priced_bound:
+                    self.priced_bound, self.priced_at = h, (lam, mu)
+                if not mu.any() and h < self.bound:  # without minimum-look prices: the plain bound
+                    self.bound, self.best_lam = h, lam
+                return assign, h
         else:
             # on large windows (where the exact inner assignment costs seconds) the inner problem
             # drops the minimum looks: still a relaxation, so the bound stays valid
@@ -141,6 +180,17 @@ class _Search:
             self.bound, self.best_lam = value, lam
         return assign, value
 
+    def certified(self) -> float:
+        """The certified bound of the schedules with the incumbent's missing looks (scaled)."""
+        if self.need is None or self.missing is None or not np.isfinite(self.priced_bound):
+            return self.bound
+        extra = self.missing - int((self.data.n_min - self.need).sum())
+        return min(self.bound, self.priced_bound + self.penalty * max(extra, 0))
+
+    def prices(self) -> np.ndarray | None:
+        """The target prices of the best bound (priced bound first), for the next window."""
+        return self.priced_at[0] if self.priced_at is not None else self.best_lam
+
     def offer(self, assign: np.ndarray) -> None:
         """Keep ``assign`` if it has the fewest missing looks and a larger minimum."""
         miss = int(np.maximum(self.data.n_min - _counted_looks(self.data, assign), 0).sum())
@@ -149,9 +199,10 @@ class _Search:
             self.incumbent, self.value, self.missing = assign.copy(), value, miss
 
     def gap(self) -> float:
-        if not np.isfinite(self.bound) or self.incumbent is None:
+        bound = self.certified()
+        if not np.isfinite(bound) or self.incumbent is None:
             return np.inf
-        return max(self.bound - self.value, 0.0) / max(abs(self.bound), 1e-300)
+        return max(bound - self.value, 0.0) / max(abs(bound), 1e-300)
 
 
 _EXACT_PRICING_MAX = 1_000_000
@@ -162,6 +213,9 @@ _POLISH_MOVES_PER_SLOT = 4
 
 _LP_MIN_SIZE = 100_000
 """Smallest S * N solved by prices and the restricted LP instead of column generation (no slew)."""
+
+_WARM_UNIFORM = 0.05
+"""Share of the uniform prices in the warm-started prices."""
 
 _SWAP_POOL = 64
 """Swaps considered per step: the poorest target's weakest slots x the slots where it is strongest."""
@@ -293,7 +347,7 @@ def _heuristic_solve(ctx: PlanningContext, data: SlotData, target_gap: float, ro
         key = assign.tobytes()
         if key not in seen:
             seen.add(key)
-            master.add(_info(data, assign), assign)
+            master.add(_info(data, assign), assign, _counted_looks(data, assign))
 
     def improve(start: np.ndarray, lam: np.ndarray, final: bool = False) -> None:
         if conf is None:
@@ -306,18 +360,44 @@ def _heuristic_solve(ctx: PlanningContext, data: SlotData, target_gap: float, ro
             pref = data.c * lam[None, :] + 2.0 * (start[:, None] == np.arange(n_t)[None, :])
             scores = pref.reshape(m, l_steps, n_t).transpose(0, 2, 1)
             alloc = repair_min_looks(greedy_allocation(ctx, scores), ctx, coefficients=scores)
+            if search.need is not None and (counted_looks(alloc, ctx) < search.need).any():
+                # the greedy repair gives up where a conflict blocks the look; idling a neighbour frees it
+                weights = (data.c * lam[None, :]).reshape(m, l_steps, n_t).transpose(0, 2, 1)
+                alloc = repair_with_idling(alloc, weights, ctx.allowed, conf, ctx.counted_steps(), search.need)
             repaired = to_assignment(alloc)
         moves = None if final else _POLISH_MOVES_PER_SLOT * repaired.size
-        search.offer(local_search(data, repaired, conf, clock, moves, stop_value=search.bound * (1 - target_gap / 2)))
+        search.offer(local_search(data, repaired, conf, clock, moves, stop_value=search.certified() * (1 - target_gap / 2)))
+
+    def improve_path(assign: np.ndarray, lam: np.ndarray) -> None:
+        """A priced column (slew-feasible) repaired to the needed looks by idling, then improved."""
+        m, n_t, l_steps = data.shape
+        alloc = to_allocation(assign, ctx.shape)
+        if (counted_looks(alloc, ctx) < search.need).any():
+            weights = (data.c * lam[None, :]).reshape(m, l_steps, n_t).transpose(0, 2, 1)
+            alloc = repair_with_idling(alloc, weights, ctx.allowed, conf, ctx.counted_steps(), search.need)
+        search.offer(local_search(data, to_assignment(alloc), conf, clock, _POLISH_MOVES_PER_SLOT * assign.size,
+                                  stop_value=search.certified() * (1 - target_gap / 2)))
 
     if conf is None and data.c.size >= _LP_MIN_SIZE:
         return _large_solve(ctx, data, search, improve, target_gap, rounds, node_limit)
     if conf is None and _small_solve(ctx, data, search, improve, target_gap):
         return search
-    master = _Master(n)
+    priced = conf is not None  # the minimum looks priced in the master and the longest paths
+    if priced:
+        search.need = np.minimum(data.n_min, (data.allowed & data.counted[:, None]).sum(axis=0))
+        search.penalty = MAX_MIN.linear_form(data).penalty(data.shape)
+        master = _Master(n, search.need, search.penalty)
+    else:
+        master = _Master(n)
+    zero = np.zeros(n) if priced else None
     lam = np.full(n, 1.0 / n)
-    assign, _ = search.price(lam)
+    assign, _ = search.price(lam, zero)
     add(assign)
+    start = _warm_prices(ctx)
+    if start is not None:  # the previous window's prices: usually near this window's, so a better first bound
+        assign, _ = search.price(start, zero)
+        add(assign)
+        lam = search.best_lam
     warm = _warm_assignment(ctx, data)
     if warm is not None:
         improve(warm, lam)
@@ -330,9 +410,10 @@ def _heuristic_solve(ctx: PlanningContext, data: SlotData, target_gap: float, ro
     for _ in range(rounds):
         if clock.expired():
             break
-        z, lam_m, w = master.solve()
+        z, lam_m, mu_m, w = master.solve()
         search.iterations += 1
-        cg_gap = (search.bound - z) / max(abs(search.bound), 1e-300)
+        ref = search.priced_bound if priced else search.bound
+        cg_gap = (ref - z) / max(abs(ref), 1e-300)
         converged = cg_gap <= max(1e-9, target_gap * 1e-2)
         if converged or cg_gap <= polished_at / 3:
             improve(_round(master.columns, w, data), lam_m, final=converged)
@@ -343,10 +424,19 @@ def _heuristic_solve(ctx: PlanningContext, data: SlotData, target_gap: float, ro
                         ctx, _mixture(master.columns, w, data), search.incumbent, node_limit, clock, target_gap / 4
                     )
                     if found is not None:
-                        search.offer(local_search(data, found, conf, clock, stop_value=search.bound * (1 - target_gap / 2)))
+                        search.offer(local_search(data, found, conf, clock, stop_value=search.certified() * (1 - target_gap / 2)))
                 break
         if search.gap() <= target_gap:
             break
+        if priced:
+            # stabilised prices towards the best priced bound's, and the master's own: both columns
+            best_lam, best_mu = search.priced_at
+            assign, _ = search.price(alpha * best_lam + (1 - alpha) * lam_m, alpha * best_mu + (1 - alpha) * mu_m)
+            add(assign)
+            assign, _ = search.price(lam_m, mu_m)
+            add(assign)
+            improve_path(assign, lam_m)
+            continue
         lam = alpha * search.best_lam + (1 - alpha) * lam_m
         assign, _ = search.price(lam)
         if float(lam_m @ _info(data, assign)) <= z * (1 + 1e-12):
@@ -355,6 +445,15 @@ def _heuristic_solve(ctx: PlanningContext, data: SlotData, target_gap: float, ro
     if not converged and search.gap() > target_gap and w.size:
         improve(_round(master.columns, w, data), lam_m, final=True)
     return search
+
+
+def _warm_prices(ctx: PlanningContext) -> np.ndarray | None:
+    """The previous window's target prices on the simplex, mixed with a little of the uniform prices
+    (so no target is free at the start), or None."""
+    if ctx.warm_prices is None or not ctx.warm_prices.sum() > 0:
+        return None
+    n = ctx.warm_prices.size
+    return (1.0 - _WARM_UNIFORM) * ctx.warm_prices / ctx.warm_prices.sum() + _WARM_UNIFORM / n
 
 
 def _warm_assignment(ctx: PlanningContext, data: SlotData) -> np.ndarray | None:
@@ -410,7 +509,7 @@ def _large_solve(
         search.iterations += 1
         return search.value, int(search.missing)
 
-    bound, lam = lp_solve(data, rounds, node_limit, search.clock, target_gap, offer)
+    bound, lam = lp_solve(data, rounds, node_limit, search.clock, target_gap, offer, start=_warm_prices(ctx))
     if search.gap() > target_gap and not search.clock.expired() and search.incumbent is not None:
         improve(search.incumbent, lam, final=True)
     return search
@@ -462,19 +561,19 @@ class PredictiveMaxMinPolicy:
         t1 = time.perf_counter()
         timings = {"heuristic_s": t1 - t0, "cg_iterations": float(search.iterations)}
         alloc = None if search.incumbent is None else to_allocation(search.incumbent, ctx.shape)
-        bound = search.bound * data.scale
+        bound = search.certified() * data.scale
         need_mip = search.gap() > self.mip_rel_gap and not clock.expired()
         if pyomo and need_mip and run_mip_at_all:
-            return self._plan_pyomo(ctx, data, alloc, bound, t0, clock, timings)
+            return self._plan_pyomo(ctx, data, alloc, bound, t0, clock, timings, search.best_lam)
         if pyomo and not need_mip:  # the heuristics certified the gap: the Pyomo model would only confirm it
             return finish(
                 ctx, alloc, objective=self.objective, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=clock.fired,
-                backend="pyomo-skipped", t_start=t0, timings=timings,
+                backend="pyomo-skipped", t_start=t0, timings=timings, prices=search.prices(),
             )
         if not (need_mip and run_mip_at_all):
             return finish(
                 ctx, alloc, objective=self.objective, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=clock.fired,
-                backend="direct-cg", t_start=t0, timings=timings,
+                backend="direct-cg", t_start=t0, timings=timings, prices=search.prices(),
             )
         program = build_program(ctx, self.objective.linear_form(data))
         t2 = time.perf_counter()
@@ -493,10 +592,10 @@ class PredictiveMaxMinPolicy:
             bound = min(bound, (-res.bound + program.penalty * missing_looks(alloc, ctx)) * data.scale)
         return finish(
             ctx, alloc, objective=self.objective, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=clock.fired,
-            backend="direct-cg+highs", t_start=t0, timings=timings,
+            backend="direct-cg+highs", t_start=t0, timings=timings, prices=search.prices(),
         )
 
-    def _plan_pyomo(self, ctx, data, start, bound, t0, clock: Clock, timings) -> Schedule:
+    def _plan_pyomo(self, ctx, data, start, bound, t0, clock: Clock, timings, prices) -> Schedule:
         from policies.pyomo_model import build_model, solve
 
         t1 = time.perf_counter()
@@ -515,7 +614,7 @@ class PredictiveMaxMinPolicy:
             bound = min(bound, (res.bound + float(model.penalty.value) * missing_looks(alloc, ctx)) * data.scale)
         return finish(
             ctx, alloc, objective=self.objective, bound=bound, mip_rel_gap=self.mip_rel_gap,
-            timed_out=clock.fired, backend="pyomo", t_start=t0, timings=timings,
+            timed_out=clock.fired, backend="pyomo", t_start=t0, timings=timings, prices=prices,
         )
 
 

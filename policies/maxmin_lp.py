@@ -88,12 +88,18 @@ def _soft_split(data: SlotData, masked: np.ndarray, c32: np.ndarray, lam: np.nda
     return x, g, info
 
 
-def price_search(data: SlotData, iterations: int, clock: Clock) -> tuple[np.ndarray, float, np.ndarray]:
-    """Phase 1, ``iterations`` steps: (best prices ``(N,)``, their bound, the last soft split ``(S, N)``)."""
+def price_search(
+    data: SlotData, iterations: int, clock: Clock, start: np.ndarray | None = None
+) -> tuple[np.ndarray, float, np.ndarray]:
+    """Phase 1, ``iterations`` steps from prices ``start`` ``(N,)`` (None: the inverse of each target's
+    share of good looks): (best prices ``(N,)``, their bound, the last soft split ``(S, N)``)."""
     s_count, n = data.c.shape
-    per_target = max(s_count // max(n, 1), 1)
-    kth = np.sort(np.where(data.allowed, data.c, 0.0), axis=0)[-per_target]
-    theta = -np.log(np.maximum(kth, 1e-300))
+    if start is None:
+        per_target = max(s_count // max(n, 1), 1)
+        kth = np.sort(np.where(data.allowed, data.c, 0.0), axis=0)[-per_target]
+        theta = -np.log(np.maximum(kth, 1e-300))
+    else:
+        theta = np.log(np.maximum(start, 1e-300))
     masked = np.where(data.allowed, data.c, -np.inf)
     c32 = data.c.astype(np.float32)
     best, best_lam, x = np.inf, np.full(n, 1.0 / n), None
@@ -281,15 +287,17 @@ def lp_solve(
     clock: Clock,
     target_gap: float,
     offer: Callable[[np.ndarray, np.ndarray, float, bool], tuple[float, int]],
+    start: np.ndarray | None = None,
 ) -> tuple[float, np.ndarray]:
     """Phases 1-3 until the certified gap is within ``target_gap``, ``rounds`` (phase 1:
     ``_PRICE_ITERATIONS_PER_ROUND * rounds`` steps; phases 2-3: ``rounds`` LP rounds) are spent, or
-    the clock's safety net fires. ``node_limit``: nodes of each :func:`fractional_mip`.
+    the clock's safety net fires. ``node_limit``: nodes of each :func:`fractional_mip`; ``start``:
+    the price search's starting prices (:func:`price_search`).
 
     ``offer(assign, lam, bound, final)`` improves a rounded schedule (repair + local search), keeps the best
     and returns the incumbent's (value (scaled), missing looks), the fewest possible. Returns (best bound, its prices).
     """
-    lam, bound, x = price_search(data, _PRICE_ITERATIONS_PER_ROUND * rounds, clock)
+    lam, bound, x = price_search(data, _PRICE_ITERATIONS_PER_ROUND * rounds, clock, start)
     value, missing = offer(round_fractions(data, x, lam), lam, bound, False)
     if _gap(bound, value) <= target_gap:
         return bound, lam

@@ -35,11 +35,12 @@ def finish(
     backend: str,
     t_start: float,
     timings: dict[str, float],
+    prices: np.ndarray | None = None,
 ) -> Schedule:
     """Schedule from an incumbent (or the myopic fallback when there is none).
 
     ``bound`` is a certified upper bound of ``objective`` (original units) among schedules with the
-    fewest missing looks. Status: ``optimal`` when the gap is within ``mip_rel_gap``, else
+    fewest missing looks; ``prices`` (N,) go to :attr:`Schedule.prices`. Status: ``optimal`` when the gap is within ``mip_rel_gap``, else
     ``time_limit`` if ``timed_out``, else ``feasible``.
     """
     if allocation is None:
@@ -48,7 +49,7 @@ def finish(
         return Schedule(
             alloc, "fallback-myopic", value, bound=bound if np.isfinite(bound) else None,
             gap=relative_gap(value, bound) if np.isfinite(bound) else None, relaxed=deficits(alloc, ctx),
-            wall_time_s=time.perf_counter() - t_start, backend=backend, timings=timings,
+            wall_time_s=time.perf_counter() - t_start, backend=backend, timings=timings, prices=prices,
         )
     value = objective.value(allocation, ctx)
     gap = relative_gap(value, bound)
@@ -59,5 +60,5 @@ def finish(
         status = "time_limit" if timed_out else "feasible"
     return Schedule(
         allocation, status, value, bound=bound, gap=gap, relaxed=deficits(allocation, ctx),
-        wall_time_s=time.perf_counter() - t_start, backend=backend, timings=timings,
+        wall_time_s=time.perf_counter() - t_start, backend=backend, timings=timings, prices=prices,
     )

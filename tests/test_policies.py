@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 
 import numpy as np
@@ -440,3 +441,30 @@ def test_an_interrupt_inside_a_pyomo_solve_stays_an_interrupt() -> None:
         _interruptible(interrupted, None)
     with pytest.raises(RuntimeError, match="exploded"):
         _interruptible(broken, None)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_maxmin_slew_priced_bound_is_certified_with_any_warm_prices(seed: int) -> None:
+    """The column-generation bound with minimum-look prices (slew conflicts) and warm prices never
+    falls below the exhaustive optimum among the schedules with the fewest missing looks."""
+    from policies.budget import Clock
+    from policies.maxmin import _heuristic_solve
+
+    rng = np.random.default_rng(300 + seed)
+    kw = {"slew_conflicts": rng.random((2, 3, 3)) < 0.5, "n_min": int(rng.integers(1, 4))}
+    if seed % 2:
+        kw["allowed"] = rng.random((2, 3, 3)) < 0.6
+    if seed % 3 == 0:
+        kw["executed_steps"] = 2
+    ctx = _ctx(rng, **kw)
+    miss, best = exhaustive(ctx, maxmin=True)
+    for warm in (None, rng.random(3), np.array([1.0, 0.0, 0.0])):
+        wctx = dataclasses.replace(ctx, warm_prices=warm)
+        data = slot_data(wctx)
+        search = _heuristic_solve(wctx, data, 0.0, 50, 0, Clock(None))
+        assert search.missing == miss
+        assert search.certified() * data.scale >= best * (1 - 1e-9)
+        assert search.value * data.scale <= best * (1 + 1e-9)
+        s = make_policy("predictive-maxmin", backend="direct", mip_rel_gap=0.0).plan(wctx)
+        assert s.objective == pytest.approx(best, rel=1e-9)
+        assert s.prices is not None and s.prices.shape == (3,)

@@ -16,7 +16,7 @@ Per window starting at mission step s (L = min(W, K - s) steps, E' = min(E, L) e
    c_measurement (:func:`sim.kernels.information.coefficient_tensor`); each target's current information
    projected to t_eval, tr(Phi(t_e, t_eval)^T Lambda Phi(t_e, t_eval)), is the max-min prior.
 4. The policy plans on a :class:`~policies.base.PlanningContext` with ``executed_steps=E'`` (so n_min
-   binds on the steps actually executed) and the previous schedule shifted as warm start.
+   binds on the steps actually executed), the previous schedule shifted and its prices as warm start.
 5. The first E' planned steps go to the feasibility model on the *truth*, and the looks it lets happen
    to the filter bank.
 
@@ -151,8 +151,9 @@ class Planner:
         return LookInformation(projected_factors(obs, fc.states, back, sig, dt), prior, back)
 
     def context(self, times: np.ndarray, coef: Coefficients, view: PlanView, executed: int,
-                warm_start: np.ndarray | None) -> PlanningContext:
-        """The policy's view of the window: decision ``times`` ``(L,)`` and what the loop knows."""
+                warm_start: np.ndarray | None, warm_prices: np.ndarray | None = None) -> PlanningContext:
+        """The policy's view of the window: decision ``times`` ``(L,)`` and what the loop knows; the
+        previous window's schedule shifted (``warm_start``) and its prices (``warm_prices``) as warm start."""
         return PlanningContext(
             times=times,
             c_projected=coef.projected,
@@ -163,6 +164,7 @@ class Planner:
             slew_conflicts=view.slew_conflicts,
             executed_steps=executed,
             warm_start=warm_start,
+            warm_prices=warm_prices,
             look_information=coef.look_information,
         )
 
@@ -223,7 +225,8 @@ class ClosedLoop:
                 timers["coefficients_s"] += time.perf_counter() - tic
 
                 ctx = self.planner.context(grid.decision_times[steps], coef, view, executed,
-                                           _shift(previous, prev_exec, length))
+                                           _shift(previous, prev_exec, length),
+                                           None if previous is None else previous.prices)
                 tic = time.perf_counter()
                 schedule = self.planner.plan(ctx)
                 timers["planning_s"] += time.perf_counter() - tic
