@@ -578,9 +578,12 @@ class PredictiveMaxMinPolicy:
         program = build_program(ctx, self.objective.linear_form(data))
         t2 = time.perf_counter()
         start = None if alloc is None else start_vector(program, alloc, data)
+        # the gap asked for is of the minimum, not of the penalised objective: with missing looks the
+        # penalty dominates it, so HiGHS stops on the absolute gap the incumbent's minimum allows
+        abs_gap = self.mip_rel_gap * search.value if search.missing and search.value > 0 else 0.0
         res = solve_program(
-            program, time_limit_s=clock.left(), mip_rel_gap=self.mip_rel_gap,
-            threads=self.threads, start=start, node_limit=self.node_limit,
+            program, time_limit_s=clock.left(), mip_rel_gap=0.0 if abs_gap else self.mip_rel_gap,
+            threads=self.threads, start=start, node_limit=self.node_limit, mip_abs_gap=abs_gap,
         )
         clock.note(res.time_limit_hit)
         timings.update(build_s=t2 - t1, solve_s=res.solve_s)

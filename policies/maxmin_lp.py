@@ -15,9 +15,10 @@ O(S N) vectorised flops. Three phases (no slew conflicts):
    reduced cost are added, and ``g`` at the duals is a certified bound at every round (exact once no
    look prices out: the LP bound). With the extra start looks one LP round usually suffices
    (20 x 200 x 1000: the first LP is within 0.05% of the LP optimum).
-3. An incumbent from every LP solution: slots whose LP value is integral are fixed, and a small MIP
-   (:func:`fractional_mip`, a few thousand binaries, ~0.3 s) assigns the fractional ones; then the
-   repair to the minimum looks and the local search of :mod:`policies.maxmin`. At 20 x 200 x 1000
+3. An incumbent from every LP solution: each slot to its largest fraction, then the repair to the
+   minimum looks and the local search of :mod:`policies.maxmin`; from the last LP (no look prices
+   out, or the rounds are spent), slots whose LP value is integral are fixed and a small MIP
+   (:func:`fractional_mip`, a few thousand binaries, seconds) assigns the fractional ones. At 20 x 200 x 1000
    it lands within ~0.5% of the LP bound (largest-fraction rounding: ~1%).
 """
 
@@ -39,6 +40,10 @@ _TEMPERATURE = 0.01
 
 _PRICE_ITERATIONS_PER_ROUND = 2
 """Tatonnement iterations (phase 1) per round of the budget."""
+
+_ROUNDS_PER_LP = 20
+"""Rounds of the budget one restricted-LP round costs (an interior-point solve over up to a few
+looks per slot, ~1 s at 20 x 200 x 60 against ~10 ms of a price-search step)."""
 
 _START_LOOKS = 3
 """Looks per slot (its best priced targets) in the first restricted LP, besides the soft split's."""
@@ -308,7 +313,8 @@ def lp_solve(
     best_slots = np.argpartition(-np.where(data.allowed, data.c, -1.0), per - 1, axis=0)[:per]
     lp.cols[best_slots, np.arange(n)[None, :]] |= data.allowed[best_slots, np.arange(n)[None, :]]
     best_lam = lam
-    for _ in range(max(int(rounds), 1)):
+    rounds = max(int(rounds) // _ROUNDS_PER_LP, 1)
+    for last in range(rounds):
         if clock.expired():
             break
         out = lp.solve(clock)
@@ -319,8 +325,11 @@ def lp_solve(
         if g < bound:
             bound, best_lam = g, lam_n
         added = 0 if _gap(bound, value) <= target_gap else lp.price_out(lam_lp, sigma, mu)
-        final = added == 0
-        value, missing = offer(fractional_mip(data, x, best_lam, node_limit, clock, target_gap / 4), best_lam, bound, final)
+        final = added == 0 or last == rounds - 1
+        # the small MIP over the fractional slots costs seconds on large windows: only on the last LP
+        # (no look prices out, or the rounds are spent); the rounds before it round to the largest fraction
+        rounded = fractional_mip(data, x, best_lam, node_limit, clock, target_gap / 4) if final else round_fractions(data, x, best_lam)
+        value, missing = offer(rounded, best_lam, bound, final)
         if final or _gap(bound, value) <= target_gap:
             break
     return bound, best_lam
