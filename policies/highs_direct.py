@@ -4,17 +4,9 @@ The objective comes as a :class:`~policies.objectives.LinearForm` (weights ``w``
 epigraph form the floor coefficients ``f`` and offsets ``b``). Columns: ``u`` for every allowed
 (i, j, k) (binary), then the slacks ``s_j`` of the minimum-look rows (integer, ``0 <= s_j <= n_min``),
 then, for an epigraph form, the variable ``t``. Rows, in order: one look per slot
-(``sum_j u_ijk <= 1``), minimum counted looks (``sum u + s_j >= n_min``), the slew conflicts as
-transitions, and, for an epigraph form, ``t - sum_{i,k} f_ijk u_ijk <= b_j``.
-
-Slew conflicts: each observer's schedule is a path through (step x target-or-idle) states, so the
-program carries a continuous transition column ``y_ik(a, b)`` (state a in step k, b in step k+1) for
-every allowed pair that does not conflict (idle never does), with ``sum_b y_ik(a, b) = u_iak`` and
-``sum_a y_ik(a, b) = u_ib(k+1)`` (the idle state's ``u`` being ``1 - sum_j u_ijk``). With integral
-``u`` the transitions are forced and exist only where no conflict is broken; the relaxation is each
-observer's path polytope, much tighter than aggregated conflict rows (it is the bound the
-longest-path pricing of :mod:`policies.slew_dp` converges to), so branch and bound needs far fewer nodes. Columns:
-``u``, slacks, transitions, then ``t``. Coefficients are in the scaled units of :mod:`policies.slots`.
+(``sum_j u_ijk <= 1``), minimum counted looks (``sum u + s_j >= n_min``), aggregated slew rows
+(``u_ijk + sum_{j2 in conflict(i,k,j)} u_ij2(k+1) <= 1``), and, for an epigraph form,
+``t - sum_{i,k} f_ijk u_ijk <= b_j``. Coefficients are in the scaled units of :mod:`policies.slots`.
 HiGHS minimises ``-(w . u + t) + penalty * sum_j s_j``; ``penalty`` exceeds any attainable change of
 the objective, so the fewest missing looks come first.
 """
@@ -26,7 +18,7 @@ import os
 import sys
 import time
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import highspy
 import numpy as np
@@ -64,8 +56,6 @@ class SparseProgram:
         n_u: number of ``u`` columns; slacks are columns ``n_u .. n_u + N - 1``; ``t`` (epigraph) last.
         penalty: slack cost (scaled units).
         form: the objective's linear form the program states.
-        transitions: (i, k, a, b) of each transition column ``(4, n_y)`` int (state N = idle), after
-            the slacks; empty without slew conflicts.
     """
 
     cost: np.ndarray
@@ -79,7 +69,6 @@ class SparseProgram:
     n_u: int
     penalty: float
     form: LinearForm
-    transitions: np.ndarray = field(default_factory=lambda: np.zeros((4, 0), np.int64))
 
 
 def build_program(ctx: PlanningContext, form: LinearForm) -> SparseProgram:
@@ -89,10 +78,7 @@ def build_program(ctx: PlanningContext, form: LinearForm) -> SparseProgram:
     n_u = ii.size
     slot = ii * l_steps + kk
     penalty = form.penalty(ctx.shape)
-    conf = ctx.conflicts()
-    trans = _transitions(ctx) if conf is not None else np.zeros((4, 0), np.int64)
-    n_y = trans.shape[1]
-    n_col = n_u + n + n_y + (1 if form.epigraph else 0)
+    n_col = n_u + n + (1 if form.epigraph else 0)
     rows, cols, vals, lo, hi = [], [], [], [], []
     r0 = 0
     # one look per slot
@@ -112,29 +98,24 @@ def build_program(ctx: PlanningContext, form: LinearForm) -> SparseProgram:
         lo.append(np.full(n, float(ctx.n_min)))
         hi.append(np.full(n, np.inf))
         r0 += n
-    # slew conflicts as transitions: an out-row per (i, k, a) and an in-row per (i, k, b), k < L - 1
-    if n_y:
-        ti, tk, ta, tb = trans
-        per = (m * (l_steps - 1), n + 1)
-        out_row = r0 + np.ravel_multi_index((ti * (l_steps - 1) + tk, ta), per)
-        in_row = r0 + per[0] * per[1] + np.ravel_multi_index((ti * (l_steps - 1) + tk, tb), per)
-        y_cols = n_u + n + np.arange(n_y)
-        rows += [out_row, in_row]
-        cols += [y_cols, y_cols]
-        vals += [np.ones(n_y), np.ones(n_y)]
-        # u_iak leaves its out-row (k < L - 1) and enters its in-row (k >= 1); a real look's u counts
-        # -1 in its own state's row and +1 in the idle state's row (idle = 1 - sum_j u_ijk)
-        for sel, step, base in ((kk < l_steps - 1, kk, r0), (kk >= 1, kk - 1, r0 + per[0] * per[1])):
-            q = np.nonzero(sel)[0]
-            block = ii[q] * (l_steps - 1) + step[q]
-            rows += [base + np.ravel_multi_index((block, jj[q]), per), base + np.ravel_multi_index((block, np.full(q.size, n)), per)]
-            cols += [q, q]
-            vals += [-np.ones(q.size), np.ones(q.size)]
-        rhs = np.zeros(per)
-        rhs[:, n] = 1.0
-        lo += [rhs.ravel(), rhs.ravel()]
-        hi += [rhs.ravel(), rhs.ravel()]
-        r0 += 2 * per[0] * per[1]
+    # aggregated slew rows
+    conf = ctx.conflicts()
+    if conf is not None:
+        col_of = -np.ones((m, n, l_steps), np.int64)
+        col_of[ii, jj, kk] = np.arange(n_u)
+        ci, ck, cj, cj2 = np.nonzero(conf)
+        first = col_of[ci, cj, ck]
+        second = col_of[ci, cj2, ck + 1]
+        ok = (first >= 0) & (second >= 0)
+        first, second, ci, ck, cj = first[ok], second[ok], ci[ok], ck[ok], cj[ok]
+        heads = np.unique(first)
+        head_row = np.searchsorted(heads, first)
+        rows += [r0 + np.arange(heads.size), r0 + head_row]
+        cols += [heads, second]
+        vals += [np.ones(heads.size), np.ones(second.size)]
+        lo.append(np.full(heads.size, -np.inf))
+        hi.append(np.ones(heads.size))
+        r0 += heads.size
     # epigraph: t below every target's floor
     if form.epigraph:
         rows += [r0 + jj, r0 + np.arange(n)]
@@ -146,11 +127,10 @@ def build_program(ctx: PlanningContext, form: LinearForm) -> SparseProgram:
     a = sp.csc_matrix(
         (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(r0, n_col)
     )
-    cost = np.concatenate([np.zeros(n_u) if form.weights is None else -form.weights[slot, jj], np.full(n, penalty), np.zeros(n_y)])
+    cost = np.concatenate([np.zeros(n_u) if form.weights is None else -form.weights[slot, jj], np.full(n, penalty)])
     lower = np.zeros(n_col)
-    upper = np.concatenate([np.ones(n_u), np.full(n, float(ctx.n_min)), np.ones(n_y)])
+    upper = np.concatenate([np.ones(n_u), np.full(n, float(ctx.n_min))])
     integrality = np.ones(n_col, np.int32)
-    integrality[n_u + n : n_u + n + n_y] = 0
     if form.epigraph:
         cost = np.append(cost, -1.0)
         lower[-1] = -highspy.kHighsInf
@@ -158,17 +138,8 @@ def build_program(ctx: PlanningContext, form: LinearForm) -> SparseProgram:
         integrality[-1] = 0
     return SparseProgram(
         cost, lower, upper, integrality, a, np.concatenate(lo), np.concatenate(hi),
-        np.stack([ii, jj, kk]), n_u, penalty, form, trans,
+        np.stack([ii, jj, kk]), n_u, penalty, form,
     )
-
-
-def _transitions(ctx: PlanningContext) -> np.ndarray:
-    """(i, k, a, b) of every allowed, conflict-free transition ``(4, n_y)`` (state N = idle)."""
-    m, n, l_steps = ctx.shape
-    states = np.concatenate([ctx.allowed, np.ones((m, 1, l_steps), bool)], axis=1)  # (M, N+1, L)
-    ok = states[:, :, :-1].transpose(0, 2, 1)[:, :, :, None] & states[:, :, 1:].transpose(0, 2, 1)[:, :, None, :]
-    ok[:, :, :n, :n] &= ~ctx.conflicts()
-    return np.stack(np.nonzero(ok))
 
 
 def start_vector(program: SparseProgram, allocation: np.ndarray, data: SlotData) -> np.ndarray:
@@ -179,10 +150,7 @@ def start_vector(program: SparseProgram, allocation: np.ndarray, data: SlotData)
     counted = kk < l_steps if data.counted.all() else data.counted[ii * l_steps + kk]
     looks = np.bincount(jj[counted], weights=u[counted], minlength=n)
     slack = np.maximum(data.n_min - looks, 0.0)
-    ti, tk, ta, tb = program.transitions
-    state = np.where(allocation.any(axis=1), allocation.argmax(axis=1), n)  # (M, L), n = idle
-    y = ((state[ti, tk] == ta) & (state[ti, tk + 1] == tb)).astype(np.float64)
-    x = np.concatenate([u, slack, y])
+    x = np.concatenate([u, slack])
     if program.form.epigraph:
         x = np.append(x, program.form.floor_value(u, ii * l_steps + kk, jj))
     return x

@@ -18,7 +18,7 @@ from policies.base import (
     slew_violations,
     target_information,
 )
-from policies.highs_direct import allocation_from, build_program, solve_program, start_vector
+from policies.highs_direct import allocation_from, build_program, solve_program
 from policies.myopic import myopic_allocation, repair_min_looks
 from policies.objectives import MAX_MIN, MAX_TRACE
 from policies.slots import slot_data
@@ -469,29 +469,3 @@ def test_maxmin_slew_priced_bound_is_certified_with_any_warm_prices(seed: int) -
         assert s.objective == pytest.approx(best, rel=1e-9)
         assert s.prices is not None and s.prices.shape == (3,)
 
-
-@pytest.mark.parametrize("maxmin", [False, True])
-def test_slew_transition_program_equals_exhaustive(maxmin: bool) -> None:
-    """The program with slew conflicts as transitions, solved by HiGHS alone (from no start and from
-    an exhaustive optimum handed over as start), equals exhaustive search; its relaxation bounds it."""
-    objective = MAX_MIN if maxmin else MAX_TRACE
-    for seed in range(6):
-        rng = np.random.default_rng(400 + seed)
-        kw = {"slew_conflicts": rng.random((2, 3, 3)) < 0.5, "n_min": int(rng.integers(0, 3))}
-        if seed % 2:
-            kw["allowed"] = rng.random((2, 3, 3)) < 0.7
-        ctx = _ctx(rng, **kw)
-        miss, best = exhaustive(ctx, maxmin)
-        data = slot_data(ctx)
-        program = build_program(ctx, objective.linear_form(data))
-        assert program.transitions.shape[1] > 0
-        res = solve_program(program, time_limit_s=60, mip_rel_gap=0.0, threads=1)
-        alloc = allocation_from(program, res.x, ctx.shape)
-        assert slew_violations(alloc, ctx) == 0
-        assert int(np.maximum(ctx.n_min - counted_looks(alloc, ctx), 0).sum()) == miss
-        # HiGHS's own tolerances (feasibility 1e-6 on the scaled rows) decide the last digits
-        assert objective.value(alloc, ctx) == pytest.approx(best, rel=1e-5)
-        started = solve_program(program, time_limit_s=60, mip_rel_gap=0.0, threads=1, start=start_vector(program, alloc, data))
-        assert started.objective == pytest.approx(res.objective, rel=1e-6)
-        relaxed = solve_program(program, time_limit_s=60, mip_rel_gap=0.0, threads=1, relax=True)
-        assert relaxed.objective <= res.objective + 1e-9 * abs(res.objective)
