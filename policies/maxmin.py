@@ -11,7 +11,8 @@ Same constraints as max-trace. HiGHS alone is slow on this MILP beyond small siz
 2. An incumbent: the master's mixture rounded slot by slot to its largest fraction, repaired to the
    minimum looks, then local search (moves of one slot to the poorest target, and swaps of a slot of
    the poorest target for a slot of another target) until no move raises the poorest target. The
-   previous window's schedule (``ctx.warm_start``) is a starting column and incumbent.
+   previous window's schedule (``ctx.warm_start``) is a starting column and incumbent, and its
+   prices (``ctx.warm_prices``, from :attr:`Schedule.prices`) a starting point of the price search.
 3. When the certified gap is still above ``mip_rel_gap``: the MILP by HiGHS (direct sparse path, or
    the Pyomo model) with the incumbent handed over by ``setSolution``, within ``node_limit`` nodes; the
    final bound is the smaller of the column-generation and MIP bounds. The Pyomo path builds and
@@ -33,8 +34,14 @@ search, the restricted compact LP and its rounding of :mod:`policies.maxmin_lp` 
 converges too slowly there: 23% certified after 60 s at 20 x 200 x 1000, vs 0.5% in ~26 s).
 
 Without slew conflicts the inner problem is exact; with them it is one longest path per observer
-(:func:`policies.slew_dp.best_paths`, the minimum looks dropped: a valid bound, and slew-feasible
-columns), and the local search keeps every move slew-feasible (swaps are then skipped).
+(:func:`policies.slew_dp.best_paths`, slew-feasible columns) and the master also carries the minimum
+looks (``need_j`` = n_min capped by target j's allowed counted slots, with penalised slacks): their
+duals ``mu`` price the counted looks in the paths, and ``lam . prior + sum_i path_i(lam c + mu) -
+need . mu`` bounds the minimum of every schedule missing none of the needed looks (:meth:`_Search.certified`;
+the mu-free bound holds for all). Each priced column is repaired to the needed looks by idling
+conflicting neighbours (:func:`policies.slew_dp.repair_with_idling`) and improved; the local search
+keeps every move slew-feasible (swaps are then skipped). A MIP that follows stops on the absolute gap
+of the minimum when missing looks make the penalised objective's relative gap meaningless.
 """
 
 from __future__ import annotations
