@@ -68,12 +68,14 @@ def config_for(size: str, policy: str, days: float, realistic: bool) -> Any:
     return load_config(path, overrides=overrides)
 
 
-def short_windows(planner: tuple, requested_gap: float) -> tuple[int, float | None]:
-    """Windows whose certified gap exceeds ``requested_gap`` (or have none), and their median gap."""
+def short_windows(planner: tuple, requested_gap: float) -> tuple[int, float | None, float | None]:
+    """Windows whose certified gap exceeds ``requested_gap`` (or have none), their median gap and the
+    largest gap of all windows (None when no window has one)."""
     gaps = [rec.gap for rec in planner]
     short = [g for g in gaps if g is None or g > requested_gap * (1.0 + 1e-9)]
     finite = [g for g in short if g is not None]
-    return len(short), (float(np.median(finite)) if finite else None)
+    known = [g for g in gaps if g is not None]
+    return len(short), (float(np.median(finite)) if finite else None), (max(known) if known else None)
 
 
 def run_case(size: str, policy: str, days: float, realistic: bool) -> dict[str, Any]:
@@ -84,11 +86,11 @@ def run_case(size: str, policy: str, days: float, realistic: bool) -> dict[str, 
     tic = time.perf_counter()
     result = run(build_scenario(config))
     wall = time.perf_counter() - tic
-    short, median_gap = short_windows(result.loop.planner, config.planner.mip_rel_gap)
+    short, median_gap, max_gap = short_windows(result.loop.planner, config.planner.mip_rel_gap)
     return {
         "case": f"{size}{' realistic' if realistic else ''}", "policy": policy, "days": days,
         "wall_s": wall, "timings": result.timings, "windows": len(result.loop.planner),
-        "short": short, "median_short_gap": median_gap, "requested_gap": config.planner.mip_rel_gap,
+        "short": short, "median_short_gap": median_gap, "max_gap": max_gap, "requested_gap": config.planner.mip_rel_gap,
         "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
         "worst_km": result.summary["overall"]["worst_pos_sigma_km"], "load": load_average(),
     }
@@ -157,6 +159,8 @@ def in_child(args: list[str]) -> dict[str, Any]:
 def print_row(row: dict[str, Any]) -> None:
     t = row["timings"]
     gap = "" if row["median_short_gap"] is None else f" (median {100 * row['median_short_gap']:.2g}%)"
+    if row.get("max_gap") is not None:
+        gap += f" max gap {100 * row['max_gap']:.2g}%"
     vis = f" vis {t['visibility_s']:.1f}" if "visibility_s" in t else ""
     print(f"{row['case']:<14} {row['policy']:<18} {row['wall_s']:>7.1f} | world {t.get('world_s', 0):5.1f} "
           f"integr {t['integration_s'] - t.get('world_s', 0):5.1f} coeff {t['coefficients_s']:5.1f} "
