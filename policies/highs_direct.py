@@ -186,8 +186,13 @@ def solve_program(
     relax: bool = False,
     start: np.ndarray | None = None,
     node_limit: int | None = None,
+    mip_abs_gap: float = 0.0,
 ) -> HighsResult:
     """Run HiGHS on ``program`` (as an LP with simplex when ``relax``), quietly.
+
+    ``mip_abs_gap``: stop once the objective is within this of the bound (0: only ``mip_rel_gap``);
+    for an objective dominated by the penalty of unavoidable missing looks, the relative gap of the
+    penalised objective says little about the gap of the objective itself.
 
     ``start`` is handed over with ``setSolution`` as the MIP's first incumbent; ``node_limit`` caps
     the branch-and-bound nodes (the deterministic budget; ``time_limit_s`` is the safety net).
@@ -199,7 +204,7 @@ def solve_program(
         h.setOptionValue("log_to_console", False)
     h.setOptionValue("time_limit", max(float(time_limit_s), 1e-3))
     h.setOptionValue("mip_rel_gap", float(mip_rel_gap))
-    h.setOptionValue("mip_abs_gap", 0.0)  # the default 1e-6 is loose next to the scaled objective
+    h.setOptionValue("mip_abs_gap", float(mip_abs_gap))  # the default 1e-6 is loose next to the scaled objective
     h.setOptionValue("threads", int(threads))
     if node_limit is not None:
         h.setOptionValue("mip_max_nodes", int(node_limit))

@@ -15,9 +15,10 @@ O(S N) vectorised flops. Three phases (no slew conflicts):
    reduced cost are added, and ``g`` at the duals is a certified bound at every round (exact once no
    look prices out: the LP bound). With the extra start looks one LP round usually suffices
    (20 x 200 x 1000: the first LP is within 0.05% of the LP optimum).
-3. An incumbent from every LP solution: slots whose LP value is integral are fixed, and a small MIP
-   (:func:`fractional_mip`, a few thousand binaries, ~0.3 s) assigns the fractional ones; then the
-   repair to the minimum looks and the local search of :mod:`policies.maxmin`. At 20 x 200 x 1000
+3. An incumbent from every LP solution: each slot to its largest fraction, then the repair to the
+   minimum looks and the local search of :mod:`policies.maxmin`; from the last LP (no look prices
+   out, or the rounds are spent), slots whose LP value is integral are fixed and a small MIP
+   (:func:`fractional_mip`, a few thousand binaries, seconds) assigns the fractional ones. At 20 x 200 x 1000
    it lands within ~0.5% of the LP bound (largest-fraction rounding: ~1%).
 """
 
@@ -39,6 +40,10 @@ _TEMPERATURE = 0.01
 
 _PRICE_ITERATIONS_PER_ROUND = 2
 """Tatonnement iterations (phase 1) per round of the budget."""
+
+_ROUNDS_PER_LP = 20
+"""Rounds of the budget one restricted-LP round costs (an interior-point solve over up to a few
+looks per slot, ~1 s at 20 x 200 x 60 against ~10 ms of a price-search step)."""
 
 _START_LOOKS = 3
 """Looks per slot (its best priced targets) in the first restricted LP, besides the soft split's."""
@@ -88,12 +93,18 @@ def _soft_split(data: SlotData, masked: np.ndarray, c32: np.ndarray, lam: np.nda
     return x, g, info
 
 
-def price_search(data: SlotData, iterations: int, clock: Clock) -> tuple[np.ndarray, float, np.ndarray]:
-    """Phase 1, ``iterations`` steps: (best prices ``(N,)``, their bound, the last soft split ``(S, N)``)."""
+def price_search(
+    data: SlotData, iterations: int, clock: Clock, start: np.ndarray | None = None
+) -> tuple[np.ndarray, float, np.ndarray]:
+    """Phase 1, ``iterations`` steps from prices ``start`` ``(N,)`` (None: the inverse of each target's
+    share of good looks): (best prices ``(N,)``, their bound, the last soft split ``(S, N)``)."""
     s_count, n = data.c.shape
-    per_target = max(s_count // max(n, 1), 1)
-    kth = np.sort(np.where(data.allowed, data.c, 0.0), axis=0)[-per_target]
-    theta = -np.log(np.maximum(kth, 1e-300))
+    if start is None:
+        per_target = max(s_count // max(n, 1), 1)
+        kth = np.sort(np.where(data.allowed, data.c, 0.0), axis=0)[-per_target]
+        theta = -np.log(np.maximum(kth, 1e-300))
+    else:
+        theta = np.log(np.maximum(start, 1e-300))
     masked = np.where(data.allowed, data.c, -np.inf)
     c32 = data.c.astype(np.float32)
     best, best_lam, x = np.inf, np.full(n, 1.0 / n), None
@@ -281,15 +292,17 @@ def lp_solve(
     clock: Clock,
     target_gap: float,
     offer: Callable[[np.ndarray, np.ndarray, float, bool], tuple[float, int]],
+    start: np.ndarray | None = None,
 ) -> tuple[float, np.ndarray]:
     """Phases 1-3 until the certified gap is within ``target_gap``, ``rounds`` (phase 1:
     ``_PRICE_ITERATIONS_PER_ROUND * rounds`` steps; phases 2-3: ``rounds`` LP rounds) are spent, or
-    the clock's safety net fires. ``node_limit``: nodes of each :func:`fractional_mip`.
+    the clock's safety net fires. ``node_limit``: nodes of each :func:`fractional_mip`; ``start``:
+    the price search's starting prices (:func:`price_search`).
 
     ``offer(assign, lam, bound, final)`` improves a rounded schedule (repair + local search), keeps the best
     and returns the incumbent's (value (scaled), missing looks), the fewest possible. Returns (best bound, its prices).
     """
-    lam, bound, x = price_search(data, _PRICE_ITERATIONS_PER_ROUND * rounds, clock)
+    lam, bound, x = price_search(data, _PRICE_ITERATIONS_PER_ROUND * rounds, clock, start)
     value, missing = offer(round_fractions(data, x, lam), lam, bound, False)
     if _gap(bound, value) <= target_gap:
         return bound, lam
@@ -300,7 +313,8 @@ def lp_solve(
     best_slots = np.argpartition(-np.where(data.allowed, data.c, -1.0), per - 1, axis=0)[:per]
     lp.cols[best_slots, np.arange(n)[None, :]] |= data.allowed[best_slots, np.arange(n)[None, :]]
     best_lam = lam
-    for _ in range(max(int(rounds), 1)):
+    rounds = max(int(rounds) // _ROUNDS_PER_LP, 1)
+    for last in range(rounds):
         if clock.expired():
             break
         out = lp.solve(clock)
@@ -311,8 +325,11 @@ def lp_solve(
         if g < bound:
             bound, best_lam = g, lam_n
         added = 0 if _gap(bound, value) <= target_gap else lp.price_out(lam_lp, sigma, mu)
-        final = added == 0
-        value, missing = offer(fractional_mip(data, x, best_lam, node_limit, clock, target_gap / 4), best_lam, bound, final)
+        final = added == 0 or last == rounds - 1
+        # the small MIP over the fractional slots costs seconds on large windows: only on the last LP
+        # (no look prices out, or the rounds are spent); the rounds before it round to the largest fraction
+        rounded = fractional_mip(data, x, best_lam, node_limit, clock, target_gap / 4) if final else round_fractions(data, x, best_lam)
+        value, missing = offer(rounded, best_lam, bound, final)
         if final or _gap(bound, value) <= target_gap:
             break
     return bound, best_lam
