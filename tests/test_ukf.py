@@ -86,3 +86,65 @@ def test_ukf_protocol() -> None:
     np.testing.assert_allclose(est.information @ est.covariance, np.eye(6), atol=1e-6)
     with pytest.raises(ValueError, match="backward"):
         est.predict(est.time - 0.1)
+
+
+# ----------------------------------------------------------------------------- the batched UKF
+
+
+@pytest.fixture(scope="module")
+def paper_quarter_day():
+    """A quarter-day paper run's world and its executed looks (predictive-max, the batched EKF)."""
+    from sim.api import build_scenario, load_config, run
+
+    config = load_config("configs/paper.yaml", overrides={
+        "run.duration_days": 0.25, "planner.policy": "predictive-max", "run.recording": False, "run.figures": False})
+    scenario = build_scenario(config)
+    return scenario, run(scenario).loop.allocation
+
+
+@pytest.mark.parametrize("noise", [None, ProcessNoise(1e-6)])
+def test_batched_ukf_equals_filterpy_per_target(paper_quarter_day, noise: ProcessNoise | None) -> None:
+    from sim.estimation.bank import PerTargetFilters
+    from sim.estimation.ukf import BatchedUkf
+    from tests.test_bank import EXPOSURE as BANK_EXPOSURE, P0 as BANK_P0, _close, replay
+
+    scenario, allocation = paper_quarter_day
+    world = scenario.world
+    allocation = allocation.copy()
+    allocation[1, :, ::10] = allocation[0, :, ::10]  # some targets looked at twice in a step
+    assert np.any(allocation.sum(axis=0) > 1)
+    nominal = np.stack([t.state for t in world.targets])
+    batched = BatchedUkf(nominal, BANK_P0, 0.0, BANK_EXPOSURE, noise)
+    reference = PerTargetFilters([UkfEstimator(x, BANK_P0, 0.0, noise) for x in nominal], BANK_EXPOSURE)
+    means_b, covs_b = replay(world, batched, allocation)
+    means_r, covs_r = replay(world, reference, allocation)
+    assert len(means_b) == np.count_nonzero(allocation.any(axis=0)) > 100
+    # heyoka's batch mode may round a sigma point's last bit differently; the updates amplify it a little
+    assert _close(means_b, means_r, 1e-10) and _close(covs_b, covs_r, 1e-10)
+    assert _close(batched.information(), reference.information(), 1e-10)
+    assert np.array_equal(batched.times, reference.times)
+    with pytest.raises(ValueError, match="at most once"):
+        batched.update(np.array([0, 0]), np.zeros((2, 6)), world.observer_states[:2, 0], world.sigma_rad[:2])
+    with pytest.raises(ValueError, match="backward"):
+        batched.predict(np.arange(2), 0.0, np.zeros((2, 6)), np.zeros((2, 6, 6)))
+
+
+def test_closed_loop_with_the_batched_ukf_equals_the_filterpy_loop() -> None:
+    """A quarter-day bcr4bp paper run (process noise on) with ``ukf`` and ``ukf-filterpy``: the same schedule,
+    estimates to 1e-10 of the largest entry."""
+    from sim.api import load_config, run
+    from tests.test_bank import _close
+
+    def loop(kind: str):
+        cfg = load_config("configs/paper.yaml", overrides={
+            "run.duration_days": 0.25, "planner.policy": "predictive-max", "planner.time_limit_s": 600.0,
+            "truth.dynamics": "bcr4bp",
+            "estimator.kind": kind, "run.recording": False, "run.figures": False})
+        return run(cfg).loop
+
+    batched, reference = loop("ukf"), loop("ukf-filterpy")
+    assert np.array_equal(batched.allocation, reference.allocation)
+    assert _close(batched.means.reshape(-1, 6), reference.means.reshape(-1, 6), 1e-10)
+    cov_b = batched.position_covariances.reshape(-1, 3, 3)
+    assert _close(cov_b, reference.position_covariances.reshape(-1, 3, 3), 1e-10)
+    assert _close(batched.final_information, reference.final_information, 1e-10)

@@ -12,7 +12,7 @@ boundary where units change.
 - ``sensor``: angle noise ``sigma_arcsec``, ``exposure_s``, steering ``buffer_s``, ``n_min`` looks per
   target per window, ``noise`` on/off, and per-observer overrides of ``sigma_arcsec``. Exposure and
   buffer are shared because they define the common decision grid t_k = t0 + k (dt + eps).
-- ``estimator``: ``kind`` (ekf | ekf-filterpy | eif | ukf), initial 1-sigma ``pos_sigma_km`` / ``vel_sigma_mps`` or a full
+- ``estimator``: ``kind`` (ekf | ekf-filterpy | eif | ukf | ukf-filterpy), initial 1-sigma ``pos_sigma_km`` / ``vel_sigma_mps`` or a full
   ``covariance`` (km, m/s units), optional ``process_noise`` (the filters' white-acceleration model).
 - ``truth``: the truth's ``dynamics`` (cr3bp | bcr4bp: the filters always predict with the CR3BP) and
   optional ``process_noise`` kicks on the truth itself.
@@ -216,10 +216,11 @@ class ProcessNoiseConfig(_Section):
 class EstimatorConfig(_Section):
     """Per-target estimator."""
 
-    kind: Literal["ekf", "ekf-filterpy", "eif", "ukf"] = Field(
+    kind: Literal["ekf", "ekf-filterpy", "eif", "ukf", "ukf-filterpy"] = Field(
         default="ekf",
         description="Filter: ekf (all targets batched, filterpy's numbers), ekf-filterpy (one filterpy EKF per "
-        "target), eif, or ukf (one filterpy UKF per target, CR3BP sigma points).",
+        "target), eif, ukf (all targets batched, filterpy's UKF equations, CR3BP sigma points) or ukf-filterpy "
+        "(one filterpy UKF per target, its reference).",
     )
     initial: InitialUncertainty = Field(default_factory=InitialUncertainty)
     process_noise: ProcessNoiseConfig | None = Field(

@@ -5,9 +5,10 @@ and the filters of all targets together (:mod:`sim.estimation.bank`).
 EKF and EIF give the same posterior on the same measurements (tests/test_estimation.py), the UKF the
 Kalman filter's on a linear model (tests/test_ukf.py). ``make_filters(kind, ...)``
 builds the filters of a run: ``"ekf"`` the batched EKF (filterpy's numbers, tests/test_bank.py),
-``"ekf-filterpy"`` one filterpy EKF per target (its reference), ``"eif"`` one EIF per target, ``"ukf"`` one
-filterpy UKF per target. filterpy (which imports scipy.stats) is loaded only when a filterpy filter is built
-or ``EkfEstimator`` / ``UkfEstimator`` is asked for.
+``"ekf-filterpy"`` one filterpy EKF per target (its reference), ``"eif"`` one EIF per target, ``"ukf"`` the
+batched UKF (filterpy's UKF equations, every target's sigma points integrated together; tests/test_ukf.py)
+and ``"ukf-filterpy"`` one filterpy UKF per target (its reference). filterpy (which imports scipy.stats) is
+loaded only when a filterpy filter or the UKF is built, or ``EkfEstimator`` / ``UkfEstimator`` is asked for.
 """
 
 from __future__ import annotations
@@ -24,8 +25,8 @@ from sim.kernels.process_noise import ProcessNoise
 
 EstimatorKind = Literal["ekf", "eif", "ukf"]
 ESTIMATOR_KINDS: tuple[str, ...] = ("ekf", "eif", "ukf")
-FilterKind = Literal["ekf", "ekf-filterpy", "eif", "ukf"]
-FILTER_KINDS: tuple[str, ...] = ("ekf", "ekf-filterpy", "eif", "ukf")
+FilterKind = Literal["ekf", "ekf-filterpy", "eif", "ukf", "ukf-filterpy"]
+FILTER_KINDS: tuple[str, ...] = ("ekf", "ekf-filterpy", "eif", "ukf", "ukf-filterpy")
 
 
 def make_estimator(
@@ -61,8 +62,12 @@ def make_filters(
     ``time`` TU, measured with exposure ``exposure_tu`` TU."""
     if kind == "ekf":
         return BatchedEkf(means, covariance, time, exposure_tu, process_noise)
-    if kind in ("ekf-filterpy", "eif", "ukf"):
-        single = "ekf" if kind == "ekf-filterpy" else kind
+    if kind == "ukf":
+        from sim.estimation.ukf import BatchedUkf
+
+        return BatchedUkf(means, covariance, time, exposure_tu, process_noise)
+    if kind in ("ekf-filterpy", "eif", "ukf-filterpy"):
+        single = kind.removesuffix("-filterpy")
         return PerTargetFilters([make_estimator(single, x, covariance, time, process_noise) for x in means], exposure_tu)
     raise ValueError(f"filter kind must be one of {FILTER_KINDS}, got {kind!r}")
 
