@@ -10,6 +10,9 @@ per prediction).
 or the same table from a finished campaign over that grid (the 28-day study, configs/campaign-truth-models.yaml):
 
     .venv/bin/python benchmarks/bench_truth_models.py --campaign runs/campaign-truth-models [more folders]
+        [--common-seeds]
+
+(one row per truth model x filter x PSD; ``--common-seeds`` keeps only the seed indices every cell has).
 """
 
 from __future__ import annotations
@@ -34,10 +37,12 @@ def main() -> None:
     parser.add_argument("--policy", default="predictive-maxmin")
     parser.add_argument("--campaign", type=Path, nargs="+",
                         help="summarise these finished campaign folders (pooled) instead of running")
+    parser.add_argument("--common-seeds", action="store_true",
+                        help="with --campaign: only the seed indices finished in every cell (paired cells)")
     args = parser.parse_args()
     if args.campaign is not None:
         print(HEADER)
-        for cell in summarise_campaign(*args.campaign):
+        for cell in summarise_campaign(*args.campaign, common_seeds=args.common_seeds):
             print(cell.row())
         return
     seeds = [int(s) for s in args.seeds.split(",")]

@@ -84,18 +84,32 @@ def summarise(
     )
 
 
-def summarise_campaign(*roots: Path) -> list[Cell]:
-    """Cells of finished campaign folders (pooled) whose grid is ``truth.dynamics`` x ``estimator.kind``."""
+def summarise_campaign(*roots: Path, common_seeds: bool = False) -> list[Cell]:
+    """Cells of finished campaign folders (pooled) whose grid is ``truth.dynamics`` x ``estimator.kind``, one per
+    (truth, filter, PSD) (the PSD read from each run's config, ``auto`` the tuned one); ``common_seeds``: only
+    the seed indices finished in every cell, so the cells pair run by run."""
     import json
 
+    from sim.config.loading import read_yaml
     from sim.config.schema import TUNED_PROCESS_NOISE_M2_S3
 
-    groups: dict[tuple[str, str], tuple[list, list, list]] = {}
+    runs: dict[tuple[str, str, float], dict[int, Path]] = {}
     for folder in sorted(p for root in roots for p in root.iterdir() if (p / "summary.json").is_file()):
-        grid = json.loads((folder / "run.json").read_text())["grid"]
-        timings = json.loads((folder / "timings.json").read_text())
-        summaries, walls, filtering = groups.setdefault((grid["truth.dynamics"], grid["estimator.kind"]), ([], [], []))
-        summaries.append(json.loads((folder / "summary.json").read_text()))
-        walls.append(timings["total_s"])
-        filtering.append(timings["filtering_s"])
-    return [summarise(truth, kind, TUNED_PROCESS_NOISE_M2_S3[truth], *groups[truth, kind]) for truth, kind in groups]
+        spec = json.loads((folder / "run.json").read_text())
+        truth, kind = spec["grid"]["truth.dynamics"], spec["grid"]["estimator.kind"]
+        noise = (read_yaml(folder / "run-config.yaml").get("estimator", {}) or {}).get("process_noise") or {}
+        psd = noise.get("accel_psd_m2_s3", 0.0)
+        psd = TUNED_PROCESS_NOISE_M2_S3[truth] if psd == "auto" else float(psd)
+        runs.setdefault((truth, kind, psd), {})[spec["seed_index"]] = folder
+    keep = set.intersection(*(set(r) for r in runs.values())) if common_seeds and runs else None
+    cells = []
+    for (truth, kind, psd), by_seed in sorted(runs.items(), key=lambda item: (item[0][0] != "cr3bp", *item[0])):
+        summaries, walls, filtering = [], [], []
+        for index in sorted(by_seed if keep is None else keep):
+            folder = by_seed[index]
+            timings = json.loads((folder / "timings.json").read_text())
+            summaries.append(json.loads((folder / "summary.json").read_text()))
+            walls.append(timings["total_s"])
+            filtering.append(timings["filtering_s"])
+        cells.append(summarise(truth, kind, psd, summaries, walls, filtering))
+    return cells
