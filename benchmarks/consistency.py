@@ -39,7 +39,7 @@ class Cell:
 
     def row(self) -> str:
         return (
-            f"| {self.truth} | {self.kind} | {self.psd_m2_s3:.0e} | {self.runs} | {self.pairs_in_band:.0%} | "
+            f"| {self.truth} | {self.kind} | {self.psd_m2_s3:.2g} | {self.runs} | {self.pairs_in_band:.0%} | "
             f"{self.worst_nees:.3g} | {self.mean_nees:.3g} | {self.worst_sigma_km:.3g} | {self.worst_err_km:.3g} | "
             f"{self.seconds_per_run:.0f} | {self.filter_seconds_per_run:.0f} |"
         )

@@ -26,7 +26,7 @@ estimator:
     pos_sigma_km: 10.0
     vel_sigma_mps: 10.0
   process_noise:
-    accel_psd_m2_s3: auto  # the filters' white-acceleration PSD, tuned per truth model (README): 1e-12 cr3bp, 1e-5 bcr4bp m^2/s^3
+    accel_psd_m2_s3: auto  # the filters' white-acceleration PSD, tuned per truth model (README): 1e-12 cr3bp, 1.5e-5 bcr4bp m^2/s^3
 truth:
   dynamics: cr3bp          # cr3bp (the filters' own model, the paper's) | bcr4bp (Sun-perturbed truth and observers)
 planner:

@@ -77,8 +77,8 @@ def test_consistency_figures() -> None:
 SEEDS = (0, 1, 2)
 CONSISTENCY_DAYS = 2.0
 """The horizon and planning cadence (the paper config's W = 60, E = 20) the defaults were tuned on; shorter
-runs or a faster cadence leave the bcr4bp filters somewhat conservative (mean NEES 4.2-4.3 at 6 h-1 day,
-or at 2 days with W = 20, E = 10; the band's floor is 4.36)."""
+runs or a faster cadence leave the bcr4bp filters somewhat conservative (at 1e-5 m^2/s^3: mean NEES 4.2-4.3
+at 6 h-1 day, or at 2 days with W = 20, E = 10; the band's floor is 4.36)."""
 
 
 @pytest.mark.parametrize("truth", ["cr3bp", "bcr4bp"])

@@ -185,11 +185,13 @@ class InitialUncertainty(_Section):
         return np.diag([km_to_lu(self.pos_sigma_km) ** 2] * 3 + [mps_to_vu(self.vel_sigma_mps) ** 2] * 3)
 
 
-TUNED_PROCESS_NOISE_M2_S3: dict[str, float] = {"cr3bp": 1e-12, "bcr4bp": 1e-5}
+TUNED_PROCESS_NOISE_M2_S3: dict[str, float] = {"cr3bp": 1e-12, "bcr4bp": 1.5e-5}
 """The filters' white-acceleration PSD per truth model (``accel_psd_m2_s3: auto``), m^2/s^3, chosen by
 ``benchmarks/sweep_process_noise.py`` (the smallest PSD keeping the paper scenario's time-averaged NEES
-in band; see the README). cr3bp: only linearisation error to cover; bcr4bp: the Sun's unmodelled tidal
-acceleration (~1.5e-5 m/s^2 near the Moon)."""
+in band over 2 days) and the 28-day truth-model campaign (see the README). cr3bp: only linearisation error
+to cover; bcr4bp: the Sun's unmodelled tidal acceleration (~1.5e-5 m/s^2 near the Moon), 1.5e-5 rather than
+the 2-day 1e-5 because targets looked at only a few times a block late in a 28-day mission need more,
+and 2e-5 leaves the 2-day filters too conservative."""
 
 
 def process_noise_lu(psd_m2_s3: float) -> ProcessNoise:
