@@ -10,7 +10,7 @@ per prediction).
 or the same table from a finished campaign over that grid (the 28-day study, configs/campaign-truth-models.yaml):
 
     .venv/bin/python benchmarks/bench_truth_models.py --campaign runs/campaign-truth-models [more folders]
-        [--common-seeds]
+        [--common-seeds] [--auto-psd bcr4bp=1e-5]
 
 (one row per truth model x filter x PSD; ``--common-seeds`` keeps only the seed indices every cell has).
 """
@@ -39,10 +39,13 @@ def main() -> None:
                         help="summarise these finished campaign folders (pooled) instead of running")
     parser.add_argument("--common-seeds", action="store_true",
                         help="with --campaign: only the seed indices finished in every cell (paired cells)")
+    parser.add_argument("--auto-psd", default="", metavar="TRUTH=PSD,...",
+                        help="with --campaign: what accel_psd_m2_s3: auto meant when the runs were made (default: today's)")
     args = parser.parse_args()
     if args.campaign is not None:
         print(HEADER)
-        for cell in summarise_campaign(*args.campaign, common_seeds=args.common_seeds):
+        auto = {k: float(v) for k, v in (item.split("=") for item in args.auto_psd.split(",") if item)}
+        for cell in summarise_campaign(*args.campaign, common_seeds=args.common_seeds, auto_psd=auto):
             print(cell.row())
         return
     seeds = [int(s) for s in args.seeds.split(",")]

@@ -39,7 +39,7 @@ class Cell:
 
     def row(self) -> str:
         return (
-            f"| {self.truth} | {self.kind} | {self.psd_m2_s3:.2g} | {self.runs} | {self.pairs_in_band:.0%} | "
+            f"| {self.truth} | {self.kind} | {self.psd_m2_s3:.2g} | {self.runs} | {self.pairs_in_band:.1%} | "
             f"{self.worst_nees:.3g} | {self.mean_nees:.3g} | {self.worst_sigma_km:.3g} | {self.worst_err_km:.3g} | "
             f"{self.seconds_per_run:.0f} | {self.filter_seconds_per_run:.0f} |"
         )
@@ -84,10 +84,11 @@ def summarise(
     )
 
 
-def summarise_campaign(*roots: Path, common_seeds: bool = False) -> list[Cell]:
+def summarise_campaign(*roots: Path, common_seeds: bool = False, auto_psd: dict[str, float] | None = None) -> list[Cell]:
     """Cells of finished campaign folders (pooled) whose grid is ``truth.dynamics`` x ``estimator.kind``, one per
-    (truth, filter, PSD) (the PSD read from each run's config, ``auto`` the tuned one); ``common_seeds``: only
-    the seed indices finished in every cell, so the cells pair run by run."""
+    (truth, filter, PSD) (the PSD read from each run's config; ``auto``: ``auto_psd``'s value for the truth
+    model if given, for runs made when the tuned value was another, else today's tuned one);
+    ``common_seeds``: only the seed indices finished in every cell, so the cells pair run by run."""
     import json
 
     from sim.config.loading import read_yaml
@@ -99,7 +100,7 @@ def summarise_campaign(*roots: Path, common_seeds: bool = False) -> list[Cell]:
         truth, kind = spec["grid"]["truth.dynamics"], spec["grid"]["estimator.kind"]
         noise = (read_yaml(folder / "run-config.yaml").get("estimator", {}) or {}).get("process_noise") or {}
         psd = noise.get("accel_psd_m2_s3", 0.0)
-        psd = TUNED_PROCESS_NOISE_M2_S3[truth] if psd == "auto" else float(psd)
+        psd = {**TUNED_PROCESS_NOISE_M2_S3, **(auto_psd or {})}[truth] if psd == "auto" else float(psd)
         runs.setdefault((truth, kind, psd), {})[spec["seed_index"]] = folder
     keep = set.intersection(*(set(r) for r in runs.values())) if common_seeds and runs else None
     cells = []
