@@ -1,4 +1,6 @@
-"""Unscented Kalman filter: the adapter around filterpy's ``UnscentedKalmanFilter``.
+"""Unscented Kalman filter: the adapter around filterpy's ``UnscentedKalmanFilter`` (one target,
+:class:`UkfEstimator`, the reference) and its equations on stacks of targets (:class:`BatchedUkf`, the
+run's filter: every sigma point of a step's targets integrated in one batched call).
 
 The transition is the CR3BP flow itself: each of the 2n + 1 = 13 sigma points (Van der Merwe's
 scaled points, alpha = 1, beta = 2, kappa = 0: spread sqrt(6) sigma, centre weights 0 / 2) is
@@ -10,7 +12,8 @@ filterpy's update reuses the sigma points of the last predict; here they are red
 current (x, P) before every update, so P^- includes Q and several looks at one time are folded in
 one after the other correctly. The update is filterpy's (P^+ = P^- - K S K^T). The ``propagated``
 argument of :meth:`UkfEstimator.predict` (a mean and STM already integrated) is not needed: the
-sigma points are integrated instead.
+sigma points are integrated instead. :class:`BatchedUkf` does the same per target, in filterpy's order of
+operations, so the two differ only where heyoka's batch mode rounds a sigma point's last bit differently.
 """
 
 from __future__ import annotations
