@@ -20,6 +20,7 @@ PACKAGES = ("sim", "policies")
 
 # (layer prefix, prefixes it may import besides itself). Order: first match wins.
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("sim.blas", ()),
     ("sim.errors", ()),
     ("sim.kernels", ()),
     ("sim.orbits", ("sim.kernels", "sim.errors")),
@@ -28,7 +29,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("sim.config", ("sim.kernels", "sim.errors")),
     ("sim.loop", ("sim.kernels", "sim.orbits", "sim.estimation", "policies", "sim.errors")),
     ("sim.records", ("sim.kernels", "sim.orbits", "sim.estimation", "sim.config", "sim.loop.result",
-                     "sim.loop.world", "sim.errors")),
+                     "sim.loop.world", "sim.blas", "sim.errors")),
     ("sim.paper", ("sim.kernels", "sim.orbits", "policies", "sim.config", "sim.records", "sim.errors")),
     ("sim.api", ("sim.kernels", "sim.orbits", "sim.estimation", "policies", "sim.config", "sim.loop",
                  "sim.records", "sim.errors")),

@@ -32,6 +32,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from sim.blas import blas_kernels
 from sim.errors import UserError
 
 RUN_FILES: tuple[str, ...] = (
@@ -275,6 +276,7 @@ def manifest(*, seed: int, policy: str, config_source: str | None, status: str, 
         "python": platform.python_version(),
         "platform": platform.platform(),
         "packages": package_versions(),
+        "blas_kernels": blas_kernels(),
     }
     if extra:
         data.update(extra)
