@@ -1,10 +1,11 @@
 """Same config and seed, same bytes: summary.json and schedule.csv of every policy's run are identical on
 the local pool and on Dask while CPU hogs load the machine beside the Dask run (on purpose).
 
-The scenario is 6 x 30 (catalog orbits at seeded random phases) for one 20-step window: large enough
-that predictive-maxmin's window does not reach its gap within the config's planning limit, so a
-limit measured in seconds would stop it at a load-dependent incumbent. Planning budgets count solver
-work (rounds, nodes, moves), and the shipped configs set no wall-clock cap, so every case must hold.
+The scenario is 6 x 30 (catalog orbits at seeded random phases) for one 20-step window with a small
+MIP node budget: predictive-maxmin's window stops on that budget short of its gap (~2% here), the
+case where a limit measured in seconds would stop it at a load-dependent incumbent. Planning budgets
+count solver work (rounds, nodes, moves), and the shipped configs set no wall-clock cap, so every
+case must hold.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ def _campaign(tmp: Path) -> Path:
     (tmp / "base.yaml").write_text(yaml.safe_dump(base))
     doc = {"name": "determinism", "base": "base.yaml", "seed": 5,
            "overrides": {"run.duration_days": 0.0834, "planner.window_steps": 20, "planner.execute_steps": 20,
-                         "run.recording": False, "run.figures": False},
+                         "planner.node_limit": 50, "run.recording": False, "run.figures": False},
            "sweep": {"policies": list(POLICIES), "seeds": 1}}
     path = tmp / "campaign.yaml"
     path.write_text(yaml.safe_dump(doc, sort_keys=False))

@@ -99,7 +99,7 @@ def _table(summary: dict[str, Any], labels: dict[str, str]) -> str:
         lines.append(
             "warning: filter inconsistent (time-averaged NEES outside the band) for target(s) "
             + ", ".join(map(str, o["inconsistent_targets"]))
-            + ": its 1-sigma understates its error; see nees in steps.csv"
+            + ": its 1-sigma understates its error; see the nees column of metrics.csv"
         )
     return "\n".join(lines)
 
