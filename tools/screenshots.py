@@ -128,8 +128,23 @@ class HeadlessViewer:
                 self.process.wait(timeout=10)
         self.home.cleanup()
 
+    def _exited(self, exc: ConnectionError) -> ViewerUnavailable | ConnectionError:
+        """A lost connection to a viewer that has exited means it could not run here (its render context
+        fails after its server started, e.g. without a Vulkan adapter); any other is an error."""
+        try:
+            self.process.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            return exc
+        return ViewerUnavailable(f"the viewer exited with status {self.process.returncode}: {_log_reason(self.log)}")
+
     def open_recording(self, recording: Path) -> tuple[float, float]:
         """Open ``recording`` and wait until it has loaded; returns the timeline's (start, end) in seconds."""
+        try:
+            return self._open_recording(recording)
+        except ConnectionError as exc:
+            raise self._exited(exc) from None
+
+    def _open_recording(self, recording: Path) -> tuple[float, float]:
         self.client.open(str(recording.resolve()))
         deadline = time.monotonic() + LOAD_TIMEOUT_S
         previous = None
