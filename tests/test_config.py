@@ -68,7 +68,7 @@ def test_explicit_orbit_and_per_observer_override(tmp_path):
         (lambda d: d["planner"].update(policy="greedy-ish"), "planner.policy", "valid: myopic, predictive-max"),
         (lambda d: d["run"].update(duration_days=0.01), "run.duration_days", "shorter than one planning window"),
         (lambda d: d["planner"].update(execute_steps=11), "planner", "must be <= window_steps"),
-        (lambda d: d.update(estimator={"kind": "pf"}), "estimator.kind", "'ekf', 'ekf-filterpy', 'eif' or 'ukf'"),
+        (lambda d: d.update(estimator={"kind": "pf"}), "estimator.kind", "'ekf', 'ekf-filterpy', 'eif', 'ukf' or 'ukf-filterpy'"),
         (lambda d: d["run"].update(duration_tu=1.0), "run", "exactly one of duration_days or duration_tu"),
         (lambda d: d["sensor"].update(observers={7: {"sigma_arcsec": 1.0}}), "sensor.observers.7", "valid: 1, 2"),
         (lambda d: d["planner"].update(options={"bogus": 1}), "planner.options", "unknown option"),
