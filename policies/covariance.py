@@ -44,6 +44,7 @@ from typing import Literal
 import numpy as np
 
 from policies.base import LookInformation, PlanningContext
+from policies.stacked_cholesky import position_traces
 from sim.errors import UserError
 
 Criterion = Literal["logdet", "position_trace"]
@@ -81,18 +82,18 @@ def criterion_values(criterion: Criterion, lam: np.ndarray, maps: np.ndarray | N
     """(h ``(...)``, dh/dLambda ``(..., 6, 6)``) of information matrices ``lam`` ``(..., 6, 6)``.
 
     ``maps`` ``(..., 3, 6)``: the position map of the trace criterion (default: the position rows);
-    the window criteria map the information at t_eval back to each step by Phi(t_k', t_eval)[:3]."""
-    chol = np.linalg.cholesky(lam)
-    cov = np.linalg.inv(lam)
-    cov = 0.5 * (cov + np.swapaxes(cov, -1, -2))
+    the window criteria map the information at t_eval back to each step by Phi(t_k', t_eval)[:3].
+    The position trace goes through :func:`policies.stacked_cholesky.position_traces` (one factorisation
+    of the whole stack, no inverse)."""
     if criterion == "logdet":
+        chol = np.linalg.cholesky(lam)
+        cov = np.linalg.inv(lam)
         h = 2.0 * np.log(np.diagonal(chol, axis1=-2, axis2=-1)).sum(axis=-1)
-        return h, cov
+        return h, 0.5 * (cov + np.swapaxes(cov, -1, -2))
     if criterion == "position_trace":
-        if maps is None:
-            return -np.trace(cov[..., :3, :3], axis1=-2, axis2=-1), cov[..., :, :3] @ cov[..., :3, :]
-        mc = maps @ cov  # (..., 3, 6)
-        return -np.sum(mc * maps, axis=(-2, -1)), np.swapaxes(mc, -1, -2) @ mc
+        h, grad = position_traces(lam, maps, gradient=True)
+        assert grad is not None
+        return h, grad
     raise ValueError(f"criterion: {criterion!r} is not 'logdet' or 'position_trace'")
 
 
@@ -116,10 +117,11 @@ def segment_values(criterion: Criterion, start: np.ndarray, end: np.ndarray,
     raise ValueError(f"criterion: {criterion!r} is not 'logdet' or 'position_trace'")
 
 
-def soft_weights(h: np.ndarray, temperature: float) -> np.ndarray:
-    """Soft-min weights ``lam_j ~ exp(-(h_j - min h) / temperature)`` on the simplex ``(N,)``."""
-    z = np.exp(-(h - h.min()) / max(temperature, 1e-300))
-    return z / z.sum()
+def soft_weights(h: np.ndarray, temperature: np.ndarray | float) -> np.ndarray:
+    """Soft-min weights ``lam_j ~ exp(-(h_j - min h) / temperature)`` on the simplex, along the first
+    axis of ``h`` ``(N, ...)`` (one temperature per column, shape ``h.shape[1:]``)."""
+    z = np.exp(-(h - h.min(axis=0)) / np.maximum(temperature, 1e-300))
+    return z / z.sum(axis=0)
 
 
 @dataclass(frozen=True)

@@ -39,6 +39,7 @@ from policies.base import LookInformation, PlanningContext, missing_looks
 from policies.covariance import CovarianceObjective, Evaluator, criterion_values, soft_weights
 from policies.myopic import greedy_allocation, repair_min_looks
 from policies.slots import assign_with_minimum_looks, slew_ok, slot_data, to_allocation, to_assignment
+from policies.stacked_cholesky import stacked_position_traces
 
 _GOLDEN = 0.5 * (np.sqrt(5.0) - 1.0)
 _LINE_SEARCH_STEPS = 30
@@ -180,14 +181,15 @@ def local_search(ctx: PlanningContext, objective: CovarianceObjective, alloc: np
     lam = ev.information(alloc)
     h, grad = ev.values(lam)
     f = info.factors
+    stacked = _Stacked.of(ev, f) if objective.criterion == "position_trace" else None
     lexicographic = objective.aggregate == "min" and ev.units == 1
     for _ in range(max_moves):
         if time.perf_counter() >= deadline:
             break
         value = ev.combine(h)
         if objective.aggregate == "min":
-            weights = np.stack([soft_weights(col, 1e-6 * max(float(np.abs(col).max()), 1e-300) + 1e-3 * float(np.ptp(col)))
-                                for col in h.T], axis=1) / ev.units
+            temperature = 1e-6 * np.maximum(np.abs(h).max(axis=0), 1e-300) + 1e-3 * np.ptp(h, axis=0)
+            weights = soft_weights(h, temperature) / ev.units
         else:
             weights = ev.uniform_weights(n)
         g = ev.gradient(weights, grad)
@@ -212,10 +214,16 @@ def local_search(ctx: PlanningContext, objective: CovarianceObjective, alloc: np
             break
         old = assign[ii, kk]
         h_new = np.broadcast_to(h, (ii.size,) + h.shape).copy()
-        _moved_values(ev, h_new, lam, f, ii, jj, kk, +1.0)
+        lam_t = None if stacked is None else np.ascontiguousarray(np.moveaxis(lam, (2, 3), (0, 1))).reshape(36, -1)
+        _moved_values(ev, h_new, lam, f, ii, jj, kk, +1.0, stacked=stacked, lam_t=lam_t)
         busy = np.flatnonzero(old >= 0)
-        if busy.size:
-            _moved_values(ev, h_new, lam, f, ii, old, kk, -1.0, busy)
+        if busy.size:  # the slot's current look leaves: one evaluation per distinct slot, shared by its candidates
+            _, first, back = np.unique(ii[busy] * l_steps + kk[busy], return_index=True, return_inverse=True)
+            lead = busy[first]
+            gone = np.broadcast_to(h, (lead.size,) + h.shape).copy()
+            _moved_values(ev, gone, lam, f, ii[lead], old[lead], kk[lead], -1.0, stacked=stacked, lam_t=lam_t)
+            a = old[busy]
+            h_new[busy, a] = gone[back, a]
         tol = 1e-12 * max(abs(value), 1e-300)
         totals = _totals(ev, h_new)
         if lexicographic:  # the sorted target values: ties at the minimum still make progress
@@ -242,15 +250,44 @@ def local_search(ctx: PlanningContext, objective: CovarianceObjective, alloc: np
     return to_allocation(assign.reshape(-1), ctx.shape)
 
 
+@dataclass(frozen=True)
+class _Stacked:
+    """The window's look factors ``(6 r, M N L)`` and transposed position maps ``(18, N T)`` (or None:
+    the position rows) with each entry's values contiguous, for gathering stacks of candidates."""
+
+    factors: np.ndarray
+    maps_t: np.ndarray | None
+    units: int
+
+    @staticmethod
+    def of(ev: Evaluator, f: np.ndarray) -> _Stacked:
+        r = f.shape[-1]
+        factors = np.ascontiguousarray(np.moveaxis(f, (3, 4), (0, 1))).reshape(6 * r, -1)
+        maps_t = None if ev.maps is None else np.ascontiguousarray(np.moveaxis(ev.maps, (3, 2), (0, 1))).reshape(18, -1)
+        return _Stacked(factors, maps_t, ev.units)
+
+
 def _moved_values(ev: Evaluator, h_new: np.ndarray, lam: np.ndarray, f: np.ndarray, ii: np.ndarray, jj: np.ndarray,
-                  kk: np.ndarray, sign: float, rows: np.ndarray | None = None) -> None:
+                  kk: np.ndarray, sign: float, rows: np.ndarray | None = None, *, stacked: _Stacked | None = None,
+                  lam_t: np.ndarray | None = None) -> None:
     """Write into ``h_new`` ``(C, N, T)`` the values of target ``jj[c]``'s units after adding (sign +1)
     or removing (-1) look (ii, jj, kk)[c], for the candidates ``rows`` (default all); only the units
-    the look changes are evaluated."""
+    the look changes are evaluated. With ``stacked`` (the position trace) and ``lam_t`` (``lam`` as
+    ``(36, N T)``) the candidates' matrices are gathered entry-major and factored together
+    (:mod:`policies.stacked_cholesky`)."""
     rows = np.arange(ii.size) if rows is None else rows
     cc, tt = np.nonzero(ev.affected(kk[rows]))
     cand = rows[cc]
     j = jj[cand]
+    if stacked is not None and lam_t is not None:
+        n, l_steps, _, r = f.shape[1:]
+        look = (ii[cand] * n + j) * l_steps + kk[cand]
+        fb = np.take(stacked.factors, look, axis=1).reshape(6, r, -1)
+        mats = np.take(lam_t, j * stacked.units + tt, axis=1).reshape(6, 6, -1)
+        mats += sign * np.einsum("arb,crb->acb", fb, fb)
+        maps_t = None if stacked.maps_t is None else np.take(stacked.maps_t, j * stacked.units + tt, axis=1).reshape(6, 3, -1)
+        h_new[cand, j, tt] = stacked_position_traces(mats, maps_t)[0]
+        return
     fb = f[ii[cand], j, kk[cand]]
     mats = lam[j, tt] + sign * (fb @ np.swapaxes(fb, -1, -2))
     maps = None if ev.maps is None else ev.maps[j, tt]
