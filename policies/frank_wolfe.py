@@ -181,7 +181,7 @@ def local_search(ctx: PlanningContext, objective: CovarianceObjective, alloc: np
     lam = ev.information(alloc)
     h, grad = ev.values(lam)
     f = info.factors
-    stacked = _Stacked.of(ev, f) if objective.criterion == "position_trace" else None
+    moves = _MoveValues(ev, f)
     lexicographic = objective.aggregate == "min" and ev.units == 1
     for _ in range(max_moves):
         if time.perf_counter() >= deadline:
@@ -214,16 +214,10 @@ def local_search(ctx: PlanningContext, objective: CovarianceObjective, alloc: np
             break
         old = assign[ii, kk]
         h_new = np.broadcast_to(h, (ii.size,) + h.shape).copy()
-        lam_t = None if stacked is None else np.ascontiguousarray(np.moveaxis(lam, (2, 3), (0, 1))).reshape(36, -1)
-        _moved_values(ev, h_new, lam, f, ii, jj, kk, +1.0, stacked=stacked, lam_t=lam_t)
+        moves.write(h_new, lam, ii, jj, kk, +1.0)
         busy = np.flatnonzero(old >= 0)
-        if busy.size:  # the slot's current look leaves: one evaluation per distinct slot, shared by its candidates
-            _, first, back = np.unique(ii[busy] * l_steps + kk[busy], return_index=True, return_inverse=True)
-            lead = busy[first]
-            gone = np.broadcast_to(h, (lead.size,) + h.shape).copy()
-            _moved_values(ev, gone, lam, f, ii[lead], old[lead], kk[lead], -1.0, stacked=stacked, lam_t=lam_t)
-            a = old[busy]
-            h_new[busy, a] = gone[back, a]
+        if busy.size:  # the slot's current look leaves
+            moves.write(h_new, lam, ii[busy], old[busy], kk[busy], -1.0, busy)
         tol = 1e-12 * max(abs(value), 1e-300)
         totals = _totals(ev, h_new)
         if lexicographic:  # the sorted target values: ties at the minimum still make progress
@@ -246,52 +240,63 @@ def local_search(ctx: PlanningContext, objective: CovarianceObjective, alloc: np
         if a >= 0:
             lam[a] = lam[a] - np.where(step_hit, f[i, a, k] @ f[i, a, k].T, 0.0)
         assign[i, k] = j
+        moves.forget((j, a))
         h, grad = ev.values(lam)
     return to_allocation(assign.reshape(-1), ctx.shape)
 
 
-@dataclass(frozen=True)
-class _Stacked:
-    """The window's look factors ``(6 r, M N L)`` and transposed position maps ``(18, N T)`` (or None:
-    the position rows) with each entry's values contiguous, for gathering stacks of candidates."""
+class _MoveValues:
+    """Exact values of target j's units after adding (sign +1) or removing (-1) look (i, j, k), only
+    the units the look changes (t_eval, or the steps from k on), each kept until target j's information
+    changes: consecutive local-search rounds share most of their candidate moves."""
 
-    factors: np.ndarray
-    maps_t: np.ndarray | None
-    units: int
+    def __init__(self, ev: Evaluator, f: np.ndarray) -> None:
+        self.ev, self.f = ev, f
+        self.known: dict[tuple[int, int, int, float], np.ndarray] = {}
+        self.stacked = ev.objective.criterion == "position_trace"
+        if self.stacked:  # entry-major copies, each entry's values contiguous, to gather stacks of candidates
+            r = f.shape[-1]
+            self.factors = np.ascontiguousarray(np.moveaxis(f, (3, 4), (0, 1))).reshape(6 * r, -1)
+            self.maps_t = None if ev.maps is None else np.ascontiguousarray(np.moveaxis(ev.maps, (3, 2), (0, 1))).reshape(18, -1)
 
-    @staticmethod
-    def of(ev: Evaluator, f: np.ndarray) -> _Stacked:
-        r = f.shape[-1]
-        factors = np.ascontiguousarray(np.moveaxis(f, (3, 4), (0, 1))).reshape(6 * r, -1)
-        maps_t = None if ev.maps is None else np.ascontiguousarray(np.moveaxis(ev.maps, (3, 2), (0, 1))).reshape(18, -1)
-        return _Stacked(factors, maps_t, ev.units)
+    def write(self, h_new: np.ndarray, lam: np.ndarray, ii: np.ndarray, jj: np.ndarray, kk: np.ndarray, sign: float,
+              rows: np.ndarray | None = None) -> None:
+        """Write into ``h_new`` ``(C, N, T)``, row ``rows[c]`` (default c), target ``jj[c]``'s values after
+        look (ii, jj, kk)[c] is added or removed; ``lam`` ``(N, T, 6, 6)``: the current information."""
+        keys = [(int(i), int(j), int(k), sign) for i, j, k in zip(ii, jj, kk, strict=True)]
+        todo = list(dict.fromkeys(key for key in keys if key not in self.known))
+        if todo:
+            self._evaluate(lam, np.array(todo, dtype=np.int64)[:, :3].T, sign, todo)
+        rows = range(len(keys)) if rows is None else rows
+        for row, key in zip(rows, keys, strict=True):
+            first = key[2] if self.ev.window else 0
+            h_new[row, key[1], first:] = self.known[key]
 
+    def forget(self, targets: tuple[int, ...]) -> None:
+        """Drop the values of the targets whose information changed."""
+        self.known = {key: v for key, v in self.known.items() if key[1] not in targets}
 
-def _moved_values(ev: Evaluator, h_new: np.ndarray, lam: np.ndarray, f: np.ndarray, ii: np.ndarray, jj: np.ndarray,
-                  kk: np.ndarray, sign: float, rows: np.ndarray | None = None, *, stacked: _Stacked | None = None,
-                  lam_t: np.ndarray | None = None) -> None:
-    """Write into ``h_new`` ``(C, N, T)`` the values of target ``jj[c]``'s units after adding (sign +1)
-    or removing (-1) look (ii, jj, kk)[c], for the candidates ``rows`` (default all); only the units
-    the look changes are evaluated. With ``stacked`` (the position trace) and ``lam_t`` (``lam`` as
-    ``(36, N T)``) the candidates' matrices are gathered entry-major and factored together
-    (:mod:`policies.stacked_cholesky`)."""
-    rows = np.arange(ii.size) if rows is None else rows
-    cc, tt = np.nonzero(ev.affected(kk[rows]))
-    cand = rows[cc]
-    j = jj[cand]
-    if stacked is not None and lam_t is not None:
-        n, l_steps, _, r = f.shape[1:]
-        look = (ii[cand] * n + j) * l_steps + kk[cand]
-        fb = np.take(stacked.factors, look, axis=1).reshape(6, r, -1)
-        mats = np.take(lam_t, j * stacked.units + tt, axis=1).reshape(6, 6, -1)
-        mats += sign * np.einsum("arb,crb->acb", fb, fb)
-        maps_t = None if stacked.maps_t is None else np.take(stacked.maps_t, j * stacked.units + tt, axis=1).reshape(6, 3, -1)
-        h_new[cand, j, tt] = stacked_position_traces(mats, maps_t)[0]
-        return
-    fb = f[ii[cand], j, kk[cand]]
-    mats = lam[j, tt] + sign * (fb @ np.swapaxes(fb, -1, -2))
-    maps = None if ev.maps is None else ev.maps[j, tt]
-    h_new[cand, j, tt] = criterion_values(ev.objective.criterion, mats, maps)[0]
+    def _evaluate(self, lam: np.ndarray, look: np.ndarray, sign: float, keys: list[tuple[int, int, int, float]]) -> None:
+        ev, f = self.ev, self.f
+        ii, jj, kk = look
+        cc, tt = np.nonzero(ev.affected(kk))
+        j = jj[cc]
+        if self.stacked:  # gathered entry-major and factored together (policies.stacked_cholesky)
+            n, l_steps, _, r = f.shape[1:]
+            lam_t = np.ascontiguousarray(np.moveaxis(lam, (2, 3), (0, 1))).reshape(36, -1)
+            unit = j * ev.units + tt
+            fb = np.take(self.factors, (ii[cc] * n + j) * l_steps + kk[cc], axis=1).reshape(6, r, -1)
+            mats = np.take(lam_t, unit, axis=1).reshape(6, 6, -1)
+            mats += sign * np.einsum("arb,crb->acb", fb, fb)
+            maps_t = None if self.maps_t is None else np.take(self.maps_t, unit, axis=1).reshape(6, 3, -1)
+            values = stacked_position_traces(mats, maps_t)[0]
+        else:
+            fb = f[ii[cc], j, kk[cc]]
+            mats = lam[j, tt] + sign * (fb @ np.swapaxes(fb, -1, -2))
+            values = criterion_values(ev.objective.criterion, mats, None if ev.maps is None else ev.maps[j, tt])[0]
+        ends = np.cumsum(np.bincount(cc, minlength=len(keys)))
+        for key, part in zip(keys, np.split(values, ends[:-1]), strict=True):
+            self.known[key] = part
 
 
 def greedy_slots(
