@@ -1,7 +1,8 @@
 # The 28-day paper-scenario part of configs/campaign-policies.yaml at the seeds a shared 2-core machine
-# affords (a 28-day run is 336 re-plans; the covariance-aware policies plan ~1 s a window under load).
-# Policies at their defaults (no planner.options overrides). The covariance-aware policy first, so a
-# cut-short campaign still pairs it with the baselines that finished.
+# affords (a 28-day run is 336 re-plans). Policies at their defaults (no planner.options overrides): the
+# covariance-aware ones first, so a cut-short campaign still pairs them with the baselines that
+# finished; the paper's predictive-max and predictive-maxmin were run at 2 seeds before and are not
+# part of this sweep (add them back to re-run them).
 #   cislunar campaign configs/campaign-policies-28d-paper.yaml
 #   cislunar compare runs/campaign-policies-28d-paper --baseline round-robin
 name: campaign-policies-28d-paper
@@ -12,6 +13,5 @@ overrides:
   run.figures: false
   run.duration_days: 28.0
 sweep:
-  policies: [predictive-minmax-position, round-robin, greedy-covariance, myopic, random, predictive-max,
-             predictive-maxmin]
-  seeds: 2
+  policies: [predictive-minmax-position, predictive-position, round-robin, greedy-covariance, random, myopic]
+  seeds: 5

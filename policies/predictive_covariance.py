@@ -9,6 +9,7 @@ the window's steps), ``greedy-covariance``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -24,6 +25,7 @@ from policies.myopic import repair_min_looks
 from policies.result import finish
 
 SOLVERS = ("frank-wolfe", "greedy")
+TARGETS = ("all", "observable")
 
 
 @dataclass(frozen=True)
@@ -44,6 +46,11 @@ class PredictiveCovariancePolicy:
         rel_gap: relative Frank-Wolfe gap at which the relaxation stops.
         max_iterations: Frank-Wolfe iterations at most.
         max_moves: single-slot moves of the local search (0: none).
+        targets: "all" (every target enters the objective) or "observable" (only the targets with at
+            least one admissible look in the window: the others' posteriors do not depend on the
+            schedule, and in a ``min`` aggregate one of them being the worst makes the objective flat
+            in every look). With "observable" the window is planned on those targets alone, and the
+            schedule's objective, bound and gap are those of their aggregate.
     """
 
     solver: str = "frank-wolfe"
@@ -51,6 +58,7 @@ class PredictiveCovariancePolicy:
     rel_gap: float = 1e-3
     max_iterations: int = 10
     max_moves: int = 20
+    targets: str = "all"
     objective: ClassVar[CovarianceObjective] = LOGDET_SUM
     needs_look_information: ClassVar[bool] = True
 
@@ -65,11 +73,24 @@ class PredictiveCovariancePolicy:
             raise ValueError(f"max_iterations: must be >= 1, got {self.max_iterations!r}")
         if isinstance(self.max_moves, bool) or int(self.max_moves) < 0:
             raise ValueError(f"max_moves: must be >= 0, got {self.max_moves!r}")
+        if self.targets not in TARGETS:
+            raise ValueError(f"targets: {self.targets!r} is not one of {TARGETS}")
 
     def plan(self, ctx: PlanningContext) -> Schedule:
-        """Greedy start, Frank-Wolfe bound from it, rounding, repair and local search (or the greedy alone)."""
-        t0 = time.perf_counter()
+        """Greedy start, Frank-Wolfe bound from it, rounding, repair and local search (or the greedy alone),
+        on the observable targets alone when ``targets`` says so and some target has no admissible look."""
         look_information(ctx)
+        keep = ctx.allowed.any(axis=(0, 2))
+        if self.targets == "all" or keep.all() or not keep.any():
+            return self._plan(ctx)
+        t0 = time.perf_counter()
+        part = self._plan(restrict_targets(ctx, keep))
+        alloc = np.zeros(ctx.shape, bool)
+        alloc[:, keep] = part.allocation
+        return dataclasses.replace(part, allocation=alloc, relaxed=deficits(alloc, ctx), wall_time_s=time.perf_counter() - t0)
+
+    def _plan(self, ctx: PlanningContext) -> Schedule:
+        t0 = time.perf_counter()
         obj = self.objective
         greedy = repair_min_looks(incremental_greedy(ctx, obj), ctx)
         if self.solver == "greedy":
@@ -125,6 +146,27 @@ class PredictiveMinMaxPositionPolicy(PredictiveCovariancePolicy):
     """Min-max A-optimal on position: minimise the window's step average of max_j tr P_j[:3, :3](t_k')."""
 
     objective: ClassVar[CovarianceObjective] = POSITION_MAX
+
+
+def restrict_targets(ctx: PlanningContext, keep: np.ndarray) -> PlanningContext:
+    """The window on the targets ``keep`` ``(N,)`` bool alone (every per-target array sliced; a previous
+    schedule's looks at the others dropped)."""
+    info = look_information(ctx)
+    conf = ctx.slew_conflicts
+    return dataclasses.replace(
+        ctx,
+        c_projected=ctx.c_projected[:, keep],
+        c_measurement=None if ctx.c_measurement is None else ctx.c_measurement[:, keep],
+        prior_trace=None if ctx.prior_trace is None else ctx.prior_trace[keep],
+        allowed=ctx.allowed[:, keep],
+        slew_conflicts=None if conf is None else conf[..., keep, :][..., keep],
+        warm_start=None if ctx.warm_start is None else ctx.warm_start[:, keep],
+        warm_prices=None if ctx.warm_prices is None else ctx.warm_prices[keep],
+        look_information=dataclasses.replace(
+            info, factors=info.factors[:, keep], prior=info.prior[keep],
+            backward_stms=None if info.backward_stms is None else info.backward_stms[keep],
+        ),
+    )
 
 
 def _position_trace(cov: np.ndarray) -> np.ndarray:

@@ -227,3 +227,94 @@ def test_incremental_greedy_makes_the_plain_greedys_choices(objective, case: str
         ctx = covariance_context(seed, 3, 4, 8, **kw)
         plain = greedy_slots(ctx, marginal_score(objective, ctx.look_information))
         np.testing.assert_array_equal(incremental_greedy(ctx, objective), plain)
+
+
+def test_stacked_position_traces_match_numpy_linalg() -> None:
+    """One column-wise Cholesky of the whole stack gives numpy's values and gradients, also on
+    ill-conditioned matrices (scales over 12 decades), and refuses a matrix that is not positive definite."""
+    from policies.stacked_cholesky import position_traces
+
+    rng = np.random.default_rng(4)
+    g = rng.normal(size=(2, 50, 6, 9))
+    lam = g @ np.swapaxes(g, -1, -2) * 10.0 ** rng.uniform(-6, 6, (2, 50, 1, 1))
+    lam[0, 0] = np.diag(10.0 ** np.arange(-6.0, 6.0, 2.0))
+    maps = rng.normal(size=(2, 50, 3, 6))
+    for mp in (None, maps):
+        cov = np.linalg.inv(lam)
+        a = np.broadcast_to(np.eye(3, 6), maps.shape) if mp is None else mp
+        ac = a @ cov
+        h, grad = position_traces(lam, mp, gradient=True)
+        np.testing.assert_allclose(h, -np.sum(ac * a, axis=(-2, -1)), rtol=1e-10)
+        want = np.swapaxes(ac, -1, -2) @ ac
+        scale = np.abs(want).max(axis=(-2, -1), keepdims=True)
+        np.testing.assert_allclose(grad / scale, want / scale, atol=1e-10)
+    bad = lam.copy()
+    bad[1, 7] = -np.eye(6)
+    with pytest.raises(np.linalg.LinAlgError):
+        position_traces(bad, None, gradient=False)
+
+
+@pytest.mark.parametrize("objective", list(OBJECTIVES.values()), ids=list(OBJECTIVES))
+def test_kept_move_values_are_the_exact_values_after_each_move(objective) -> None:
+    """The local search's kept values of a move equal the criterion of the information with the look
+    added or removed, at the units it changes, before and after other targets' information changes."""
+    from policies.frank_wolfe import _MoveValues
+
+    ctx = covariance_context(6, 2, 3, 5)
+    info = ctx.look_information
+    ev = objective.bind(info)
+    rng = np.random.default_rng(6)
+    alloc = rng.random(ctx.shape) < 0.3
+    lam = ev.information(alloc)
+    moves = _MoveValues(ev, info.factors)
+    adds = tuple(rng.integers(0, s, 12) for s in ctx.shape)
+    held = tuple(np.nonzero(alloc))  # only a look the schedule holds can leave it
+    for _ in range(2):
+        for sign, (ii, jj, kk) in ((+1.0, adds), (-1.0, held)):
+            h, _ = ev.values(lam)
+            got = np.broadcast_to(h, (ii.size,) + h.shape).copy()
+            moves.write(got, lam, ii, jj, kk, sign)
+            for c in range(ii.size):
+                i, j, k = ii[c], jj[c], kk[c]
+                hit = ev.affected(np.array([k]))[0][:, None, None]
+                moved = lam[j] + sign * np.where(hit, info.factors[i, j, k] @ info.factors[i, j, k].T, 0.0)
+                want, _ = ev.values(moved[None], np.array([j]))
+                np.testing.assert_allclose(got[c, j], want[0], rtol=1e-12)
+                others = np.arange(h.shape[0]) != j
+                np.testing.assert_array_equal(got[c, others], h[others])
+        # target 0 gains looks: its kept values are dropped, the others stay valid
+        lam[0] = lam[0] + 5.0 * np.eye(6)
+        moves.forget((0,))
+
+
+@pytest.mark.parametrize("policy_id", ["predictive-minmax-position", "predictive-maxmin-logdet", "predictive-position"])
+def test_observable_targets_option(policy_id: str) -> None:
+    """targets="observable" plans the window on the targets with an admissible look: the same as the
+    policy on that sub-window (embedded), certified there against the exhaustive optimum; unchanged
+    when every target is observable."""
+    from policies.predictive_covariance import restrict_targets
+
+    for seed in range(3):
+        rng = np.random.default_rng(300 + seed)
+        allowed = rng.random((2, 4, 3)) < 0.7
+        allowed[:, 1] = False  # target 1 is not observable in this window
+        conf = rng.random((2, 4, 4)) < 0.3
+        ctx = covariance_context(seed, 2, 4, 3, n_min=1, allowed=allowed, slew_conflicts=conf)
+        keep = allowed.any(axis=(0, 2))
+        sub = restrict_targets(ctx, keep)
+        s = make_policy(policy_id, targets="observable", rel_gap=1e-4, max_iterations=60).plan(ctx)
+        ref = make_policy(policy_id, rel_gap=1e-4, max_iterations=60).plan(sub)
+        np.testing.assert_array_equal(s.allocation[:, keep], ref.allocation)
+        assert not s.allocation[:, ~keep].any()
+        assert s.objective == ref.objective and s.bound == ref.bound
+        assert slew_violations(s.allocation, ctx) == 0 and np.all(ctx.allowed[s.allocation])
+        assert s.relaxed.get(1) == 1
+        miss, best = exhaustive(sub, OBJECTIVES[policy_id])
+        tol = 1e-9 * max(abs(best), 1.0)
+        assert s.objective <= best + tol <= s.bound + 2 * tol
+        full = covariance_context(seed, 2, 4, 3, n_min=1)
+        a = make_policy(policy_id, targets="observable").plan(full)
+        b = make_policy(policy_id).plan(full)
+        np.testing.assert_array_equal(a.allocation, b.allocation)
+    with pytest.raises(Exception, match="targets"):
+        make_policy(policy_id, targets="visible")
