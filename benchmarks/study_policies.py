@@ -81,7 +81,7 @@ def main() -> None:
         ax.set_title(f"{title} ({n_seeds} seeds)", fontsize=10)
         ax.grid(True, which="both", axis="y", alpha=0.3)
     axes[0][0].set_ylabel("time-averaged worst-target position 1-sigma [km]")
-    fig.suptitle("Which tasking keeps the worst target best known: per-seed values (dots), mean (red); "
+    fig.suptitle("Which tasking keeps the worst target best known: per-seed values (dots), mean (red);\n"
                  "green = covariance-aware predictive, orange = greedy-covariance; plan = planning share of the run",
                  fontsize=10)
     fig.tight_layout()
