@@ -469,3 +469,44 @@ def test_maxmin_slew_priced_bound_is_certified_with_any_warm_prices(seed: int) -
         assert s.objective == pytest.approx(best, rel=1e-9)
         assert s.prices is not None and s.prices.shape == (3,)
 
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_observer_master_integer_is_best_combination_of_its_paths(seed: int) -> None:
+    """The per-observer master with binary weights picks, among every combination of one stored path
+    per observer, one with the fewest missing needed looks and then the largest minimum."""
+    from policies.budget import Clock
+    from policies.maxmin import _ObserverMaster
+    from policies.slew_dp import best_paths
+
+    rng = np.random.default_rng(700 + seed)
+    ctx = _ctx(rng, m=2, n=3, l_steps=4, slew_conflicts=rng.random((2, 3, 3)) < 0.5, n_min=1, executed_steps=2)
+    data = slot_data(ctx)
+    m, n, l_steps = data.shape
+    need = np.minimum(data.n_min, (data.allowed & data.counted[:, None]).sum(axis=0))
+    master = _ObserverMaster(data, need, MAX_MIN.linear_form(data).penalty(data.shape))
+    for _ in range(4):  # paths of random prices, and idle
+        w = (data.c * rng.random(n)[None, :]).reshape(m, l_steps, n).transpose(0, 2, 1)
+        paths, _ = best_paths(w, ctx.allowed, ctx.conflicts())
+        for i in range(m):
+            master.add(i, paths[i])
+    for i in range(m):
+        master.add(i, np.full(l_steps, -1, np.int64))
+    owner = np.array(master.owner)
+    best = None
+    for pick in itertools.product(*[np.nonzero(owner == i)[0] for i in range(m)]):
+        assign = np.concatenate([master.paths[q] for q in pick])
+        alloc = np.zeros((m * l_steps, n), bool)
+        alloc[np.nonzero(assign >= 0)[0], assign[assign >= 0]] = True
+        alloc = alloc.reshape(m, l_steps, n).transpose(0, 2, 1)
+        miss = int(np.maximum(need - counted_looks(alloc, ctx), 0).sum())
+        key = (-miss, float(target_information(alloc, ctx).min()))
+        best = key if best is None or key > best else best
+    found = master.best_integer(1000, Clock(None), 0.0)
+    alloc = np.zeros((m * l_steps, n), bool)
+    alloc[np.nonzero(found >= 0)[0], found[found >= 0]] = True
+    alloc = alloc.reshape(m, l_steps, n).transpose(0, 2, 1)
+    assert not slew_violations(alloc, ctx)
+    got = (-int(np.maximum(need - counted_looks(alloc, ctx), 0).sum()), float(target_information(alloc, ctx).min()))
+    assert got[0] == best[0]
+    assert got[1] == pytest.approx(best[1], rel=1e-9)
