@@ -33,21 +33,15 @@ Large windows without slew conflicts (S * N >= ``_LP_MIN_SIZE``) replace steps 1
 search, the restricted compact LP and its rounding of :mod:`policies.maxmin_lp` (column generation
 converges too slowly there: 23% certified after 60 s at 20 x 200 x 1000, vs 0.5% in ~26 s).
 
-Without slew conflicts the inner problem is exact. With them (:func:`_slew_solve`) the columns are
-each observer's own schedules: one longest path per observer (:func:`policies.slew_dp.best_paths`),
-each a column of :class:`_ObserverMaster`, whose convexity row per observer lets it combine paths
-found in different rounds. The master also carries the minimum looks (``need_j`` = n_min capped by
-target j's allowed counted slots, with penalised slacks): their duals ``mu`` price the counted looks
-in the paths, and ``lam . prior + sum_i path_i(lam c + mu) - need . mu`` bounds the minimum of every
-schedule missing none of the needed looks (:meth:`_Search.certified`; the mu-free bound holds for
-all). Incumbents: the master with binary weights (the best combination of the paths found, within
-``node_limit`` nodes) each time the column-generation gap shrinks 3x, priced columns short of needed
-looks repaired by idling conflicting neighbours (:func:`policies.slew_dp.repair_with_idling`), and
-the rounded mixture at the end, each improved by the local search (moves kept slew-feasible; swaps
-skipped). The converged bound is that of the path relaxation, which can sit 1-3% above the optimum
-(mixing paths skips the idle steps slewing costs); the MIP that follows, where the gap stays open,
-stops on the absolute gap of the minimum when missing looks make the penalised objective's relative
-gap meaningless.
+Without slew conflicts the inner problem is exact; with them it is one longest path per observer
+(:func:`policies.slew_dp.best_paths`, slew-feasible columns) and the master also carries the minimum
+looks (``need_j`` = n_min capped by target j's allowed counted slots, with penalised slacks): their
+duals ``mu`` price the counted looks in the paths, and ``lam . prior + sum_i path_i(lam c + mu) -
+need . mu`` bounds the minimum of every schedule missing none of the needed looks (:meth:`_Search.certified`;
+the mu-free bound holds for all). Each priced column is repaired to the needed looks by idling
+conflicting neighbours (:func:`policies.slew_dp.repair_with_idling`) and improved; the local search
+keeps every move slew-feasible (swaps are then skipped). A MIP that follows stops on the absolute gap
+of the minimum when missing looks make the penalised objective's relative gap meaningless.
 """
 
 from __future__ import annotations
