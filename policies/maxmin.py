@@ -53,7 +53,6 @@ from typing import ClassVar
 
 import highspy
 import numpy as np
-import scipy.sparse as sp
 
 from policies.base import PlanningContext, Schedule, counted_looks, missing_looks
 from policies.budget import DEFAULT_NODE_LIMIT, DEFAULT_ROUNDS, Clock
@@ -81,11 +80,12 @@ def _counted_looks(data: SlotData, assign: np.ndarray) -> np.ndarray:
 
 
 class _Master:
-    """The column-generation master LP over whole schedules (no slew conflicts): max z s.t.
-    z <= sum_q w_q V_jq, sum_q w_q = 1, w >= 0."""
+    """The column-generation master LP: max z - penalty sum_j m_j s.t. z <= sum_q w_q V_jq,
+    sum_q w_q = 1, and (with ``need``) sum_q w_q looks_jq + m_j >= need_j, 0 <= m_j <= need_j, w >= 0."""
 
-    def __init__(self, n: int) -> None:
+    def __init__(self, n: int, need: np.ndarray | None = None, penalty: float = 0.0) -> None:
         self.n = n
+        self.counts = need is not None
         with quiet_stdout():
             self.h = highspy.Highs()
             self.h.setOptionValue("output_flag", False)
@@ -95,170 +95,41 @@ class _Master:
         self.h.addRows(n, np.full(n, -inf), np.zeros(n), 0, none_i, none_i, none_f)
         self.h.addRows(1, np.array([1.0]), np.array([1.0]), 0, none_i, none_i, none_f)
         self.h.addCol(-1.0, -inf, inf, n, np.arange(n, dtype=np.int32), np.ones(n))
+        if self.counts:
+            need = np.asarray(need, np.float64)
+            self.h.addRows(n, need, np.full(n, inf), 0, none_i, none_i, none_f)
+            for j in range(n):
+                self.h.addCol(float(penalty), 0.0, float(need[j]), 1, np.array([n + 1 + j], np.int32), np.array([1.0]))
+        self.first = 1 + (n if self.counts else 0)
         self.columns: list[np.ndarray] = []
 
-    def add(self, values: np.ndarray, assign: np.ndarray) -> None:
-        idx = np.arange(self.n + 1, dtype=np.int32)
-        self.h.addCol(0.0, 0.0, highspy.kHighsInf, idx.size, idx, np.append(-values, 1.0))
+    def add(self, values: np.ndarray, assign: np.ndarray, looks: np.ndarray) -> None:
+        if self.counts:
+            idx = np.arange(2 * self.n + 1, dtype=np.int32)
+            vals = np.concatenate([-values, [1.0], looks.astype(np.float64)])
+        else:
+            idx = np.arange(self.n + 1, dtype=np.int32)
+            vals = np.append(-values, 1.0)
+        self.h.addCol(0.0, 0.0, highspy.kHighsInf, idx.size, idx, vals)
         self.columns.append(assign)
 
-    def solve(self) -> tuple[float, np.ndarray, np.ndarray]:
-        """(master value z, target duals lam on the simplex (N,), column weights (Q,))."""
+    def solve(self) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+        """(master value z - penalty sum m, target duals lam on the simplex (N,), minimum-look duals
+        mu (N,) >= 0 scaled alike (zeros without ``need``), column weights (Q,))."""
         with quiet_stdout():
             self.h.resetGlobalScheduler(True)
             self.h.run()
         sol = self.h.getSolution()
         z = -self.h.getInfo().objective_function_value
-        lam = np.maximum(-np.array(sol.row_dual)[: self.n], 0.0)
+        duals = np.array(sol.row_dual)
+        lam = np.maximum(-duals[: self.n], 0.0)
+        mu = np.maximum(duals[self.n + 1 : 2 * self.n + 1], 0.0) if self.counts else np.zeros(self.n)
         total = lam.sum()
-        lam = lam / total if total > 0 else np.full(self.n, 1.0 / self.n)
-        return z, lam, np.maximum(np.array(sol.col_value[1:]), 0.0)
-
-
-class _ObserverMaster:
-    """Column generation over each observer's own slew-feasible schedules (paths), the observers'
-    choices coupled only in the master: max t - penalty sum_j m_j s.t. t <= prior_j + sum_{i,q}
-    w_iq V_iqj, sum_{i,q} w_iq looks_iqj + m_j >= need_j, sum_q w_iq = 1 per observer i,
-    0 <= m_j <= need_j, w >= 0 (``V_iq``: path q of observer i's information per target, ``looks``:
-    its counted looks). One path per observer of the pricing problem is one column each, so the
-    master combines paths of different rounds (a joint schedule master needs each combination as
-    its own column); with binary w (:meth:`best_integer`) it is the max-min over the paths found,
-    a slew-feasible schedule."""
-
-    def __init__(self, data: SlotData, need: np.ndarray, penalty: float) -> None:
-        m, n, _ = data.shape
-        self.data, self.need, self.penalty = data, np.asarray(need, np.float64), float(penalty)
-        self.paths: list[np.ndarray] = []
-        self.seen: set[bytes] = set()
-        self.values: list[np.ndarray] = []
-        self.looks: list[np.ndarray] = []
-        self.owner: list[int] = []
-        with quiet_stdout():
-            self.h = highspy.Highs()
-            self.h.setOptionValue("output_flag", False)
-            self.h.setOptionValue("log_to_console", False)
-            self.h.setOptionValue("threads", 1)
-        inf = highspy.kHighsInf
-        none_i, none_f = np.array([], np.int32), np.array([])
-        # rows: N information rows (t - sum V w <= prior), N minimum-look rows, M convexity rows
-        self.h.addRows(n, np.full(n, -inf), data.prior.astype(np.float64), 0, none_i, none_i, none_f)
-        self.h.addRows(n, self.need, np.full(n, inf), 0, none_i, none_i, none_f)
-        self.h.addRows(m, np.ones(m), np.ones(m), 0, none_i, none_i, none_f)
-        self.h.addCol(-1.0, -inf, inf, n, np.arange(n, dtype=np.int32), np.ones(n))
-        for j in range(n):
-            self.h.addCol(self.penalty, 0.0, float(self.need[j]), 1, np.array([n + j], np.int32), np.array([1.0]))
-        self.first = 1 + n
-
-    def add(self, observer: int, path: np.ndarray) -> bool:
-        """Add observer ``observer``'s path ``(L,)`` (-1 idle) as a column; False if it is there already."""
-        key = bytes([observer]) + path.tobytes()
-        if key in self.seen:
-            return False
-        self.seen.add(key)
-        d = self.data
-        _, n, l_steps = d.shape
-        slots = observer * l_steps + np.arange(l_steps)
-        busy = path >= 0
-        values = np.bincount(path[busy], weights=d.c[slots[busy], path[busy]], minlength=n)
-        looks = np.bincount(path[busy & d.counted[slots]], minlength=n).astype(np.float64)
-        idx = np.concatenate([np.arange(2 * n), [2 * n + observer]]).astype(np.int32)
-        self.h.addCol(0.0, 0.0, highspy.kHighsInf, idx.size, idx, np.concatenate([-values, looks, [1.0]]))
-        self.paths.append(path.copy())
-        self.values.append(values)
-        self.looks.append(looks)
-        self.owner.append(observer)
-        return True
-
-    def add_assignment(self, assign: np.ndarray) -> None:
-        """Every observer's path of a slot assignment ``(S,)``."""
-        m, _, l_steps = self.data.shape
-        for i, path in enumerate(assign.reshape(m, l_steps)):
-            self.add(i, path)
-
-    def solve(self) -> tuple[float, np.ndarray, np.ndarray, np.ndarray] | None:
-        """(master value, target prices lam ``(N,)`` on the simplex, minimum-look prices mu ``(N,)`` >= 0,
-        observer duals pi ``(M,)``), or None when HiGHS gives no optimal basis."""
-        n = self.data.shape[1]
-        with quiet_stdout():
-            self.h.resetGlobalScheduler(True)
-            self.h.run()
-        if self.h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
-            return None
-        duals = np.array(self.h.getSolution().row_dual)
-        lam = np.maximum(-duals[:n], 0.0)
-        mu = np.maximum(duals[n : 2 * n], 0.0)
-        total = lam.sum()
-        if not total > 0:
-            return None
-        return -self.h.getInfo().objective_function_value, lam / total, mu / total, duals[2 * n :] / total
-
-    def mixture(self) -> np.ndarray:
-        """Fraction of each (slot, target) in the last solve's mixture of paths, ``(S, N)``."""
-        d = self.data
-        l_steps = d.shape[2]
-        w = np.maximum(np.array(self.h.getSolution().col_value)[self.first :], 0.0)
-        frac = np.zeros(d.c.shape)
-        for weight, i, path in zip(w, self.owner, self.paths):
-            if weight > 1e-12:
-                busy = np.nonzero(path >= 0)[0]
-                frac[i * l_steps + busy, path[busy]] += weight
-        return frac
-
-    def rounded(self) -> np.ndarray:
-        """The last solve's mixture rounded: each slot to its target of largest weight when above one
-        half (ties: larger c), else idle, ``(S,)``."""
-        d = self.data
-        frac = self.mixture() + 1e-9 * d.c
-        out = np.where(d.allowed, frac, -np.inf).argmax(axis=1)
-        return np.where(d.allowed.any(axis=1) & (frac.max(axis=1) > 0.5), out, -1)
-
-    def best_integer(self, node_limit: int, clock: Clock, rel_gap: float) -> np.ndarray | None:
-        """The master with binary w within ``node_limit`` nodes: the best combination of the paths found,
-        as a slot assignment ``(S,)``, or None."""
-        d = self.data
-        m, n, l_steps = d.shape
-        q = len(self.owner)
-        inf = highspy.kHighsInf
-        vals = np.array(self.values).T  # (N, Q)
-        looks = np.array(self.looks).T
-        owner = np.array(self.owner)
-        a = sp.vstack([
-            sp.hstack([sp.csr_matrix(-vals), sp.csr_matrix((n, n)), np.ones((n, 1))]),
-            sp.hstack([sp.csr_matrix(looks), sp.identity(n), sp.csr_matrix((n, 1))]),
-            sp.hstack([sp.csr_matrix((np.ones(q), (owner, np.arange(q))), shape=(m, q)), sp.csr_matrix((m, n + 1))]),
-        ]).tocsc()
-        lp = highspy.HighsLp()
-        lp.num_col_, lp.num_row_ = q + n + 1, 2 * n + m
-        lp.col_cost_ = np.concatenate([np.zeros(q), np.full(n, self.penalty), [-1.0]])
-        lp.col_lower_ = np.append(np.zeros(q + n), -inf)
-        lp.col_upper_ = np.concatenate([np.ones(q), self.need, [inf]])
-        lp.row_lower_ = np.concatenate([np.full(n, -inf), self.need, np.ones(m)])
-        lp.row_upper_ = np.concatenate([d.prior.astype(np.float64), np.full(n, inf), np.ones(m)])
-        lp.integrality_ = [highspy.HighsVarType.kInteger] * q + [highspy.HighsVarType.kContinuous] * (n + 1)
-        lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-        lp.a_matrix_.start_ = a.indptr.astype(np.int32)
-        lp.a_matrix_.index_ = a.indices.astype(np.int32)
-        lp.a_matrix_.value_ = a.data
-        lp.a_matrix_.num_col_, lp.a_matrix_.num_row_ = q + n + 1, 2 * n + m
-        with quiet_stdout():
-            h = highspy.Highs()
-            h.setOptionValue("output_flag", False)
-            h.setOptionValue("log_to_console", False)
-            h.setOptionValue("threads", 1)
-            h.setOptionValue("mip_rel_gap", float(rel_gap))
-            h.setOptionValue("mip_max_nodes", int(node_limit))
-            h.setOptionValue("time_limit", clock.left())
-            h.passModel(lp)
-            h.resetGlobalScheduler(True)
-            h.run()
-        clock.note(h.getModelStatus() == highspy.HighsModelStatus.kTimeLimit)
-        if h.getInfo().primal_solution_status != 2:
-            return None
-        on = np.array(h.getSolution().col_value)[:q] > 0.5
-        out = np.full((m, l_steps), -1, np.int64)
-        for col in np.nonzero(on)[0]:
-            out[owner[col]] = self.paths[col]
-        return out.reshape(-1)
+        if total > 0:
+            lam, mu = lam / total, mu / total
+        else:
+            lam, mu = np.full(self.n, 1.0 / self.n), np.zeros(self.n)
+        return z, lam, mu, np.maximum(np.array(sol.col_value[self.first :]), 0.0)
 
 
 @dataclass
@@ -483,7 +354,7 @@ def _heuristic_solve(ctx: PlanningContext, data: SlotData, target_gap: float, ro
         key = assign.tobytes()
         if key not in seen:
             seen.add(key)
-            master.add(_info(data, assign), assign)
+            master.add(_info(data, assign), assign, _counted_looks(data, assign))
 
     def improve(start: np.ndarray, lam: np.ndarray, final: bool = False) -> None:
         if conf is None:
@@ -514,19 +385,24 @@ def _heuristic_solve(ctx: PlanningContext, data: SlotData, target_gap: float, ro
         search.offer(local_search(data, to_assignment(alloc), conf, clock, _POLISH_MOVES_PER_SLOT * assign.size,
                                   stop_value=search.certified() * (1 - target_gap / 2)))
 
-    if conf is not None:
-        return _slew_solve(ctx, data, search, conf, improve, improve_path, target_gap, rounds, node_limit)
     if conf is None and data.c.size >= _LP_MIN_SIZE:
         return _large_solve(ctx, data, search, improve, target_gap, rounds, node_limit)
     if conf is None and _small_solve(ctx, data, search, improve, target_gap):
         return search
-    master = _Master(n)
+    priced = conf is not None  # the minimum looks priced in the master and the longest paths
+    if priced:
+        search.need = np.minimum(data.n_min, (data.allowed & data.counted[:, None]).sum(axis=0))
+        search.penalty = MAX_MIN.linear_form(data).penalty(data.shape)
+        master = _Master(n, search.need, search.penalty)
+    else:
+        master = _Master(n)
+    zero = np.zeros(n) if priced else None
     lam = np.full(n, 1.0 / n)
-    assign, _ = search.price(lam)
+    assign, _ = search.price(lam, zero)
     add(assign)
     start = _warm_prices(ctx)
     if start is not None:  # the previous window's prices: usually near this window's, so a better first bound
-        assign, _ = search.price(start)
+        assign, _ = search.price(start, zero)
         add(assign)
         lam = search.best_lam
     warm = _warm_assignment(ctx, data)
@@ -541,23 +417,33 @@ def _heuristic_solve(ctx: PlanningContext, data: SlotData, target_gap: float, ro
     for _ in range(rounds):
         if clock.expired():
             break
-        z, lam_m, w = master.solve()
+        z, lam_m, mu_m, w = master.solve()
         search.iterations += 1
-        cg_gap = (search.bound - z) / max(abs(search.bound), 1e-300)
+        ref = search.priced_bound if priced else search.bound
+        cg_gap = (ref - z) / max(abs(ref), 1e-300)
         converged = cg_gap <= max(1e-9, target_gap * 1e-2)
         if converged or cg_gap <= polished_at / 3:
             improve(_round(master.columns, w, data), lam_m, final=converged)
             polished_at = cg_gap
             if converged:
-                if search.gap() > target_gap and node_limit > 0 and not clock.expired():
+                if search.gap() > target_gap and conf is None and node_limit > 0 and not clock.expired():
                     found = _neighbourhood_mip(
                         ctx, _mixture(master.columns, w, data), search.incumbent, node_limit, clock, target_gap / 4
                     )
                     if found is not None:
-                        search.offer(local_search(data, found, None, clock, stop_value=search.certified() * (1 - target_gap / 2)))
+                        search.offer(local_search(data, found, conf, clock, stop_value=search.certified() * (1 - target_gap / 2)))
                 break
         if search.gap() <= target_gap:
             break
+        if priced:
+            # stabilised prices towards the best priced bound's, and the master's own: both columns
+            best_lam, best_mu = search.priced_at
+            assign, _ = search.price(alpha * best_lam + (1 - alpha) * lam_m, alpha * best_mu + (1 - alpha) * mu_m)
+            add(assign)
+            assign, _ = search.price(lam_m, mu_m)
+            add(assign)
+            improve_path(assign, lam_m)
+            continue
         lam = alpha * search.best_lam + (1 - alpha) * lam_m
         assign, _ = search.price(lam)
         if float(lam_m @ _info(data, assign)) <= z * (1 + 1e-12):
@@ -565,69 +451,6 @@ def _heuristic_solve(ctx: PlanningContext, data: SlotData, target_gap: float, ro
         add(assign)
     if not converged and search.gap() > target_gap and w.size:
         improve(_round(master.columns, w, data), lam_m, final=True)
-    return search
-
-
-def _slew_solve(
-    ctx: PlanningContext, data: SlotData, search: _Search, conf: np.ndarray, improve, improve_path, target_gap: float,
-    rounds: int, node_limit: int,
-) -> _Search:
-    """Slew conflicts: column generation over each observer's paths (:class:`_ObserverMaster`), priced by
-    one longest path per observer (:meth:`_Search.price`, which certifies the bound), the master with
-    binary weights for incumbents, each improved by the slew-feasible local search."""
-    m, n, l_steps = data.shape
-    search.need = np.minimum(data.n_min, (data.allowed & data.counted[:, None]).sum(axis=0))
-    search.penalty = MAX_MIN.linear_form(data).penalty(data.shape)
-    master = _ObserverMaster(data, search.need, search.penalty)
-    for i in range(m):  # idle paths: the master is feasible from the start
-        master.add(i, np.full(l_steps, -1, np.int64))
-    zero = np.zeros(n)
-    lam = np.full(n, 1.0 / n)
-    assign, _ = search.price(lam, zero)
-    master.add_assignment(assign)
-    start = _warm_prices(ctx)
-    if start is not None:  # the previous window's prices: usually near this window's, so a better first bound
-        assign, _ = search.price(start, zero)
-        master.add_assignment(assign)
-        lam = search.best_lam
-    warm = _warm_assignment(ctx, data)
-    if warm is not None:
-        improve(warm, lam)
-    improve(assign, lam)
-    master.add_assignment(search.incumbent)
-
-    def integer_round() -> None:
-        if node_limit == 0:
-            return
-        found = master.best_integer(node_limit, search.clock, target_gap / 4)
-        if found is not None:
-            search.offer(local_search(data, found, conf, search.clock, stop_value=search.certified() * (1 - target_gap / 2)))
-            master.add_assignment(search.incumbent)
-
-    integer_at = np.inf
-    for _ in range(rounds):
-        if search.clock.expired() or search.gap() <= target_gap:
-            break
-        out = master.solve()
-        if out is None:
-            break
-        z, lam_m, mu_m, _pi = out
-        search.iterations += 1
-        cg_gap = (search.priced_bound - z) / max(abs(search.priced_bound), 1e-300)
-        if cg_gap <= integer_at / 3 or cg_gap <= target_gap:
-            integer_round()
-            integer_at = cg_gap
-            if search.gap() <= target_gap:
-                break
-        before = search.priced_bound
-        assign, _ = search.price(lam_m, mu_m)
-        if not sum(master.add(i, path) for i, path in enumerate(assign.reshape(m, l_steps))):
-            break  # no path prices out: the master is at the bound of its relaxation
-        if search.priced_bound < before and (_counted_looks(data, assign) < search.need).any():
-            improve_path(assign, lam_m)  # repaired where the prices improved (the repair's loops cost)
-    if search.gap() > target_gap and not search.clock.expired():
-        improve(master.rounded(), search.prices(), final=True)
-        integer_round()
     return search
 
 
