@@ -12,7 +12,7 @@ boundary where units change.
 - ``sensor``: angle noise ``sigma_arcsec``, ``exposure_s``, steering ``buffer_s``, ``n_min`` looks per
   target per window, ``noise`` on/off, and per-observer overrides of ``sigma_arcsec``. Exposure and
   buffer are shared because they define the common decision grid t_k = t0 + k (dt + eps).
-- ``estimator``: ``kind`` (ekf | ekf-filterpy | eif | ukf), initial 1-sigma ``pos_sigma_km`` / ``vel_sigma_mps`` or a full
+- ``estimator``: ``kind`` (ekf | ekf-filterpy | eif | ukf | ukf-filterpy), initial 1-sigma ``pos_sigma_km`` / ``vel_sigma_mps`` or a full
   ``covariance`` (km, m/s units), optional ``process_noise`` (the filters' white-acceleration model).
 - ``truth``: the truth's ``dynamics`` (cr3bp | bcr4bp: the filters always predict with the CR3BP) and
   optional ``process_noise`` kicks on the truth itself.
@@ -185,11 +185,13 @@ class InitialUncertainty(_Section):
         return np.diag([km_to_lu(self.pos_sigma_km) ** 2] * 3 + [mps_to_vu(self.vel_sigma_mps) ** 2] * 3)
 
 
-TUNED_PROCESS_NOISE_M2_S3: dict[str, float] = {"cr3bp": 1e-12, "bcr4bp": 1e-5}
+TUNED_PROCESS_NOISE_M2_S3: dict[str, float] = {"cr3bp": 1e-12, "bcr4bp": 1.5e-5}
 """The filters' white-acceleration PSD per truth model (``accel_psd_m2_s3: auto``), m^2/s^3, chosen by
 ``benchmarks/sweep_process_noise.py`` (the smallest PSD keeping the paper scenario's time-averaged NEES
-in band; see the README). cr3bp: only linearisation error to cover; bcr4bp: the Sun's unmodelled tidal
-acceleration (~1.5e-5 m/s^2 near the Moon)."""
+in band over 2 days) and the 28-day truth-model campaign (see the README). cr3bp: only linearisation error
+to cover; bcr4bp: the Sun's unmodelled tidal acceleration (~1.5e-5 m/s^2 near the Moon), 1.5e-5 rather than
+the 2-day 1e-5 because targets looked at only a few times a block late in a 28-day mission need more,
+and 2e-5 leaves the 2-day filters too conservative."""
 
 
 def process_noise_lu(psd_m2_s3: float) -> ProcessNoise:
@@ -216,10 +218,11 @@ class ProcessNoiseConfig(_Section):
 class EstimatorConfig(_Section):
     """Per-target estimator."""
 
-    kind: Literal["ekf", "ekf-filterpy", "eif", "ukf"] = Field(
+    kind: Literal["ekf", "ekf-filterpy", "eif", "ukf", "ukf-filterpy"] = Field(
         default="ekf",
         description="Filter: ekf (all targets batched, filterpy's numbers), ekf-filterpy (one filterpy EKF per "
-        "target), eif, or ukf (one filterpy UKF per target, CR3BP sigma points).",
+        "target), eif, ukf (all targets batched, filterpy's UKF equations, CR3BP sigma points) or ukf-filterpy "
+        "(one filterpy UKF per target, its reference).",
     )
     initial: InitialUncertainty = Field(default_factory=InitialUncertainty)
     process_noise: ProcessNoiseConfig | None = Field(
