@@ -110,9 +110,14 @@ class HeadlessViewer:
             raise ViewerUnavailable(reason)
         # Load the whole file directly (not chunk by chunk through the viewer catalog), no toasts
         # over the layout, no network check.
-        self.client.set_settings(
-            {"use_viewer_catalog": False, "show_notification_toasts": False, "check_for_updates_on_startup": False}
-        )
+        try:
+            self.client.set_settings(
+                {"use_viewer_catalog": False, "show_notification_toasts": False, "check_for_updates_on_startup": False}
+            )
+        except ConnectionError as exc:
+            error = self._exited(exc)
+            self._stop()
+            raise error from None
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -160,8 +165,11 @@ class HeadlessViewer:
 
     def screenshot(self, seconds: float, path: Path) -> Path:
         """Pause the time cursor at ``seconds`` of mission time and save the whole viewer as a PNG."""
-        self.client.set_time(TIMELINE, duration=float(seconds), play_state="paused")
-        png = self.client.take_screenshot()
+        try:
+            self.client.set_time(TIMELINE, duration=float(seconds), play_state="paused")
+            png = self.client.take_screenshot()
+        except ConnectionError as exc:
+            raise self._exited(exc) from None
         partial = path.with_name(path.name + ".part")
         partial.write_bytes(png)
         partial.replace(path)
