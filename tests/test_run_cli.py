@@ -16,6 +16,8 @@ import yaml
 
 from sim.cli import main
 
+ROOT = Path(__file__).resolve().parents[1]
+
 TINY = {
     "scenario": {"observers": [1, 3], "targets": [2, 6]},
     "sensor": {"sigma_arcsec": 2.0, "exposure_s": 300, "buffer_s": 60, "n_min": 1},
@@ -56,6 +58,7 @@ def test_run_writes_the_folder_with_the_documented_files(tmp_path, monkeypatch, 
     assert {"integration_s", "coefficients_s", "planning_s", "filtering_s", "total_s"} <= set(timings)
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["status"] == "complete" and manifest["seed"] == 1 and manifest["packages"]["numpy"]
+    assert "filter_psd_m2_s3" in manifest and "blas_kernels" in manifest
     with open(out / "schedule.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert rows and set(rows[0]) >= {"time_tu", "observer", "target", "information"}
@@ -150,3 +153,13 @@ def test_ctrl_c_leaves_readable_files_and_says_where(tmp_path):
     if manifest["status"] == "interrupted":
         summary = json.loads((out / "summary.json").read_text())
         assert set(summary) == {"targets", "overall"}
+
+
+@pytest.mark.parametrize(("dynamics", "psd"), [("cr3bp", 1e-12), ("bcr4bp", 1.5e-5)])
+def test_the_manifest_records_the_psd_auto_resolved_to(dynamics: str, psd: float) -> None:
+    from sim.config.loading import load_config
+    from sim.records.run_writer import run_manifest
+
+    config = load_config(ROOT / "configs" / "paper.yaml", {"truth.dynamics": dynamics})
+    assert config.estimator.process_noise.accel_psd_m2_s3 == "auto"
+    assert run_manifest(config, None)["filter_psd_m2_s3"] == psd

@@ -44,7 +44,8 @@ from sim.records.visuals import write_run_visuals
 
 def run_manifest(config: RunConfig, config_source: str | None) -> dict[str, Any]:
     """The manifest of a run of ``config`` (without its status)."""
-    return manifest(seed=config.run.seed, policy=config.planner.policy, config_source=config_source, status="running")
+    return manifest(seed=config.run.seed, policy=config.planner.policy, config_source=config_source, status="running",
+                    extra={"filter_psd_m2_s3": config.filter_psd_m2_s3})
 
 
 def start_run_folder(out: Path, config: RunConfig, config_source: str | None) -> Heartbeat:
