@@ -138,8 +138,9 @@ class Filters(Protocol):
         ...
 
 
-class BatchedEkf:
-    """The EKF of every target as stacks (see the module docstring).
+class StackedFilters:
+    """Every target's epoch ``(N,)``, mean ``(N, 6)`` and covariance ``(N, 6, 6)`` as stacks, with the
+    read side of :class:`Filters`; the batched filters add ``predict``, ``update`` and ``settle``.
 
     Args:
         means: ``(N, 6)`` initial means; covariance: ``(6, 6)`` or ``(N, 6, 6)`` initial covariance(s);
@@ -175,6 +176,10 @@ class BatchedEkf:
 
     def estimates(self, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return self._x[targets], self._p[targets]
+
+
+class BatchedEkf(StackedFilters):
+    """The EKF of every target as stacks (see the module docstring); arguments as :class:`StackedFilters`."""
 
     def predict(self, targets: np.ndarray, t: float, states: np.ndarray, stms: np.ndarray) -> None:
         idx = np.asarray(targets, dtype=np.int64)

@@ -23,7 +23,7 @@ from collections.abc import Callable
 import numpy as np
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
-from sim.estimation.bank import NoiseDiagonals, positive_definite_stack, spd_inverse_stack
+from sim.estimation.bank import StackedFilters, positive_definite_stack
 from sim.estimation.base import FilterpyAdapter, Propagated, positive_definite
 from sim.kernels.measurement import measure, measure_rows, noise_covariance
 from sim.kernels.process_noise import ProcessNoise
@@ -97,7 +97,7 @@ class UkfEstimator(FilterpyAdapter):
         kf.P = positive_definite(kf.P)
 
 
-class BatchedUkf:
+class BatchedUkf(StackedFilters):
     """The UKF of every target as stacks: :class:`UkfEstimator`'s equations (filterpy's) with the CR3BP flow.
 
     A prediction integrates the 13 sigma points of all the targets it moves in one batched call
@@ -108,42 +108,18 @@ class BatchedUkf:
     per-target filter does, with one stacked Cholesky. The numbers equal :class:`UkfEstimator`'s to
     rounding (batched integration and stacked products round differently in the last bits).
 
-    Args:
-        means: ``(N, 6)`` initial means; covariance: ``(6, 6)`` or ``(N, 6, 6)``; time: common initial
-        epoch, TU; exposure_tu: dt of every measurement, TU; process_noise: optional white acceleration noise.
+    Arguments as :class:`~sim.estimation.bank.StackedFilters`.
     """
 
     def __init__(
         self, means: np.ndarray, covariance: np.ndarray, time: float, exposure_tu: float,
         process_noise: ProcessNoise | None = None,
     ) -> None:
-        self._x = np.array(means, dtype=float).reshape(-1, 6)
-        n = self._x.shape[0]
-        self._p = positive_definite_stack(np.array(np.broadcast_to(np.asarray(covariance, dtype=float), (n, 6, 6))))
-        self._t = np.full(n, float(time))
-        self._noise = process_noise
-        self._r_diag = NoiseDiagonals(exposure_tu)
+        super().__init__(means, covariance, time, exposure_tu, process_noise)
+        self._p = positive_definite_stack(self._p)
         points = _sigma_points()
         self._wm, self._wc = points.Wm.copy(), points.Wc.copy()
         self._spread = points.n + points.alpha**2 * (points.n + points.kappa) - points.n  # n + lambda
-
-    @property
-    def times(self) -> np.ndarray:
-        return self._t.copy()
-
-    @property
-    def means(self) -> np.ndarray:
-        return self._x.copy()
-
-    @property
-    def covariances(self) -> np.ndarray:
-        return self._p.copy()
-
-    def information(self) -> np.ndarray:
-        return spd_inverse_stack(self._p)
-
-    def estimates(self, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return self._x[targets], self._p[targets]
 
     def _sigmas(self, idx: np.ndarray) -> np.ndarray:
         """Sigma points ``(B, 13, 6)`` of ``idx``'s current estimates, in filterpy's order."""
