@@ -38,7 +38,7 @@ import numpy as np
 from policies.base import LookInformation, PlanningContext, missing_looks
 from policies.covariance import CovarianceObjective, Evaluator, criterion_values, soft_weights
 from policies.myopic import greedy_allocation, repair_min_looks
-from policies.slots import assign_with_minimum_looks, slew_ok, slot_data, to_allocation, to_assignment
+from policies.slots import assign_with_minimum_looks, open_targets, slew_ok, slot_data, to_allocation, to_assignment
 from policies.stacked_cholesky import stacked_position_traces
 
 _GOLDEN = 0.5 * (np.sqrt(5.0) - 1.0)
@@ -314,13 +314,10 @@ def greedy_slots(
     prev = -np.ones(m, np.int64)
     for k in range(l_steps):
         for i in range(m):
-            cand = ctx.allowed[i, :, k].copy()
-            if conf is not None and k > 0 and prev[i] >= 0:
-                cand &= ~conf[i, k - 1, prev[i]]
-            if not cand.any():
+            js = open_targets(ctx, conf, int(prev[i]), i, k)
+            if js.size == 0:
                 prev[i] = -1
                 continue
-            js = np.nonzero(cand)[0]
             j = int(js[int(np.argmax(score(lam, i, k, js)))])
             alloc[i, j, k] = True
             lam[j] = lam[j] + info.factors[i, j, k] @ info.factors[i, j, k].T

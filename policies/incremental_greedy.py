@@ -25,6 +25,7 @@ import numpy as np
 
 from policies.base import PlanningContext
 from policies.covariance import CovarianceObjective, look_information
+from policies.slots import open_targets
 
 _TIE = 1e-9
 """Weight of the total gain in the ``min`` aggregate's score: ties at the minimum go to the larger gain."""
@@ -61,13 +62,10 @@ def incremental_greedy(ctx: PlanningContext, objective: CovarianceObjective) -> 
         # every observer's look at every target from the information before this step's picks
         gain, factor = _gains(cov, f[:, :, k], None if logdet else stacked[:, 3 * first:])  # (M, N, U), (M, N, 6, r)
         for i in range(m):
-            cand = ctx.allowed[i, :, k].copy()
-            if conf is not None and k > 0 and prev[i] >= 0:
-                cand &= ~conf[i, k - 1, prev[i]]
-            if not cand.any():
+            js = open_targets(ctx, conf, int(prev[i]), i, k)
+            if js.size == 0:
                 prev[i] = -1
                 continue
-            js = np.flatnonzero(cand)
             current = h[:, first:]
             g = gain[i, js]
             if objective.aggregate == "sum":

@@ -198,3 +198,12 @@ def slew_ok(assign2d: np.ndarray, obs: np.ndarray, step: np.ndarray, target: np.
     chk = has_next & (nxt >= 0)
     ok[chk] &= ~conf[obs[chk], step[chk], target[chk], nxt[chk]]
     return ok
+
+
+def open_targets(ctx: PlanningContext, conf: np.ndarray | None, previous: int, i: int, k: int) -> np.ndarray:
+    """Targets observer ``i`` may look at in step ``k`` after looking at ``previous`` in step k - 1
+    (-1: none), i.e. allowed and not in slew conflict; indices ``(n,)``, empty when there is none."""
+    cand = ctx.allowed[i, :, k].copy()
+    if conf is not None and k > 0 and previous >= 0:
+        cand &= ~conf[i, k - 1, previous]
+    return np.flatnonzero(cand)
