@@ -50,6 +50,18 @@ def _terminate(signum: int, frame: object) -> None:
     raise KeyboardInterrupt(signal.Signals(signum).name)
 
 
+def forget_handled_interrupt() -> None:
+    """Clear CPython's "unhandled KeyboardInterrupt" mark once the command has handled the interrupt.
+
+    CPython (3.11 here) sets that mark whenever code compiled from a string (``exec``/``eval`` of
+    source, as ``dataclasses`` and ``namedtuple`` do when a lazily imported module defines classes)
+    ends in KeyboardInterrupt, even when a caller catches it; under ``python -m`` the process then
+    ends by SIGINT (status -2) instead of the status the command returned. Every evaluation of a
+    string clears the mark first, so evaluating a trivial one clears it.
+    """
+    eval("None")  # noqa: S307 - a constant; see the docstring
+
+
 def os_error_line(exc: OSError) -> str:
     """``PATH: reason`` of an OSError (both paths of a failed rename)."""
     reason = exc.strerror or str(exc)
@@ -75,6 +87,7 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     finally:
         signal.signal(signal.SIGTERM, previous)
+        forget_handled_interrupt()
 
 
 if __name__ == "__main__":

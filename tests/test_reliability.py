@@ -208,6 +208,28 @@ def test_manifest_is_written_last_and_says_complete(tmp_path, monkeypatch) -> No
     assert manifest["status"] == "complete" and "process" not in manifest
 
 
+def test_an_interrupt_met_inside_string_compiled_code_still_exits_130_under_python_m(tmp_path) -> None:
+    # A KeyboardInterrupt that surfaces inside exec/eval of a string (dataclasses do that while a lazy
+    # import runs) makes CPython end a ``python -m`` process by SIGINT unless the command clears the mark.
+    (tmp_path / "interrupted_command.py").write_text(
+        "import sys\n"
+        "from sim import cli\n"
+        "build = cli.build_parser\n"
+        "def parser():\n"
+        "    p = build()\n"
+        "    p._subparsers._group_actions[0].choices['run'].set_defaults(\n"
+        "        handler=lambda args: exec('raise KeyboardInterrupt'))\n"
+        "    return p\n"
+        "cli.build_parser = parser\n"
+        "sys.exit(cli.main(['run', 'unread.yaml']))\n"
+    )
+    env = os.environ | {"PYTHONPATH": os.pathsep.join([str(ROOT), str(tmp_path)])}
+    proc = subprocess.run([sys.executable, "-m", "interrupted_command"], cwd=tmp_path, env=env,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 130, proc.stderr
+    assert proc.stderr.strip() == "cislunar: interrupted"
+
+
 def test_sigterm_in_a_real_process_is_handled_like_ctrl_c(tmp_path) -> None:
     cfg = _config(tmp_path, {"run.duration_days": 300.0, "planner.policy": "predictive-max"})  # minutes even batched: stopped early
     out = tmp_path / "out"
