@@ -59,7 +59,7 @@ def forget_handled_interrupt() -> None:
     ends by SIGINT (status -2) instead of the status the command returned. Every evaluation of a
     string clears the mark first, so evaluating a trivial one clears it.
     """
-    eval("None")  # noqa: S307 - a constant; see the docstring
+    eval("None")
 
 
 def os_error_line(exc: OSError) -> str:

@@ -224,7 +224,7 @@ def test_an_interrupt_met_inside_string_compiled_code_still_exits_130_under_pyth
         "sys.exit(cli.main(['run', 'unread.yaml']))\n"
     )
     env = os.environ | {"PYTHONPATH": os.pathsep.join([str(ROOT), str(tmp_path)])}
-    proc = subprocess.run([sys.executable, "-m", "interrupted_command"], cwd=tmp_path, env=env,
+    proc = subprocess.run([sys.executable, "-m", "interrupted_command"], cwd=tmp_path, env=env, check=False,
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 130, proc.stderr
     assert proc.stderr.strip() == "cislunar: interrupted"
