@@ -5,17 +5,17 @@ Each command module exposes ``register(subparsers)``, which adds its parser and 
 happen inside the handlers, so ``cislunar --help`` stays fast. A :class:`UserError`
 becomes one line on stderr and exit status 2, never a traceback; so does any OSError (a full disk, a
 read-only or missing folder), named by its path and reason. SIGTERM is handled like Ctrl-C (SIGINT):
-the command stops at its next safe point, says so and exits 130.
+the command stops at its next safe point, says so and exits 130 (:mod:`sim.commands.interrupts`).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
-import signal
 import sys
 from importlib import metadata
 
+from sim.commands.interrupts import interruptible, received
 from sim.errors import UserError
 
 COMMAND_MODULES: tuple[str, ...] = ("sim.commands.orbits", "sim.commands.run", "sim.commands.analyze", "sim.commands.campaign", "sim.commands.compare", "sim.commands.view", "sim.commands.paper_table")
@@ -45,23 +45,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _terminate(signum: int, frame: object) -> None:
-    """SIGTERM takes Ctrl-C's path: every command already stops cleanly on KeyboardInterrupt."""
-    raise KeyboardInterrupt(signal.Signals(signum).name)
-
-
-def forget_handled_interrupt() -> None:
-    """Clear CPython's "unhandled KeyboardInterrupt" mark once the command has handled the interrupt.
-
-    CPython (3.11 here) sets that mark whenever code compiled from a string (``exec``/``eval`` of
-    source, as ``dataclasses`` and ``namedtuple`` do when a lazily imported module defines classes)
-    ends in KeyboardInterrupt, even when a caller catches it; under ``python -m`` the process then
-    ends by SIGINT (status -2) instead of the status the command returned. Every evaluation of a
-    string clears the mark first, so evaluating a trivial one clears it.
-    """
-    eval("None")
-
-
 def os_error_line(exc: OSError) -> str:
     """``PATH: reason`` of an OSError (both paths of a failed rename)."""
     reason = exc.strerror or str(exc)
@@ -73,22 +56,23 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    previous = signal.signal(signal.SIGTERM, _terminate)
-    try:
-        return int(args.handler(args) or 0)
-    except UserError as exc:
-        print(f"cislunar: error: {one_line(str(exc))}", file=sys.stderr)
-        return 2
-    except OSError as exc:
-        print(f"cislunar: error: {one_line(os_error_line(exc))}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("cislunar: interrupted", file=sys.stderr)
-        return 130
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-        forget_handled_interrupt()
-
+    with interruptible():
+        try:
+            return int(args.handler(args) or 0)
+        except KeyboardInterrupt:
+            print("cislunar: interrupted", file=sys.stderr)
+            return 130
+        except Exception as exc:
+            if received():  # what the interrupt left of an extension module's initialisation
+                print("cislunar: interrupted", file=sys.stderr)
+                return 130
+            if isinstance(exc, UserError):
+                print(f"cislunar: error: {one_line(str(exc))}", file=sys.stderr)
+                return 2
+            if isinstance(exc, OSError):
+                print(f"cislunar: error: {one_line(os_error_line(exc))}", file=sys.stderr)
+                return 2
+            raise
 
 if __name__ == "__main__":
     sys.exit(main())

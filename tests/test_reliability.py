@@ -253,6 +253,38 @@ def test_sigterm_in_a_real_process_is_handled_like_ctrl_c(tmp_path) -> None:
     assert manifest["status"] == "interrupted" and "process" not in manifest
 
 
+def _interrupt_lost_in_an_extension_import(*args, **kwargs):
+    """What SIGTERM during heyoka's or highspy's module initialisation leaves: the interrupt is printed and
+    an ImportError reaches the caller."""
+    try:
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(5)
+    except KeyboardInterrupt:
+        raise ImportError("initialization failed") from None
+    raise AssertionError("SIGTERM did not interrupt")
+
+
+def test_an_error_left_by_an_interrupt_is_read_as_the_interrupt(tmp_path, capsys, monkeypatch) -> None:
+    import sim.api
+
+    monkeypatch.setattr(sim.api, "build_scenario", _interrupt_lost_in_an_extension_import)
+    out = tmp_path / "out"
+    assert cli.main(["run", str(_config(tmp_path)), "--out", str(out)]) == 130
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"cislunar: interrupted; {out} is incomplete (manifest.json: interrupted)"]
+    assert json.loads((out / "manifest.json").read_text())["status"] == "interrupted"
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_an_error_after_an_interrupt_outside_a_run_folder_exits_130(tmp_path, capsys, monkeypatch) -> None:
+    import sim.campaign.spec
+
+    monkeypatch.setattr(sim.campaign.spec, "load_campaign", _interrupt_lost_in_an_extension_import)
+    assert cli.main(["campaign", str(tmp_path / "unread.yaml")]) == 130
+    assert capsys.readouterr().err.strip() == "cislunar: interrupted"
+
+
 def test_a_running_folder_of_a_dead_process_is_stale(tmp_path) -> None:
     dead = subprocess.Popen(["true"])
     dead.wait()

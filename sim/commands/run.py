@@ -115,6 +115,7 @@ def _finish_quietly(heartbeat: Any, status: str, error: str) -> None:
 def handle(args: argparse.Namespace) -> int:
     """Load, run, write; Ctrl-C writes what was completed and says where."""
     from sim.api import build_scenario, check_config, load_config, run
+    from sim.commands.interrupts import received as interrupt_received
     from sim.errors import UserError
     from sim.kernels.constants import TU_S
     from sim.loop.closed_loop import window_count
@@ -162,15 +163,13 @@ def handle(args: argparse.Namespace) -> int:
                 progress.close()
                 progress = None
             write_run_folder(out, config, result.loop, scenario.world, result.summary, result.timings, source, heartbeat)
-        except KeyboardInterrupt:
-            if progress is not None:
-                progress.close()
-            _finish_quietly(heartbeat, "interrupted", "interrupted before the run folder was complete")
-            print(f"cislunar: interrupted; {out} is incomplete (manifest.json: interrupted)", file=sys.stderr)
-            return 130
         except BaseException as exc:
             if progress is not None:
                 progress.close()
+            if isinstance(exc, KeyboardInterrupt) or interrupt_received():
+                _finish_quietly(heartbeat, "interrupted", "interrupted before the run folder was complete")
+                print(f"cislunar: interrupted; {out} is incomplete (manifest.json: interrupted)", file=sys.stderr)
+                return 130
             _finish_quietly(heartbeat, "failed", f"{type(exc).__name__}: {exc}")
             raise
     relaxed = [r for r in result.loop.planner if r.relaxed and r.status != "heuristic"]
