@@ -103,7 +103,7 @@ def test_no_target_starves_when_the_executed_block_has_enough_slots(policy):
     cfg = config_from_dict({
         "scenario": {"observers": [1, 2, 3], "targets": [1, 2, 3, 4, 5, 6, 7]},
         "sensor": {"sigma_arcsec": 2.0, "exposure_s": 300, "buffer_s": 60, "n_min": 2},
-        "planner": {"policy": policy, "window_steps": 30, "execute_steps": 5, "time_limit_s": 2.0, "mip_rel_gap": 1e-2},
+        "planner": {"policy": policy, "window_steps": 30, "execute_steps": 5, "mip_rel_gap": 1e-2},
         "run": {"seed": 0, "duration_days": 0.5},
     })
     m, n, e, n_min = 3, 7, 5, 2
