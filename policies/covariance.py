@@ -78,8 +78,10 @@ def look_gradient(weight: np.ndarray, info: LookInformation) -> np.ndarray:
     return np.einsum("mjlbr,mjlbr->mjl", fw, f, optimize=True)
 
 
-def criterion_values(criterion: Criterion, lam: np.ndarray, maps: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """(h ``(...)``, dh/dLambda ``(..., 6, 6)``) of information matrices ``lam`` ``(..., 6, 6)``.
+def criterion_values(criterion: Criterion, lam: np.ndarray, maps: np.ndarray | None = None,
+                     gradient: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+    """(h ``(...)``, dh/dLambda ``(..., 6, 6)``, or None without ``gradient``) of information matrices
+    ``lam`` ``(..., 6, 6)``.
 
     ``maps`` ``(..., 3, 6)``: the position map of the trace criterion (default: the position rows);
     the window criteria map the information at t_eval back to each step by Phi(t_k', t_eval)[:3].
@@ -87,32 +89,40 @@ def criterion_values(criterion: Criterion, lam: np.ndarray, maps: np.ndarray | N
     of the whole stack, no inverse)."""
     if criterion == "logdet":
         chol = np.linalg.cholesky(lam)
-        cov = np.linalg.inv(lam)
         h = 2.0 * np.log(np.diagonal(chol, axis1=-2, axis2=-1)).sum(axis=-1)
+        if not gradient:
+            return h, None
+        cov = np.linalg.inv(lam)
         return h, 0.5 * (cov + np.swapaxes(cov, -1, -2))
     if criterion == "position_trace":
-        h, grad = position_traces(lam, maps, gradient=True)
-        assert grad is not None
-        return h, grad
+        return position_traces(lam, maps, gradient=gradient)
     raise ValueError(f"criterion: {criterion!r} is not 'logdet' or 'position_trace'")
 
 
-def segment_values(criterion: Criterion, start: np.ndarray, end: np.ndarray,
-                   maps: np.ndarray | None = None) -> Callable[[float], np.ndarray]:
+def segment_values(criterion: Criterion, start: np.ndarray, end: np.ndarray, maps: np.ndarray | None = None,
+                   weights: np.ndarray | None = None) -> Callable[[float], np.ndarray]:
     """``gamma -> h((1 - gamma) start + gamma end)`` ``(...)`` for information matrices ``(..., 6, 6)``, in
     closed form: with ``start = C C^T`` and ``C^-1 (end - start) C^-T = V diag(mu) V^T``,
     log det = log det start + sum log(1 + gamma mu), and the position trace is
-    ``sum_i |A C^-T v_i|^2 / (1 + gamma mu_i)`` (A the position map). One eigendecomposition per matrix."""
+    ``sum_i |A C^-T v_i|^2 / (1 + gamma mu_i)`` (A the position map). One eigendecomposition per matrix.
+    With ``weights`` ``(...)``: ``gamma -> sum weights * h`` (a scalar; the line search's function)."""
     chol = np.linalg.cholesky(start)
     inv_c = np.linalg.inv(chol)
     mu, vecs = np.linalg.eigh(inv_c @ (end - start) @ np.swapaxes(inv_c, -1, -2))
     if criterion == "logdet":
         base = 2.0 * np.log(np.diagonal(chol, axis1=-2, axis2=-1)).sum(axis=-1)
+        if weights is not None:
+            total, w = float(np.sum(weights * base)), np.broadcast_to(weights[..., None], mu.shape)
+            return lambda gamma: total + float(np.sum(w * np.log1p(gamma * mu)))
         return lambda gamma: base + np.log1p(gamma * mu).sum(axis=-1)
     if criterion == "position_trace":
         back = np.swapaxes(inv_c, -1, -2) @ vecs
         mapped = back[..., :3, :] if maps is None else maps @ back
         weight = np.sum(mapped**2, axis=-2)
+        if weights is not None:  # folded once: each evaluation is one pass over the eigenvalues
+            weight = (weights[..., None] * weight).reshape(-1)
+            mu = mu.reshape(-1)
+            return lambda gamma: -float(np.sum(weight / (1.0 + gamma * mu)))
         return lambda gamma: -np.sum(weight / (1.0 + gamma * mu), axis=-1)
     raise ValueError(f"criterion: {criterion!r} is not 'logdet' or 'position_trace'")
 
@@ -146,7 +156,7 @@ class CovarianceObjective:
     def value(self, allocation: np.ndarray, ctx: PlanningContext) -> float:
         """The reported objective of a schedule (units in the module docstring)."""
         ev = self.bind(look_information(ctx))
-        return ev.combine(ev.values(ev.information(allocation))[0]) + ev.offset
+        return ev.combine(ev.unit_values(ev.information(allocation))) + ev.offset
 
 
 class Evaluator:
@@ -166,7 +176,7 @@ class Evaluator:
             self.maps = info.backward_stms[:, :, :3, :]
         self.offset = 0.0
         if objective.criterion == "logdet":
-            self.offset = -self.combine(self.values(np.broadcast_to(info.prior[:, None], (n, self.units, 6, 6)))[0])
+            self.offset = -self.combine(self.unit_values(np.broadcast_to(info.prior[:, None], (n, self.units, 6, 6))))
 
     def information(self, x: np.ndarray) -> np.ndarray:
         """Each unit's information ``(N, T, 6, 6)`` at t_eval (over the window: looks up to that step)."""
@@ -180,7 +190,13 @@ class Evaluator:
     def values(self, lam: np.ndarray, targets: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(h ``(N, T)``, dh/dLambda ``(N, T, 6, 6)``); ``targets`` ``(C,)``: the rows of ``lam`` ``(C, T, 6, 6)``."""
         maps = self.maps if self.maps is None or targets is None else self.maps[targets]
-        return criterion_values(self.objective.criterion, lam, maps)
+        h, grad = criterion_values(self.objective.criterion, lam, maps)
+        assert grad is not None
+        return h, grad
+
+    def unit_values(self, lam: np.ndarray) -> np.ndarray:
+        """h ``(N, T)`` of the unit informations ``lam`` ``(N, T, 6, 6)`` (no gradient)."""
+        return criterion_values(self.objective.criterion, lam, self.maps, gradient=False)[0]
 
     def combine(self, h: np.ndarray) -> float:
         """The aggregate (offset left out): the mean over units of the sum over targets, or of the minimum."""
@@ -202,9 +218,9 @@ class Evaluator:
             return look_gradient(w, self.info)
         return look_gradient(w[:, 0], self.info)
 
-    def segment(self, start: np.ndarray, end: np.ndarray) -> Callable[[float], np.ndarray]:
-        """``gamma -> h`` ``(N, T)`` along the segment between two unit informations."""
-        return segment_values(self.objective.criterion, start, end, self.maps)
+    def segment(self, start: np.ndarray, end: np.ndarray, weights: np.ndarray) -> Callable[[float], float]:
+        """``gamma -> sum weights * h`` along the segment between two unit informations (``weights`` ``(N, T)``)."""
+        return segment_values(self.objective.criterion, start, end, self.maps, weights)
 
     def affected(self, k: np.ndarray) -> np.ndarray:
         """Units a look at step ``k`` ``(C,)`` changes, ``(C, T)`` bool."""

@@ -118,13 +118,12 @@ def frank_wolfe(
         s = linear_step(ctx, g)
         bound = min(bound, float(np.sum(weights * h)) + float(np.sum(g * (s - x))) + ev.offset)
         lam_s = ev.information(s)
-        value = ev.combine(ev.values(lam_s)[0]) + ev.offset
+        value = ev.combine(ev.unit_values(lam_s)) + ev.offset
         if best is None or value > best[0]:
             best = (value, s)
         if it > 1 and (_gap(ev.combine(h) + ev.offset, bound) <= rel_gap or time.perf_counter() >= deadline):
             break
-        along = ev.segment(lam_x, lam_s)
-        step = 1.0 if it == 1 and start is None else _line_search(lambda gamma: float(np.sum(weights * along(gamma))))
+        step = 1.0 if it == 1 and start is None else _line_search(ev.segment(lam_x, lam_s, weights))
         x = (1.0 - step) * x + step * s
         lam_x = (1.0 - step) * lam_x + step * lam_s
         h, grad = ev.values(lam_x)
@@ -241,7 +240,8 @@ def local_search(ctx: PlanningContext, objective: CovarianceObjective, alloc: np
             lam[a] = lam[a] - np.where(step_hit, f[i, a, k] @ f[i, a, k].T, 0.0)
         assign[i, k] = j
         moves.forget((j, a))
-        h, grad = ev.values(lam)
+        changed = np.array([j] if a < 0 or a == j else [j, a])  # only their information moved
+        h[changed], grad[changed] = ev.values(lam[changed], changed)
     return to_allocation(assign.reshape(-1), ctx.shape)
 
 
@@ -293,7 +293,7 @@ class _MoveValues:
         else:
             fb = f[ii[cc], j, kk[cc]]
             mats = lam[j, tt] + sign * (fb @ np.swapaxes(fb, -1, -2))
-            values = criterion_values(ev.objective.criterion, mats, None if ev.maps is None else ev.maps[j, tt])[0]
+            values = criterion_values(ev.objective.criterion, mats, None if ev.maps is None else ev.maps[j, tt], gradient=False)[0]
         ends = np.cumsum(np.bincount(cc, minlength=len(keys)))
         for key, part in zip(keys, np.split(values, ends[:-1]), strict=True):
             self.known[key] = part
@@ -334,11 +334,11 @@ def marginal_score(objective: CovarianceObjective, info: LookInformation) -> Cal
         units = ev.units - (k if ev.window else 0)
         maps = None if ev.maps is None else ev.maps[:, ev.units - units:]
         lam_u = np.broadcast_to(lam[:, None], (lam.shape[0], units, 6, 6))
-        h = criterion_values(objective.criterion, lam_u, maps)[0]
+        h = criterion_values(objective.criterion, lam_u, maps, gradient=False)[0]
         fb = info.factors[i, js, k]
         new = (lam[js] + fb @ np.swapaxes(fb, -1, -2))[:, None]
         hb = criterion_values(objective.criterion, np.broadcast_to(new, (js.size, units, 6, 6)),
-                              None if maps is None else maps[js])[0]
+                              None if maps is None else maps[js], gradient=False)[0]
         if objective.aggregate == "sum":
             return (hb - h[js]).sum(axis=1)
         others = np.broadcast_to(h, (js.size,) + h.shape).copy()
