@@ -25,15 +25,17 @@ import numpy as np
 
 from policies.base import PlanningContext
 from policies.covariance import CovarianceObjective, look_information
-from policies.slots import open_targets
+from policies.slots import open_targets, to_assignment
 
 _TIE = 1e-9
 """Weight of the total gain in the ``min`` aggregate's score: ties at the minimum go to the larger gain."""
 
 
-def incremental_greedy(ctx: PlanningContext, objective: CovarianceObjective) -> np.ndarray:
+def incremental_greedy(ctx: PlanningContext, objective: CovarianceObjective, keep: np.ndarray | None = None) -> np.ndarray:
     """The greedy schedule ``(M, N, L)`` bool (n_min not repaired; an observer with no admissible
-    target idles)."""
+    target idles). ``keep`` ``(M, N, L)`` bool (e.g. the previous window's shifted schedule): a slot
+    where it has an admissible look takes that look instead of choosing; a step whose every slot is
+    kept costs one rank-r update per observer, not the N candidates' gains."""
     info = look_information(ctx)
     m, n, l_steps = ctx.shape
     conf = ctx.conflicts()
@@ -57,8 +59,18 @@ def incremental_greedy(ctx: PlanningContext, objective: CovarianceObjective) -> 
     alloc = np.zeros(ctx.shape, bool)
     prev = -np.ones(m, np.int64)
     obs = np.arange(m)
+    kept = to_assignment(keep).reshape(m, l_steps) if keep is not None else -np.ones((m, l_steps), np.int64)
     for k in range(l_steps):
         first = k if window else 0
+        if np.all(kept[:, k] >= 0) and all(_admissible(ctx, conf, alloc, i, k, int(kept[i, k])) for i in range(m)):
+            for i in range(m):
+                j = int(kept[i, k])
+                g_j, b_j = _gains(cov[j][None], f[i, j, k][None, None], None if logdet else stacked[j, 3 * first:][None])
+                alloc[i, j, k] = True
+                h[j, first:] = h[j, first:] + g_j[0, 0]
+                cov[j] = cov[j] - b_j[0, 0] @ b_j[0, 0].T
+                prev[i] = j
+            continue
         # every observer's look at every target from the information before this step's picks
         gain, factor = _gains(cov, f[:, :, k], None if logdet else stacked[:, 3 * first:])  # (M, N, U), (M, N, 6, r)
         for i in range(m):
@@ -68,11 +80,13 @@ def incremental_greedy(ctx: PlanningContext, objective: CovarianceObjective) -> 
                 continue
             current = h[:, first:]
             g = gain[i, js]
-            if objective.aggregate == "sum":
-                score = g.sum(axis=1)
+            if kept[i, k] >= 0 and np.any(js == kept[i, k]):
+                c = int(np.flatnonzero(js == kept[i, k])[0])
+            elif objective.aggregate == "sum":
+                c = int(np.argmax(g.sum(axis=1)))
             else:
                 score = np.minimum(current[js] + g, _smallest_of_others(current, js)).sum(axis=1) + _TIE * g.sum(axis=1)
-            c = int(np.argmax(score))
+                c = int(np.argmax(score))
             j = int(js[c])
             alloc[i, j, k] = True
             h[j, first:] = current[j] + g[c]
@@ -83,6 +97,15 @@ def incremental_greedy(ctx: PlanningContext, objective: CovarianceObjective) -> 
                 g_j, b_j = _gains(cov[j][None], f[later, j, k][:, None], None if logdet else stacked[j, 3 * first:][None])
                 gain[later, j], factor[later, j] = g_j[:, 0], b_j[:, 0]
     return alloc
+
+
+def _admissible(ctx: PlanningContext, conf: np.ndarray | None, alloc: np.ndarray, i: int, k: int, j: int) -> bool:
+    """Whether observer ``i`` may look at ``j`` in step ``k`` after its look in step k - 1 in ``alloc``."""
+    if not ctx.allowed[i, j, k]:
+        return False
+    if conf is None or k == 0 or not alloc[i, :, k - 1].any():
+        return True
+    return not conf[i, k - 1, int(np.argmax(alloc[i, :, k - 1])), j]
 
 
 def _gains(cov: np.ndarray, looks: np.ndarray, stacked: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:

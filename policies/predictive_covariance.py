@@ -46,6 +46,10 @@ class PredictiveCovariancePolicy:
         rel_gap: relative Frank-Wolfe gap at which the relaxation stops.
         max_iterations: Frank-Wolfe iterations at most.
         max_moves: single-slot moves of the local search (0: none).
+        warm_greedy: when the context has the previous window's shifted schedule, the greedy keeps its
+            admissible looks and chooses only the other slots (the steps the previous plan covered cost
+            one update per look instead of every candidate's gain, and the local search starts from a
+            schedule it already improved); False: the greedy chooses every slot.
         targets: "all" (every target enters the objective) or "observable" (only the targets with at
             least one admissible look in the window: the others' posteriors do not depend on the
             schedule, and in a ``min`` aggregate one of them being the worst makes the objective flat
@@ -58,6 +62,7 @@ class PredictiveCovariancePolicy:
     rel_gap: float = 1e-3
     max_iterations: int = 10
     max_moves: int = 20
+    warm_greedy: bool = True
     targets: str = "all"
     objective: ClassVar[CovarianceObjective] = LOGDET_SUM
     needs_look_information: ClassVar[bool] = True
@@ -73,6 +78,8 @@ class PredictiveCovariancePolicy:
             raise ValueError(f"max_iterations: must be >= 1, got {self.max_iterations!r}")
         if isinstance(self.max_moves, bool) or int(self.max_moves) < 0:
             raise ValueError(f"max_moves: must be >= 0, got {self.max_moves!r}")
+        if not isinstance(self.warm_greedy, bool):
+            raise TypeError(f"warm_greedy: must be true or false, got {self.warm_greedy!r}")
         if self.targets not in TARGETS:
             raise ValueError(f"targets: {self.targets!r} is not one of {TARGETS}")
 
@@ -92,7 +99,7 @@ class PredictiveCovariancePolicy:
     def _plan(self, ctx: PlanningContext) -> Schedule:
         t0 = time.perf_counter()
         obj = self.objective
-        greedy = repair_min_looks(incremental_greedy(ctx, obj), ctx)
+        greedy = repair_min_looks(incremental_greedy(ctx, obj, ctx.warm_start if self.warm_greedy else None), ctx)
         if self.solver == "greedy":
             value = obj.value(greedy, ctx)
             return Schedule(

@@ -3,6 +3,7 @@ differences, and every bound >= the exhaustive optimum >= the schedule on tiny w
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 import numpy as np
@@ -227,6 +228,61 @@ def test_incremental_greedy_makes_the_plain_greedys_choices(objective, case: str
         ctx = covariance_context(seed, 3, 4, 8, **kw)
         plain = greedy_slots(ctx, marginal_score(objective, ctx.look_information))
         np.testing.assert_array_equal(incremental_greedy(ctx, objective), plain)
+
+
+def _random_schedule(rng: np.random.Generator, shape: tuple[int, int, int]) -> np.ndarray:
+    """A schedule ``(M, N, L)`` bool with at most one look per slot (about a quarter of the slots idle)."""
+    m, n, l_steps = shape
+    pick = rng.integers(-1, n, size=(m, l_steps))
+    pick[rng.random((m, l_steps)) < 0.1] = -1
+    alloc = np.zeros(shape, bool)
+    ii, kk = np.nonzero(pick >= 0)
+    alloc[ii, pick[ii, kk], kk] = True
+    return alloc
+
+
+@pytest.mark.parametrize("objective", list(OBJECTIVES.values()), ids=list(OBJECTIVES))
+@pytest.mark.parametrize("case", ["plain", "mask", "slew"])
+def test_incremental_greedy_keeps_the_admissible_kept_looks(objective, case: str) -> None:
+    """With a schedule to keep: the plain greedy (re-inverting every unit) that takes each admissible kept
+    look and chooses the other slots by the exact marginal objective makes the same schedule."""
+    from policies.frank_wolfe import greedy_slots, marginal_score
+    from policies.incremental_greedy import incremental_greedy
+    from policies.slots import to_assignment
+
+    for seed in range(3):
+        rng = np.random.default_rng(70 + seed)
+        kw = {"allowed": rng.random((3, 4, 8)) < 0.7} if case == "mask" else {}
+        if case == "slew":
+            kw["slew_conflicts"] = rng.random((3, 4, 4)) < 0.4
+        ctx = covariance_context(seed, 3, 4, 8, **kw)
+        keep = _random_schedule(rng, ctx.shape)
+        kept = to_assignment(keep).reshape(3, 8)
+        exact = marginal_score(objective, ctx.look_information)
+
+        def score(lam, i, k, js, exact=exact, kept=kept):
+            if kept[i, k] >= 0 and np.any(js == kept[i, k]):
+                return (js == kept[i, k]).astype(float)
+            return exact(lam, i, k, js)
+
+        got = incremental_greedy(ctx, objective, keep)
+        np.testing.assert_array_equal(got, greedy_slots(ctx, score))
+        assert np.any(got & keep)
+
+
+@pytest.mark.parametrize("policy_id", list(OBJECTIVES))
+@pytest.mark.parametrize("case", list(CASES))
+def test_certified_bound_with_a_previous_schedule(policy_id: str, case: str) -> None:
+    """With the previous window's schedule in the context (the warm greedy keeps its looks): still
+    objective <= exhaustive optimum <= bound and the fewest missing looks."""
+    for seed in range(4):
+        ctx = dataclasses.replace(_case(case, seed), warm_start=_random_schedule(np.random.default_rng(90 + seed), (2, 3, 3)))
+        miss, best = _optima(case, seed)[policy_id]
+        s = make_policy(policy_id).plan(ctx)
+        assert sum(s.relaxed.values()) == miss
+        assert slew_violations(s.allocation, ctx) == 0 and np.all(ctx.allowed[s.allocation])
+        tol = 1e-9 * max(abs(best), 1.0)
+        assert s.objective <= best + tol <= s.bound + 2 * tol
 
 
 def test_stacked_position_traces_match_numpy_linalg() -> None:
