@@ -31,8 +31,9 @@ the worst prior log det (nats); A-sum is minus the step-averaged total position-
 A-min minus the step-averaged largest one (LU^2). The constants do not change the maximiser; they make
 the relative gaps mean something.
 
-The gradient of a look is ``tr(W_j F F^T) = ||U^T F||^2``, a contraction over ``(M, N, L, 6, r)``:
-never an ``(M, N, L, 6, 6)`` array.
+The gradient of a look is ``tr(W_j F F^T)``: one contraction with the looks' ``F F^T``
+``(M, N, L, 6, 6)`` when the window is small enough to keep them (:data:`_OUTER_ENTRIES`), else
+``||U^T F||^2``, a contraction over ``(M, N, L, 6, r)``.
 """
 
 from __future__ import annotations
@@ -159,6 +160,11 @@ class CovarianceObjective:
         return ev.combine(ev.unit_values(ev.information(allocation))) + ev.offset
 
 
+_OUTER_ENTRIES = 4_000_000
+"""Largest ``M N L 36`` for which an evaluator keeps every look's ``F F^T`` ``(M, N, L, 6, 6)`` (32 MB):
+then the information and the gradient are one contraction each, else two through the factors."""
+
+
 class Evaluator:
     """An objective on one window: the units it evaluates (target x evaluation step, ``(N, T)``; T = L
     over the window, 1 at t_eval), their information, values, gradients and segments."""
@@ -174,15 +180,21 @@ class Evaluator:
             if info.backward_stms is None:
                 raise ValueError(f"{objective.name}: the window criterion needs look_information.backward_stms")
             self.maps = info.backward_stms[:, :, :3, :]
+        self.outer: np.ndarray | None = None
+        if m * n * l_steps * 36 <= _OUTER_ENTRIES:
+            self.outer = np.einsum("mjlar,mjlbr->mjlab", info.factors, info.factors, optimize=True)
         self.offset = 0.0
         if objective.criterion == "logdet":
             self.offset = -self.combine(self.unit_values(np.broadcast_to(info.prior[:, None], (n, self.units, 6, 6))))
 
     def information(self, x: np.ndarray) -> np.ndarray:
         """Each unit's information ``(N, T, 6, 6)`` at t_eval (over the window: looks up to that step)."""
-        f = self.info.factors
-        scaled = f * np.asarray(x, dtype=np.float64)[..., None, None]
-        per_step = np.einsum("mjlar,mjlbr->jlab", scaled, f, optimize=True)
+        x = np.asarray(x, dtype=np.float64)
+        if self.outer is not None:
+            per_step = np.einsum("mjl,mjlab->jlab", x, self.outer, optimize=True)
+        else:
+            f = self.info.factors
+            per_step = np.einsum("mjlar,mjlbr->jlab", f * x[..., None, None], f, optimize=True)
         if self.window:
             return self.info.prior[:, None] + np.cumsum(per_step, axis=1)
         return (self.info.prior + per_step.sum(axis=1))[:, None]
@@ -215,7 +227,11 @@ class Evaluator:
         w = weights[..., None, None] * grad
         if self.window:
             w = np.flip(np.cumsum(np.flip(w, axis=1), axis=1), axis=1)
+            if self.outer is not None:
+                return np.einsum("mjlab,jlab->mjl", self.outer, w, optimize=True)
             return look_gradient(w, self.info)
+        if self.outer is not None:
+            return np.einsum("mjlab,jab->mjl", self.outer, w[:, 0], optimize=True)
         return look_gradient(w[:, 0], self.info)
 
     def segment(self, start: np.ndarray, end: np.ndarray, weights: np.ndarray) -> Callable[[float], float]:
