@@ -49,7 +49,8 @@ class PredictiveCovariancePolicy:
         warm_greedy: when the context has the previous window's shifted schedule, the greedy keeps its
             admissible looks and chooses only the other slots (the steps the previous plan covered cost
             one update per look instead of every candidate's gain, and the local search starts from a
-            schedule it already improved); False: the greedy chooses every slot.
+            schedule it already improved). Off by default: on the paper scenario it plans faster but
+            leaves the step-averaged worst position sigma slightly larger.
         targets: "all" (every target enters the objective) or "observable" (only the targets with at
             least one admissible look in the window: the others' posteriors do not depend on the
             schedule, and in a ``min`` aggregate one of them being the worst makes the objective flat
@@ -62,7 +63,7 @@ class PredictiveCovariancePolicy:
     rel_gap: float = 1e-3
     max_iterations: int = 10
     max_moves: int = 20
-    warm_greedy: bool = True
+    warm_greedy: bool = False
     targets: str = "all"
     objective: ClassVar[CovarianceObjective] = LOGDET_SUM
     needs_look_information: ClassVar[bool] = True

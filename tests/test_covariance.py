@@ -278,7 +278,7 @@ def test_certified_bound_with_a_previous_schedule(policy_id: str, case: str) -> 
     for seed in range(4):
         ctx = dataclasses.replace(_case(case, seed), warm_start=_random_schedule(np.random.default_rng(90 + seed), (2, 3, 3)))
         miss, best = _optima(case, seed)[policy_id]
-        s = make_policy(policy_id).plan(ctx)
+        s = make_policy(policy_id, warm_greedy=True).plan(ctx)
         assert sum(s.relaxed.values()) == miss
         assert slew_violations(s.allocation, ctx) == 0 and np.all(ctx.allowed[s.allocation])
         tol = 1e-9 * max(abs(best), 1.0)
