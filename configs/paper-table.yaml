@@ -16,6 +16,7 @@ t0_tu: 0.0             # window start, TU (catalog phases are at t = 0)
 n_min: 2               # minimum looks per target (the paper: 2)
 observers: [1, 2, 3]   # catalog observer ids
 targets: [1, 2, 3, 4, 5, 6, 7]  # catalog target ids
-time_limit_s: 20.0     # solver time limit per predictive policy, s
 mip_rel_gap: 1.0e-3    # certified relative gap at which predictive-maxmin stops (predictive-max is exact);
                        # 1e-4 is not reached in 60 s here (a real integrality gap, see STACK-NOTES)
+# rounds / node_limit: the work budgets (null: the policies' defaults) decide the result, the same under any load
+# time_limit_s: 60.0   # optional wall-clock safety net per predictive policy, s

@@ -269,12 +269,25 @@ def test_an_error_left_by_an_interrupt_is_read_as_the_interrupt(tmp_path, capsys
 
     monkeypatch.setattr(sim.api, "build_scenario", _interrupt_lost_in_an_extension_import)
     out = tmp_path / "out"
+    before = [signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)]
     assert cli.main(["run", str(_config(tmp_path)), "--out", str(out)]) == 130
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [f"cislunar: interrupted; {out} is incomplete (manifest.json: interrupted)"]
     assert json.loads((out / "manifest.json").read_text())["status"] == "interrupted"
-    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert [signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)] == before
+
+
+def test_a_signal_the_process_ignores_stays_ignored_during_a_command() -> None:
+    from sim.commands import interrupts
+
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with interrupts.interruptible():
+            assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+            assert signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def test_an_error_after_an_interrupt_outside_a_run_folder_exits_130(tmp_path, capsys, monkeypatch) -> None:

@@ -44,11 +44,13 @@ def forget_handled_interrupt() -> None:
 
 @contextmanager
 def interruptible() -> Iterator[None]:
-    """For the block, SIGINT and SIGTERM raise KeyboardInterrupt and are remembered (:func:`received`);
-    the previous handlers are restored after it, and a handled interrupt is forgotten."""
+    """For the block, SIGINT and SIGTERM (unless ignored) raise KeyboardInterrupt and are remembered
+    (:func:`received`); the previous handlers are restored after it, and a handled interrupt is forgotten."""
     global _received
     _received = False
-    previous = {sig: signal.signal(sig, _interrupt) for sig in INTERRUPT_SIGNALS}
+    # A signal the process was started ignoring (a background job's SIGINT) stays ignored.
+    previous = {sig: signal.signal(sig, _interrupt) for sig in INTERRUPT_SIGNALS
+                if signal.getsignal(sig) is not signal.SIG_IGN}
     try:
         yield
     finally:

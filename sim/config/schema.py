@@ -430,7 +430,8 @@ class PaperTableParameters(_ExposureInTu, _Section):
         exposure_s: exposure dt, s.  buffer_s: steering buffer eps, s.
         steps: decision steps L.  t0_tu: window start, TU.  n_min: minimum looks per target.
         observers, targets: catalog ids.
-        time_limit_s, mip_rel_gap, threads: handed to the predictive policies.
+        time_limit_s, mip_rel_gap, threads, rounds, node_limit: handed to the predictive policies (the
+            work budgets decide the result, so it is the same under any load; the time limit is a safety net).
     """
 
     sigma_arcsec: float = Field(gt=0, allow_inf_nan=False, description="Angle-noise 1-sigma, arcsec.")
@@ -441,9 +442,16 @@ class PaperTableParameters(_ExposureInTu, _Section):
     n_min: int = Field(default=2, ge=0, description="Minimum looks per target.")
     observers: tuple[int, ...] = Field(default=(1, 2, 3), min_length=1, description="Catalog observer ids.")
     targets: tuple[int, ...] = Field(default=(1, 2, 3, 4, 5, 6, 7), min_length=1, description="Catalog target ids.")
-    time_limit_s: float = Field(default=60.0, gt=0, allow_inf_nan=False, description="Solver time limit, s.")
+    time_limit_s: float | None = Field(
+        default=None, gt=0, allow_inf_nan=False,
+        description="Wall-clock safety net per policy, s (null: none; the work budgets decide the result).",
+    )
     mip_rel_gap: float = Field(default=1e-4, ge=0, lt=1, allow_inf_nan=False, description="Relative MIP gap.")
     threads: int = Field(default=1, ge=1, description="HiGHS threads.")
+    rounds: int | None = Field(default=None, ge=1, le=1_000_000,
+                               description="Work budget: price / Lagrangian rounds (null: the policy's default).")
+    node_limit: int | None = Field(default=None, ge=0, le=100_000_000,
+                                   description="Work budget: branch-and-bound nodes per MIP solve (null: the policy's default).")
 
     @property
     def sigma_rad(self) -> float:
@@ -470,6 +478,8 @@ class PaperTableParameters(_ExposureInTu, _Section):
             "targets": list(self.targets),
             "time_limit_s": self.time_limit_s,
             "mip_rel_gap": self.mip_rel_gap,
+            "rounds": self.rounds,
+            "node_limit": self.node_limit,
         }
 
 
