@@ -48,31 +48,34 @@ def greedy_allocation(ctx: PlanningContext, scores: np.ndarray, admissible: np.n
 
 
 def _greedy_repair(allocation: np.ndarray, ctx: PlanningContext, weights: np.ndarray) -> np.ndarray:
-    """Repair honouring slew conflicts: one look at a time, the admissible change of least loss."""
+    """Repair honouring slew conflicts: one look at a time, the admissible change of least loss.
+
+    Every change (target short of n_min, observer, counted step) is scored at once; ties go to the
+    first in that order (short targets ascending, then observers, then steps)."""
     m, n, l_steps = ctx.shape
     conf = ctx.conflicts()
     assign = to_assignment(allocation).reshape(m, l_steps)
     e = ctx.counted_steps()
     looks = counted_looks(allocation, ctx).astype(np.int64)
+    ii = np.repeat(np.arange(m), e)  # the counted slots, observer-major
+    kk = np.tile(np.arange(e), m)
     while True:
         short = np.nonzero(looks < ctx.n_min)[0]
         if short.size == 0:
             break
-        best = None
-        for j in short:
-            for i in range(m):
-                for k in range(e):
-                    cur = assign[i, k]
-                    if cur == j or not ctx.allowed[i, j, k] or (cur >= 0 and looks[cur] <= ctx.n_min):
-                        continue
-                    if conf is not None and not slew_ok(assign, np.array([i]), np.array([k]), np.array([j]), conf)[0]:
-                        continue
-                    loss = (weights[i, cur, k] if cur >= 0 else 0.0) - weights[i, j, k]
-                    if best is None or loss < best[0]:
-                        best = (loss, i, k, j)
-        if best is None:
+        cur = assign[ii, kk]
+        spare = (cur < 0) | (looks[np.maximum(cur, 0)] > ctx.n_min)
+        cur_w = np.where(cur >= 0, weights[ii, np.maximum(cur, 0), kk], 0.0)
+        jj = np.repeat(short, ii.size)
+        si, sk, scur = np.tile(ii, short.size), np.tile(kk, short.size), np.tile(cur, short.size)
+        ok = (scur != jj) & ctx.allowed[si, jj, sk] & np.tile(spare, short.size)
+        if conf is not None:
+            ok &= slew_ok(assign, si, sk, jj, conf)
+        if not ok.any():
             break
-        _, i, k, j = best
+        loss = np.where(ok, np.tile(cur_w, short.size) - weights[si, jj, sk], np.inf)
+        b = int(loss.argmin())
+        i, k, j = int(si[b]), int(sk[b]), int(jj[b])
         if assign[i, k] >= 0:
             looks[assign[i, k]] -= 1
         assign[i, k] = j

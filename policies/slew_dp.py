@@ -102,7 +102,8 @@ def repair_with_idling(alloc: np.ndarray, c: np.ndarray, allowed: np.ndarray, co
     A look of target j goes into a counted slot (i, k) where j is allowed; the slot's current look and
     any neighbouring look (k - 1, k + 1) that would conflict with j are given up (each must belong to
     a target with looks to spare, or be idle). Stops when every need is met or no such change is left.
-    Returns the repaired allocation ``(M, N, L)`` bool.
+    Every change is scored at once; ties go to the first (short targets ascending, then observers,
+    then steps). Returns the repaired allocation ``(M, N, L)`` bool.
     """
     m, n, l_steps = c.shape
     path = np.where(alloc.any(axis=1), alloc.argmax(axis=1), -1)  # (M, L)
@@ -111,24 +112,41 @@ def repair_with_idling(alloc: np.ndarray, c: np.ndarray, allowed: np.ndarray, co
         short = np.nonzero(looks < need)[0]
         if short.size == 0:
             break
-        best = None
-        for j in short:
-            for i, k in zip(*np.nonzero(allowed[:, j, :counted_steps])):
-                drop = [k]
-                if k > 0 and path[i, k - 1] >= 0 and conflicts[i, k - 1, path[i, k - 1], j]:
-                    drop.append(k - 1)
-                if k + 1 < l_steps and path[i, k + 1] >= 0 and conflicts[i, k, j, path[i, k + 1]]:
-                    drop.append(k + 1)
-                lost = [path[i, q] for q in drop if path[i, q] >= 0 and q < counted_steps]
-                if path[i, k] == j or any(np.count_nonzero(np.array(lost) == t) > looks[t] - need[t] for t in set(lost)):
-                    continue
-                loss = sum(c[i, path[i, q], q] for q in drop if path[i, q] >= 0) - c[i, j, k]
-                if best is None or loss < best[0]:
-                    best = (loss, i, k, j, drop)
-        if best is None:
+        jj, ii, kk = np.nonzero(allowed[:, short, :counted_steps].transpose(1, 0, 2))
+        if jj.size == 0:
             break
-        _, i, k, j, drop = best
-        for q in drop:
+        jj = short[jj]
+        here = path[ii, kk]
+        if l_steps > 1:
+            prev = np.where(kk > 0, path[ii, np.maximum(kk - 1, 0)], -1)
+            nxt = np.where(kk + 1 < l_steps, path[ii, np.minimum(kk + 1, l_steps - 1)], -1)
+            drop_prev = (prev >= 0) & conflicts[ii, np.maximum(kk - 1, 0), np.maximum(prev, 0), jj]
+            drop_next = (nxt >= 0) & conflicts[ii, np.minimum(kk, l_steps - 2), jj, np.maximum(nxt, 0)]
+        else:
+            prev = nxt = np.full(kk.size, -1)
+            drop_prev = drop_next = np.zeros(kk.size, bool)
+        # the counted looks given up: the slot's own, and the dropped neighbours' inside the counted steps
+        lost = np.stack([
+            here,
+            np.where(drop_prev, prev, -1),  # k - 1 < counted_steps always
+            np.where(drop_next & (kk + 1 < counted_steps), nxt, -1),
+        ])
+        spare = looks - need
+        times_lost = (lost[:, None, :] == lost[None, :, :]).sum(axis=1)
+        over = (lost >= 0) & (times_lost > spare[np.maximum(lost, 0)])
+        ok = (here != jj) & ~over.any(axis=0)
+        if not ok.any():
+            break
+        # the same sum, in the same order, as the slot's, then k - 1's, then k + 1's lost value
+        loss = np.where(here >= 0, c[ii, np.maximum(here, 0), kk], 0.0)
+        loss = loss + np.where(drop_prev, c[ii, np.maximum(prev, 0), np.maximum(kk - 1, 0)], 0.0)
+        loss = loss + np.where(drop_next, c[ii, np.maximum(nxt, 0), np.minimum(kk + 1, l_steps - 1)], 0.0)
+        loss = np.where(ok, loss - c[ii, jj, kk], np.inf)
+        b = int(loss.argmin())
+        i, k, j = int(ii[b]), int(kk[b]), int(jj[b])
+        for q, dropped in ((k, True), (k - 1, bool(drop_prev[b])), (k + 1, bool(drop_next[b]))):
+            if not dropped:
+                continue
             if path[i, q] >= 0 and q < counted_steps:
                 looks[path[i, q]] -= 1
             path[i, q] = -1
