@@ -40,18 +40,20 @@ def best_paths(weights: np.ndarray, allowed: np.ndarray, conflicts: np.ndarray |
     # score[i, j]: best value of steps 0..k ending in target j (column n: idle)
     score = np.concatenate([w[:, :, 0], np.zeros((m, 1))], axis=1)
     back = np.zeros((m, l_steps, n + 1), np.int64)
+    # trans[i, j_prev, j]: score of j_prev where j_prev -> j is allowed (a conflict adds -inf), idle last
+    blocked = None if conflicts is None else np.where(conflicts, -np.inf, 0.0)
+    trans = np.empty((m, n + 1, n))
     for k in range(1, l_steps):
         best_prev = score.max(axis=1)
         arg_prev = score.argmax(axis=1)
-        if conflicts is None:
-            into = np.broadcast_to(best_prev[:, None], (m, n)).copy()
-            arg = np.broadcast_to(arg_prev[:, None], (m, n)).copy()
+        if blocked is None:
+            into = np.broadcast_to(best_prev[:, None], (m, n))
+            arg = arg_prev[:, None]
         else:
-            # trans[i, j_prev, j] = score of j_prev where j_prev -> j is allowed
-            trans = np.where(conflicts[:, k - 1], -np.inf, score[:, :n, None])
-            trans = np.concatenate([trans, np.broadcast_to(score[:, n, None, None], (m, 1, n))], axis=1)
+            np.add(score[:, :n, None], blocked[:, k - 1], out=trans[:, :n])
+            trans[:, n] = score[:, n, None]
             arg = trans.argmax(axis=1)
-            into = np.take_along_axis(trans, arg[:, None, :], axis=1)[:, 0, :]
+            into = trans.max(axis=1)
         back[:, k, :n] = arg
         back[:, k, n] = arg_prev
         score = np.concatenate([into + w[:, :, k], best_prev[:, None]], axis=1)
