@@ -52,7 +52,7 @@ def _greedy_repair(allocation: np.ndarray, ctx: PlanningContext, weights: np.nda
 
     Every change (target short of n_min, observer, counted step) is scored at once; ties go to the
     first in that order (short targets ascending, then observers, then steps)."""
-    m, n, l_steps = ctx.shape
+    m, _, l_steps = ctx.shape
     conf = ctx.conflicts()
     assign = to_assignment(allocation).reshape(m, l_steps)
     e = ctx.counted_steps()

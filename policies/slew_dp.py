@@ -107,7 +107,7 @@ def repair_with_idling(alloc: np.ndarray, c: np.ndarray, allowed: np.ndarray, co
     Every change is scored at once; ties go to the first (short targets ascending, then observers,
     then steps). Returns the repaired allocation ``(M, N, L)`` bool.
     """
-    m, n, l_steps = c.shape
+    _, n, l_steps = c.shape
     path = np.where(alloc.any(axis=1), alloc.argmax(axis=1), -1)  # (M, L)
     looks = np.bincount(path[:, :counted_steps][path[:, :counted_steps] >= 0], minlength=n)
     while True:

@@ -110,3 +110,96 @@ def test_slew_max_trace_policy_equals_exhaustive(seed: int) -> None:
     miss, best = _exhaustive_max_trace(c, ctx.allowed, ctx.conflicts(), ctx.counted_steps(), 2)
     assert int(np.maximum(2 - counted_looks(s.allocation, ctx), 0).sum()) == miss
     assert s.objective == pytest.approx(best, rel=1e-9)
+
+
+def _reference_repair_with_idling(alloc, c, allowed, conflicts, counted_steps, need):
+    """repair_with_idling one candidate at a time (the plain loops): the first least-loss change wins."""
+    _, n, l_steps = c.shape
+    path = np.where(alloc.any(axis=1), alloc.argmax(axis=1), -1)
+    looks = np.bincount(path[:, :counted_steps][path[:, :counted_steps] >= 0], minlength=n)
+    while (looks < need).any():
+        best = None
+        for j in np.nonzero(looks < need)[0]:
+            for i, k in zip(*np.nonzero(allowed[:, j, :counted_steps])):
+                drop = [k]
+                if k > 0 and path[i, k - 1] >= 0 and conflicts[i, k - 1, path[i, k - 1], j]:
+                    drop.append(k - 1)
+                if k + 1 < l_steps and path[i, k + 1] >= 0 and conflicts[i, k, j, path[i, k + 1]]:
+                    drop.append(k + 1)
+                lost = [path[i, q] for q in drop if path[i, q] >= 0 and q < counted_steps]
+                if path[i, k] == j or any(lost.count(t) > looks[t] - need[t] for t in set(lost)):
+                    continue
+                loss = sum(c[i, path[i, q], q] for q in drop if path[i, q] >= 0) - c[i, j, k]
+                if best is None or loss < best[0]:
+                    best = (loss, i, k, j, drop)
+        if best is None:
+            break
+        _, i, k, j, drop = best
+        for q in drop:
+            if path[i, q] >= 0 and q < counted_steps:
+                looks[path[i, q]] -= 1
+            path[i, q] = -1
+        path[i, k] = j
+        looks[j] += 1
+    return paths_allocation(path, n)
+
+
+def _reference_greedy_repair(alloc, ctx, weights):
+    """The slew-aware greedy minimum-look repair one candidate at a time (the plain loops)."""
+    m, n, l_steps = ctx.shape
+    conf = ctx.conflicts()
+    assign = np.where(alloc.any(axis=1), alloc.argmax(axis=1), -1)
+    e = ctx.counted_steps()
+    looks = counted_looks(alloc, ctx).astype(np.int64)
+    while (looks < ctx.n_min).any():
+        best = None
+        for j in np.nonzero(looks < ctx.n_min)[0]:
+            for i in range(m):
+                for k in range(e):
+                    cur = assign[i, k]
+                    if cur == j or not ctx.allowed[i, j, k] or (cur >= 0 and looks[cur] <= ctx.n_min):
+                        continue
+                    if conf is not None and (
+                        (k > 0 and assign[i, k - 1] >= 0 and conf[i, k - 1, assign[i, k - 1], j])
+                        or (k + 1 < l_steps and assign[i, k + 1] >= 0 and conf[i, k, j, assign[i, k + 1]])
+                    ):
+                        continue
+                    loss = (weights[i, cur, k] if cur >= 0 else 0.0) - weights[i, j, k]
+                    if best is None or loss < best[0]:
+                        best = (loss, i, k, j)
+        if best is None:
+            break
+        _, i, k, j = best
+        if assign[i, k] >= 0:
+            looks[assign[i, k]] -= 1
+        assign[i, k] = j
+        looks[j] += 1
+    return paths_allocation(assign, n)
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_vectorised_repairs_equal_the_plain_loops(seed: int) -> None:
+    """Both slew-aware repairs score every change at once: same choices and ties as one at a time
+    (integer weights on odd seeds, so ties are common)."""
+    from policies.myopic import greedy_allocation, repair_min_looks
+    from policies.slew_dp import repair_with_idling
+
+    rng = np.random.default_rng(900 + seed)
+    m, n, l_steps = int(rng.integers(1, 4)), int(rng.integers(1, 6)), int(rng.integers(1, 9))
+    counted_steps = int(rng.integers(1, l_steps + 1))
+    c = rng.integers(0, 4, (m, n, l_steps)).astype(float) if seed % 2 else rng.random((m, n, l_steps))
+    allowed = rng.random((m, n, l_steps)) < 0.7
+    conf = rng.random((m, max(l_steps - 1, 0), n, n)) < 0.5
+    paths = best_paths(c, allowed, conf)[0] if seed % 3 else np.where(rng.random((m, l_steps)) < 0.3, -1, rng.integers(0, n, (m, l_steps)))
+    alloc = paths_allocation(paths, n) & allowed
+    need = np.minimum(int(rng.integers(1, 3)), allowed[:, :, :counted_steps].sum(axis=(0, 2)))
+    assert np.array_equal(
+        repair_with_idling(alloc, c, allowed, conf, counted_steps, need),
+        _reference_repair_with_idling(alloc, c, allowed, conf, counted_steps, need),
+    )
+    ctx = PlanningContext(times=np.arange(l_steps, dtype=float), c_projected=c + 1.0, allowed=allowed, n_min=int(need.max(initial=1)),
+                          slew_conflicts=conf if l_steps > 1 else None, executed_steps=counted_steps)
+    if ctx.conflicts() is None:  # one step or no conflict drawn: the exact repair, not the greedy one
+        return
+    start = greedy_allocation(ctx, c)
+    assert np.array_equal(repair_min_looks(start, ctx, coefficients=c), _reference_greedy_repair(start, ctx, c))
