@@ -1,8 +1,9 @@
 # The 28-day realistic part of configs/campaign-policies.yaml (configs/paper-realistic.yaml) at the seeds
 # a shared 2-core machine affords. predictive-max and predictive-maxmin are left out here: with slew
 # conflicts their mixed-integer programs take ~40 s a 1-day run under load (~20 min a 28-day run).
+# Policies run in list order (each at every seed before the next), the cheapest-to-skip last.
 #   cislunar campaign configs/campaign-policies-28d-realistic.yaml
-#   cislunar compare runs/campaign-policies-28d-realistic --baseline round-robin
+#   cislunar compare runs/campaign-policies-28d-realistic --baseline greedy-covariance
 name: campaign-policies-28d-realistic
 base: paper-realistic.yaml
 seed: 20261216
@@ -11,5 +12,5 @@ overrides:
   run.figures: false
   run.duration_days: 28.0
 sweep:
-  policies: [predictive-minmax-position, round-robin, greedy-covariance, myopic, random]
-  seeds: 1
+  policies: [predictive-position, greedy-covariance, round-robin, random, myopic, predictive-minmax-position]
+  seeds: 7

@@ -348,6 +348,38 @@ def marginal_score(objective: CovarianceObjective, info: LookInformation) -> Cal
     return score
 
 
+def block_starts(ctx: PlanningContext, alloc: np.ndarray, lengths: tuple[int, ...]) -> list[np.ndarray]:
+    """Schedules that put one observer on one target for a block of the window's first steps: for each
+    observer i, target j and length b, ``alloc`` with i's slots 0..b-1 on j wherever j is allowed and
+    the slew from i's previous slot permits it (idle elsewhere: the block is reserved for j), and i's
+    slot b idled if it would conflict.
+
+    Single-slot moves never reach a target whose direction is in slew conflict with every other
+    target's: one look at it needs its neighbour slots idle or on it too. Only schedules with a new
+    look at j are returned; all are admissible and slew-feasible when ``alloc`` is."""
+    m, _, l_steps = ctx.shape
+    conf = ctx.conflicts()
+    base = to_assignment(alloc).reshape(m, l_steps)
+    out: list[np.ndarray] = []
+
+    def fits(i: int, k: int, prev: int, j: int) -> bool:
+        return conf is None or k == 0 or prev < 0 or not conf[i, k - 1, prev, j]
+
+    for b in sorted({min(int(b), l_steps) for b in lengths}):
+        for i in range(m):
+            for j in np.flatnonzero(ctx.allowed[i, :, :b].any(axis=1)):
+                assign = base.copy()
+                prev = -1
+                for k in range(b):
+                    assign[i, k] = j if ctx.allowed[i, j, k] and fits(i, k, prev, j) else -1
+                    prev = int(assign[i, k])
+                if b < l_steps and prev >= 0 and assign[i, b] >= 0 and not fits(i, b, prev, int(assign[i, b])):
+                    assign[i, b] = -1
+                if ((assign[i, :b] == j) & (base[i, :b] != j)).any():
+                    out.append(to_allocation(assign.reshape(-1), ctx.shape))
+    return out
+
+
 def best_schedule(ctx: PlanningContext, objective: CovarianceObjective, candidates: list[np.ndarray]) -> np.ndarray:
     """The candidate with the fewest missing looks, then the largest objective (the first on ties);
     each candidate evaluated once."""

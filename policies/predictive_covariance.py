@@ -19,7 +19,7 @@ import numpy as np
 
 from policies.base import PlanningContext, Schedule, deficits
 from policies.covariance import LOGDET_MIN, LOGDET_SUM, POSITION_MAX, POSITION_SUM, CovarianceObjective, look_information
-from policies.frank_wolfe import best_schedule, frank_wolfe, greedy_slots, local_search, round_schedule
+from policies.frank_wolfe import best_schedule, block_starts, frank_wolfe, greedy_slots, local_search, round_schedule
 from policies.incremental_greedy import incremental_greedy
 from policies.myopic import repair_min_looks
 from policies.result import finish
@@ -51,6 +51,10 @@ class PredictiveCovariancePolicy:
             schedule, and in a ``min`` aggregate one of them being the worst makes the objective flat
             in every look). With "observable" the window is planned on those targets alone, and the
             schedule's objective, bound and gap are those of their aggregate.
+        block_lengths: lengths b (steps) of the block starts tried before the local search
+            (:func:`policies.frank_wolfe.block_starts`: one observer on one target for the window's
+            first b steps); () (the default): none. They reach a target that slew conflicts isolate
+            from every other target, which single-slot moves cannot.
     """
 
     solver: str = "frank-wolfe"
@@ -59,6 +63,7 @@ class PredictiveCovariancePolicy:
     max_iterations: int = 10
     max_moves: int = 20
     targets: str = "all"
+    block_lengths: tuple[int, ...] = ()
     objective: ClassVar[CovarianceObjective] = LOGDET_SUM
     needs_look_information: ClassVar[bool] = True
 
@@ -75,6 +80,10 @@ class PredictiveCovariancePolicy:
             raise ValueError(f"max_moves: must be >= 0, got {self.max_moves!r}")
         if self.targets not in TARGETS:
             raise ValueError(f"targets: {self.targets!r} is not one of {TARGETS}")
+        lengths = tuple(self.block_lengths)
+        if any(isinstance(b, bool) or not isinstance(b, int) or b < 1 for b in lengths):
+            raise ValueError(f"block_lengths: must be integers >= 1, got {self.block_lengths!r}")
+        object.__setattr__(self, "block_lengths", lengths)
 
     def plan(self, ctx: PlanningContext) -> Schedule:
         """Greedy start, Frank-Wolfe bound from it, rounding, repair and local search (or the greedy alone),
@@ -109,6 +118,8 @@ class PredictiveCovariancePolicy:
         if ctx.warm_start is not None:
             starts.append(round_schedule(ctx, ctx.warm_start + 1e-12 * fw.x))
         best = best_schedule(ctx, obj, starts)
+        if self.block_lengths:
+            best = best_schedule(ctx, obj, [best] + block_starts(ctx, best, self.block_lengths))
         if self.max_moves:
             best = local_search(ctx, obj, best, deadline, int(self.max_moves))
         t3 = time.perf_counter()

@@ -318,3 +318,65 @@ def test_observable_targets_option(policy_id: str) -> None:
         np.testing.assert_array_equal(a.allocation, b.allocation)
     with pytest.raises(Exception, match="targets"):
         make_policy(policy_id, targets="visible")
+
+
+def isolated_target_context(seed: int) -> PlanningContext:
+    """One observer, 3 targets, 5 steps: target 0 is poorly known (a 30x wider prior), in slew conflict
+    with both others in every step, and not admissible in step 0 (the previous window's last look)."""
+    rng = np.random.default_rng(seed)
+    info = random_information(rng, 1, 3, 5)
+    prior = info.prior.copy()
+    prior[0] = prior[0] / 900.0
+    info = LookInformation(info.factors, prior, info.backward_stms)
+    c = np.einsum("mjlar,mjlar->mjl", info.factors, info.factors)
+    allowed = np.ones((1, 3, 5), bool)
+    allowed[0, 0, 0] = False
+    conf = np.zeros((1, 3, 3), bool)
+    conf[0, 0, 1:] = conf[0, 1:, 0] = True
+    return PlanningContext(times=np.arange(5, dtype=float), c_projected=c, look_information=info, n_min=0,
+                           allowed=allowed, slew_conflicts=conf)
+
+
+def test_block_starts_are_admissible_and_slew_feasible() -> None:
+    """Every block start keeps the mask and the slew conflicts of a feasible schedule, changes one
+    observer's slots only, and those to one target or idle."""
+    from policies.frank_wolfe import block_starts, round_schedule
+
+    for seed in range(4):
+        rng = np.random.default_rng(400 + seed)
+        allowed = rng.random((2, 4, 6)) < 0.8
+        conf = rng.random((2, 5, 4, 4)) < 0.4
+        ctx = covariance_context(seed, 2, 4, 6, n_min=0, allowed=allowed, slew_conflicts=conf)
+        base = round_schedule(ctx, ctx.c_projected)
+        assert slew_violations(base, ctx) == 0
+        starts = block_starts(ctx, base, (1, 3, 6))
+        assert starts
+        for s in starts:
+            assert slew_violations(s, ctx) == 0 and np.all(ctx.allowed[s]) and (s.sum(axis=1) <= 1).all()
+            changed = np.flatnonzero((s != base).any(axis=(1, 2)))
+            assert changed.size == 1
+            i = int(changed[0])
+            slots = np.flatnonzero((s[i] != base[i]).any(axis=0))
+            assert slots.max() <= 6
+            looks = s[i][:, slots]
+            assert np.flatnonzero(looks.any(axis=1)).size == 1  # the changed slots hold one target, or idle
+    with pytest.raises(Exception, match="block_lengths"):
+        make_policy("predictive-position", block_lengths=(0,))
+
+
+@pytest.mark.parametrize("policy_id", ["predictive-position", "predictive-minmax-position"])
+def test_block_starts_reach_a_target_isolated_by_slew(policy_id: str) -> None:
+    """Without block starts the plan never looks at the isolated, poorly known target (every single-slot
+    move onto it conflicts with a neighbour); with them it does, its objective is higher and it stays
+    within the exhaustive optimum, slew-feasible and admissible."""
+    objective = OBJECTIVES[policy_id]
+    for seed in range(3):
+        ctx = isolated_target_context(500 + seed)
+        plain = make_policy(policy_id).plan(ctx)
+        blocks = make_policy(policy_id, block_lengths=(2, 5)).plan(ctx)
+        _, best = exhaustive(ctx, objective)
+        assert not plain.allocation[:, 0].any()
+        assert blocks.allocation[:, 0].any()
+        assert blocks.objective > plain.objective
+        assert blocks.objective <= best + 1e-9 * max(abs(best), 1.0)
+        assert slew_violations(blocks.allocation, ctx) == 0 and np.all(ctx.allowed[blocks.allocation])
