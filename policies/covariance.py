@@ -31,8 +31,9 @@ the worst prior log det (nats); A-sum is minus the step-averaged total position-
 A-min minus the step-averaged largest one (LU^2). The constants do not change the maximiser; they make
 the relative gaps mean something.
 
-The gradient of a look is ``tr(W_j F F^T) = ||U^T F||^2``, a contraction over ``(M, N, L, 6, r)``:
-never an ``(M, N, L, 6, 6)`` array.
+The gradient of a look is ``tr(W_j F F^T)``: one contraction with the looks' ``F F^T``
+``(M, N, L, 6, 6)`` when the window is small enough to keep them (:data:`_OUTER_ENTRIES`), else
+``||U^T F||^2``, a contraction over ``(M, N, L, 6, r)``.
 """
 
 from __future__ import annotations
@@ -78,8 +79,10 @@ def look_gradient(weight: np.ndarray, info: LookInformation) -> np.ndarray:
     return np.einsum("mjlbr,mjlbr->mjl", fw, f, optimize=True)
 
 
-def criterion_values(criterion: Criterion, lam: np.ndarray, maps: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """(h ``(...)``, dh/dLambda ``(..., 6, 6)``) of information matrices ``lam`` ``(..., 6, 6)``.
+def criterion_values(criterion: Criterion, lam: np.ndarray, maps: np.ndarray | None = None,
+                     gradient: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+    """(h ``(...)``, dh/dLambda ``(..., 6, 6)``, or None without ``gradient``) of information matrices
+    ``lam`` ``(..., 6, 6)``.
 
     ``maps`` ``(..., 3, 6)``: the position map of the trace criterion (default: the position rows);
     the window criteria map the information at t_eval back to each step by Phi(t_k', t_eval)[:3].
@@ -87,32 +90,40 @@ def criterion_values(criterion: Criterion, lam: np.ndarray, maps: np.ndarray | N
     of the whole stack, no inverse)."""
     if criterion == "logdet":
         chol = np.linalg.cholesky(lam)
-        cov = np.linalg.inv(lam)
         h = 2.0 * np.log(np.diagonal(chol, axis1=-2, axis2=-1)).sum(axis=-1)
+        if not gradient:
+            return h, None
+        cov = np.linalg.inv(lam)
         return h, 0.5 * (cov + np.swapaxes(cov, -1, -2))
     if criterion == "position_trace":
-        h, grad = position_traces(lam, maps, gradient=True)
-        assert grad is not None
-        return h, grad
+        return position_traces(lam, maps, gradient=gradient)
     raise ValueError(f"criterion: {criterion!r} is not 'logdet' or 'position_trace'")
 
 
-def segment_values(criterion: Criterion, start: np.ndarray, end: np.ndarray,
-                   maps: np.ndarray | None = None) -> Callable[[float], np.ndarray]:
+def segment_values(criterion: Criterion, start: np.ndarray, end: np.ndarray, maps: np.ndarray | None = None,
+                   weights: np.ndarray | None = None) -> Callable[[float], np.ndarray]:
     """``gamma -> h((1 - gamma) start + gamma end)`` ``(...)`` for information matrices ``(..., 6, 6)``, in
     closed form: with ``start = C C^T`` and ``C^-1 (end - start) C^-T = V diag(mu) V^T``,
     log det = log det start + sum log(1 + gamma mu), and the position trace is
-    ``sum_i |A C^-T v_i|^2 / (1 + gamma mu_i)`` (A the position map). One eigendecomposition per matrix."""
+    ``sum_i |A C^-T v_i|^2 / (1 + gamma mu_i)`` (A the position map). One eigendecomposition per matrix.
+    With ``weights`` ``(...)``: ``gamma -> sum weights * h`` (a scalar; the line search's function)."""
     chol = np.linalg.cholesky(start)
     inv_c = np.linalg.inv(chol)
     mu, vecs = np.linalg.eigh(inv_c @ (end - start) @ np.swapaxes(inv_c, -1, -2))
     if criterion == "logdet":
         base = 2.0 * np.log(np.diagonal(chol, axis1=-2, axis2=-1)).sum(axis=-1)
+        if weights is not None:
+            total, w = float(np.sum(weights * base)), np.broadcast_to(weights[..., None], mu.shape)
+            return lambda gamma: total + float(np.sum(w * np.log1p(gamma * mu)))
         return lambda gamma: base + np.log1p(gamma * mu).sum(axis=-1)
     if criterion == "position_trace":
         back = np.swapaxes(inv_c, -1, -2) @ vecs
         mapped = back[..., :3, :] if maps is None else maps @ back
         weight = np.sum(mapped**2, axis=-2)
+        if weights is not None:  # folded once: each evaluation is one pass over the eigenvalues
+            weight = (weights[..., None] * weight).reshape(-1)
+            mu = mu.reshape(-1)
+            return lambda gamma: -float(np.sum(weight / (1.0 + gamma * mu)))
         return lambda gamma: -np.sum(weight / (1.0 + gamma * mu), axis=-1)
     raise ValueError(f"criterion: {criterion!r} is not 'logdet' or 'position_trace'")
 
@@ -146,7 +157,12 @@ class CovarianceObjective:
     def value(self, allocation: np.ndarray, ctx: PlanningContext) -> float:
         """The reported objective of a schedule (units in the module docstring)."""
         ev = self.bind(look_information(ctx))
-        return ev.combine(ev.values(ev.information(allocation))[0]) + ev.offset
+        return ev.combine(ev.unit_values(ev.information(allocation))) + ev.offset
+
+
+_OUTER_ENTRIES = 4_000_000
+"""Largest ``M N L 36`` for which an evaluator keeps every look's ``F F^T`` ``(M, N, L, 6, 6)`` (32 MB):
+then the information and the gradient are one contraction each, else two through the factors."""
 
 
 class Evaluator:
@@ -164,15 +180,21 @@ class Evaluator:
             if info.backward_stms is None:
                 raise ValueError(f"{objective.name}: the window criterion needs look_information.backward_stms")
             self.maps = info.backward_stms[:, :, :3, :]
+        self.outer: np.ndarray | None = None
+        if m * n * l_steps * 36 <= _OUTER_ENTRIES:
+            self.outer = np.einsum("mjlar,mjlbr->mjlab", info.factors, info.factors, optimize=True)
         self.offset = 0.0
         if objective.criterion == "logdet":
-            self.offset = -self.combine(self.values(np.broadcast_to(info.prior[:, None], (n, self.units, 6, 6)))[0])
+            self.offset = -self.combine(self.unit_values(np.broadcast_to(info.prior[:, None], (n, self.units, 6, 6))))
 
     def information(self, x: np.ndarray) -> np.ndarray:
         """Each unit's information ``(N, T, 6, 6)`` at t_eval (over the window: looks up to that step)."""
-        f = self.info.factors
-        scaled = f * np.asarray(x, dtype=np.float64)[..., None, None]
-        per_step = np.einsum("mjlar,mjlbr->jlab", scaled, f, optimize=True)
+        x = np.asarray(x, dtype=np.float64)
+        if self.outer is not None:
+            per_step = np.einsum("mjl,mjlab->jlab", x, self.outer, optimize=True)
+        else:
+            f = self.info.factors
+            per_step = np.einsum("mjlar,mjlbr->jlab", f * x[..., None, None], f, optimize=True)
         if self.window:
             return self.info.prior[:, None] + np.cumsum(per_step, axis=1)
         return (self.info.prior + per_step.sum(axis=1))[:, None]
@@ -180,7 +202,13 @@ class Evaluator:
     def values(self, lam: np.ndarray, targets: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(h ``(N, T)``, dh/dLambda ``(N, T, 6, 6)``); ``targets`` ``(C,)``: the rows of ``lam`` ``(C, T, 6, 6)``."""
         maps = self.maps if self.maps is None or targets is None else self.maps[targets]
-        return criterion_values(self.objective.criterion, lam, maps)
+        h, grad = criterion_values(self.objective.criterion, lam, maps)
+        assert grad is not None
+        return h, grad
+
+    def unit_values(self, lam: np.ndarray) -> np.ndarray:
+        """h ``(N, T)`` of the unit informations ``lam`` ``(N, T, 6, 6)`` (no gradient)."""
+        return criterion_values(self.objective.criterion, lam, self.maps, gradient=False)[0]
 
     def combine(self, h: np.ndarray) -> float:
         """The aggregate (offset left out): the mean over units of the sum over targets, or of the minimum."""
@@ -199,12 +227,16 @@ class Evaluator:
         w = weights[..., None, None] * grad
         if self.window:
             w = np.flip(np.cumsum(np.flip(w, axis=1), axis=1), axis=1)
+            if self.outer is not None:
+                return np.einsum("mjlab,jlab->mjl", self.outer, w, optimize=True)
             return look_gradient(w, self.info)
+        if self.outer is not None:
+            return np.einsum("mjlab,jab->mjl", self.outer, w[:, 0], optimize=True)
         return look_gradient(w[:, 0], self.info)
 
-    def segment(self, start: np.ndarray, end: np.ndarray) -> Callable[[float], np.ndarray]:
-        """``gamma -> h`` ``(N, T)`` along the segment between two unit informations."""
-        return segment_values(self.objective.criterion, start, end, self.maps)
+    def segment(self, start: np.ndarray, end: np.ndarray, weights: np.ndarray) -> Callable[[float], float]:
+        """``gamma -> sum weights * h`` along the segment between two unit informations (``weights`` ``(N, T)``)."""
+        return segment_values(self.objective.criterion, start, end, self.maps, weights)
 
     def affected(self, k: np.ndarray) -> np.ndarray:
         """Units a look at step ``k`` ``(C,)`` changes, ``(C, T)`` bool."""
