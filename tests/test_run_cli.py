@@ -110,11 +110,17 @@ def test_bad_input_exits_2_with_one_line(tmp_path, capsys, edit, expect):
     assert not (tmp_path / "out").exists()
 
 
+def _ctrl_c_as_in_a_terminal() -> None:
+    # A test run started in the background inherits SIGINT ignored, which the child would keep.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _cli(*args: str, cwd: Path) -> subprocess.Popen:
     return subprocess.Popen(
         [sys.executable, "-c", "import sys; from sim.cli import main; sys.exit(main())", *args],
         cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])},
+        preexec_fn=_ctrl_c_as_in_a_terminal,
     )
 
 
