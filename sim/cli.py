@@ -59,11 +59,9 @@ def main(argv: list[str] | None = None) -> int:
     with interruptible():
         try:
             return int(args.handler(args) or 0)
-        except KeyboardInterrupt:
-            print("cislunar: interrupted", file=sys.stderr)
-            return 130
-        except Exception as exc:
-            if received():  # what the interrupt left of an extension module's initialisation
+        except (KeyboardInterrupt, Exception) as exc:
+            # after an interrupt, any error is what it left behind (e.g. of an extension module's initialisation)
+            if isinstance(exc, KeyboardInterrupt) or received():
                 print("cislunar: interrupted", file=sys.stderr)
                 return 130
             if isinstance(exc, UserError):
@@ -73,6 +71,7 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"cislunar: error: {one_line(os_error_line(exc))}", file=sys.stderr)
                 return 2
             raise
+
 
 if __name__ == "__main__":
     sys.exit(main())
