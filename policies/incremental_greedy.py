@@ -62,7 +62,7 @@ def incremental_greedy(ctx: PlanningContext, objective: CovarianceObjective, kee
     kept = to_assignment(keep).reshape(m, l_steps) if keep is not None else -np.ones((m, l_steps), np.int64)
     for k in range(l_steps):
         first = k if window else 0
-        if np.all(kept[:, k] >= 0) and all(_admissible(ctx, conf, alloc, i, k, int(kept[i, k])) for i in range(m)):
+        if np.all(kept[:, k] >= 0) and all(kept[i, k] in open_targets(ctx, conf, int(prev[i]), i, k) for i in range(m)):
             for i in range(m):
                 j = int(kept[i, k])
                 g_j, b_j = _gains(cov[j][None], f[i, j, k][None, None], None if logdet else stacked[j, 3 * first:][None])
@@ -97,15 +97,6 @@ def incremental_greedy(ctx: PlanningContext, objective: CovarianceObjective, kee
                 g_j, b_j = _gains(cov[j][None], f[later, j, k][:, None], None if logdet else stacked[j, 3 * first:][None])
                 gain[later, j], factor[later, j] = g_j[:, 0], b_j[:, 0]
     return alloc
-
-
-def _admissible(ctx: PlanningContext, conf: np.ndarray | None, alloc: np.ndarray, i: int, k: int, j: int) -> bool:
-    """Whether observer ``i`` may look at ``j`` in step ``k`` after its look in step k - 1 in ``alloc``."""
-    if not ctx.allowed[i, j, k]:
-        return False
-    if conf is None or k == 0 or not alloc[i, :, k - 1].any():
-        return True
-    return not conf[i, k - 1, int(np.argmax(alloc[i, :, k - 1])), j]
 
 
 def _gains(cov: np.ndarray, looks: np.ndarray, stacked: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
