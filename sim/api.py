@@ -237,7 +237,7 @@ def planner_options(config: RunConfig) -> dict[str, Any]:
     options = {k: v for k, v in config.planner.options.items() if k in valid or k not in elsewhere}
     planner = config.planner
     limits = {"time_limit_s": planner.time_limit_s, "mip_rel_gap": planner.mip_rel_gap}
-    limits.update({k: v for k, v in (("rounds", planner.rounds), ("node_limit", planner.node_limit)) if v is not None})
+    limits.update(planner.budget_options())
     for name, value in limits.items():
         if name in valid and name not in options:
             options[name] = value

@@ -66,6 +66,16 @@ Seconds = Annotated[float, Field(ge=0, le=86400.0)]
 """A duration of at most one day, s."""
 Steps = Annotated[int, Field(ge=1, le=100_000)]
 """A count of decision steps."""
+Rounds = Annotated[int | None, Field(
+    ge=1, le=1_000_000,
+    description="Work budget: rounds of price search / column generation / Lagrangian per window (null: the policy's default, 200).",
+)]
+"""The predictive policies' round budget (null: their default)."""
+NodeLimit = Annotated[int | None, Field(
+    ge=0, le=100_000_000,
+    description="Work budget: branch-and-bound nodes per MIP solve (null: the policy's default, 2000; 0: no MIP).",
+)]
+"""The predictive policies' MIP node budget (null: their default)."""
 
 
 class _Section(BaseModel):
@@ -138,6 +148,16 @@ class _ExposureInTu:
     def buffer_tu(self) -> float:
         """Steering buffer eps, TU."""
         return s_to_tu(self.buffer_s)  # type: ignore[attr-defined]
+
+
+class _WorkBudgetOptions:
+    """The work budgets a section sets, as policy options, of a section declaring ``rounds`` and
+    ``node_limit`` (not annotated here, as in :class:`_ExposureInTu`)."""
+
+    def budget_options(self) -> dict[str, int]:
+        """``rounds`` / ``node_limit`` where set (unset: the policy's default)."""
+        budgets = (("rounds", self.rounds), ("node_limit", self.node_limit))  # type: ignore[attr-defined]
+        return {name: value for name, value in budgets if value is not None}
 
 
 class SensorConfig(_ExposureInTu, _Section):
@@ -249,7 +269,7 @@ class TruthConfig(_Section):
         return None if pn is None else process_noise_lu(float(pn.accel_psd_m2_s3))
 
 
-class PlannerConfig(_Section):
+class PlannerConfig(_WorkBudgetOptions, _Section):
     """Receding-horizon planning."""
 
     policy: str = Field(default="predictive-maxmin", description="Policy id (see policies.base registry).")
@@ -266,14 +286,8 @@ class PlannerConfig(_Section):
         "stops has status time_limit in planner.csv and may differ between machines.",
     )
     mip_rel_gap: float = Field(default=1e-3, ge=0, lt=1, description="Relative MIP gap at which a solve stops.")
-    rounds: int | None = Field(
-        default=None, ge=1, le=1_000_000,
-        description="Work budget: rounds of price search / column generation / Lagrangian per window (null: the policy's default, 200).",
-    )
-    node_limit: int | None = Field(
-        default=None, ge=0, le=100_000_000,
-        description="Work budget: branch-and-bound nodes per MIP solve (null: the policy's default, 2000; 0: no MIP).",
-    )
+    rounds: Rounds = None
+    node_limit: NodeLimit = None
 
     @model_validator(mode="after")
     def _execute_within_window(self) -> PlannerConfig:
@@ -421,7 +435,7 @@ class RunConfig(_Section):
         return self.sensor.exposure_s + self.sensor.buffer_s
 
 
-class PaperTableParameters(_ExposureInTu, _Section):
+class PaperTableParameters(_ExposureInTu, _WorkBudgetOptions, _Section):
     """The paper table's scenario and solver parameters (``configs/paper-table.yaml``), physical units;
     the properties give the nondimensional values the kernels take.
 
@@ -448,10 +462,8 @@ class PaperTableParameters(_ExposureInTu, _Section):
     )
     mip_rel_gap: float = Field(default=1e-4, ge=0, lt=1, allow_inf_nan=False, description="Relative MIP gap.")
     threads: int = Field(default=1, ge=1, description="HiGHS threads.")
-    rounds: int | None = Field(default=None, ge=1, le=1_000_000,
-                               description="Work budget: price / Lagrangian rounds (null: the policy's default).")
-    node_limit: int | None = Field(default=None, ge=0, le=100_000_000,
-                                   description="Work budget: branch-and-bound nodes per MIP solve (null: the policy's default).")
+    rounds: Rounds = None
+    node_limit: NodeLimit = None
 
     @property
     def sigma_rad(self) -> float:

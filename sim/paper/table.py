@@ -135,9 +135,8 @@ def _policy(name: str, params: PaperTableParameters):
         return make_policy("myopic")
     if name == "myopic-repaired":
         return make_policy("myopic", repair=True)
-    budgets = {key: value for key, value in (("rounds", params.rounds), ("node_limit", params.node_limit)) if value is not None}
     return make_policy(name, time_limit_s=params.time_limit_s, mip_rel_gap=params.mip_rel_gap, threads=params.threads,
-                       **budgets)
+                       **params.budget_options())
 
 
 def run_paper_table(params: PaperTableParameters, catalog: Catalog | None = None) -> PaperTableResult:
