@@ -187,6 +187,7 @@ def solve_program(
     start: np.ndarray | None = None,
     node_limit: int | None = None,
     mip_abs_gap: float = 0.0,
+    objective_target: float | None = None,
 ) -> HighsResult:
     """Run HiGHS on ``program`` (as an LP with simplex when ``relax``), quietly.
 
@@ -196,6 +197,8 @@ def solve_program(
 
     ``start`` is handed over with ``setSolution`` as the MIP's first incumbent; ``node_limit`` caps
     the branch-and-bound nodes (the deterministic budget; ``time_limit_s`` is the safety net).
+    ``objective_target``: stop as soon as an incumbent's cost is at most this (a bound known from
+    elsewhere already certifies such a solution).
     """
     t0 = time.perf_counter()
     with quiet_stdout():
@@ -208,6 +211,8 @@ def solve_program(
     h.setOptionValue("threads", int(threads))
     if node_limit is not None:
         h.setOptionValue("mip_max_nodes", int(node_limit))
+    if objective_target is not None:
+        h.setOptionValue("objective_target", float(objective_target))
     if relax:
         h.setOptionValue("solver", "simplex")
     lp = highspy.HighsLp()
@@ -239,7 +244,10 @@ def solve_program(
         ran = h.run() != highspy.HighsStatus.kError
     status = h.modelStatusToString(h.getModelStatus())
     info = h.getInfo()
-    settled = ran and status in ("Optimal", "Time limit reached", "Interrupted by user", "Iteration limit reached", "Solution limit reached")
+    settled = ran and status in (
+        "Optimal", "Time limit reached", "Interrupted by user", "Iteration limit reached", "Solution limit reached",
+        "Target for objective reached",
+    )
     has_x = settled and info.primal_solution_status == 2
     x = np.array(h.getSolution().col_value) if has_x else None
     objective = float(info.objective_function_value) if has_x else None

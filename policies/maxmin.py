@@ -56,7 +56,7 @@ import numpy as np
 
 from policies.base import PlanningContext, Schedule, counted_looks, missing_looks
 from policies.budget import DEFAULT_NODE_LIMIT, DEFAULT_ROUNDS, Clock
-from policies.highs_direct import allocation_from, build_program, quiet_stdout, solve_program, start_vector
+from policies.highs_direct import SparseProgram, allocation_from, build_program, quiet_stdout, solve_program, start_vector
 from policies.maxmin_lp import RestrictedLP, lagrangian_bound, lp_duals_bound, lp_solve, round_fractions
 from policies.myopic import greedy_allocation, repair_min_looks
 from policies.objectives import MAX_MIN, LinearObjective
@@ -584,16 +584,27 @@ class PredictiveMaxMinPolicy:
             )
         program = build_program(ctx, self.objective.linear_form(data))
         t2 = time.perf_counter()
+        target = _certifying_cost(search, program.penalty, self.mip_rel_gap)
+        if target is not None and ctx.conflicts() is not None:
+            found = _lp_support_mip(program, alloc, data, target, self.threads, clock)
+            if found is not None and (alloc is None or _better(ctx, found, alloc)):
+                alloc = found
+            if alloc is not None and float(program.cost @ start_vector(program, alloc, data)) <= target:
+                timings.update(build_s=t2 - t1, solve_s=time.perf_counter() - t2)
+                return finish(
+                    ctx, alloc, objective=self.objective, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=clock.fired,
+                    backend="direct-cg+support", t_start=t0, timings=timings, prices=search.prices(),
+                )
         start = None if alloc is None else start_vector(program, alloc, data)
         # the gap asked for is of the minimum, not of the penalised objective: with missing looks the
         # penalty dominates it, so HiGHS stops on the absolute gap the incumbent's minimum allows
         abs_gap = self.mip_rel_gap * search.value if search.missing and search.value > 0 else 0.0
         res = solve_program(
             program, time_limit_s=clock.left(), mip_rel_gap=0.0 if abs_gap else self.mip_rel_gap,
-            threads=self.threads, start=start, node_limit=self.node_limit, mip_abs_gap=abs_gap,
+            threads=self.threads, start=start, node_limit=self.node_limit, mip_abs_gap=abs_gap, objective_target=target,
         )
         clock.note(res.time_limit_hit)
-        timings.update(build_s=t2 - t1, solve_s=res.solve_s)
+        timings.update(build_s=t2 - t1, solve_s=time.perf_counter() - t2)
         if res.x is not None:
             mip_alloc = allocation_from(program, res.x, ctx.shape)
             if alloc is None or _better(ctx, mip_alloc, alloc):
@@ -626,6 +637,57 @@ class PredictiveMaxMinPolicy:
             ctx, alloc, objective=self.objective, bound=bound, mip_rel_gap=self.mip_rel_gap,
             timed_out=clock.fired, backend="pyomo", t_start=t0, timings=timings, prices=prices,
         )
+
+
+_SUPPORT_NODES = 20
+"""Branch-and-bound nodes of the MIP restricted to the LP relaxation's support."""
+
+_SUPPORT_EPS = 1e-7
+"""LP values below this leave a look out of the support."""
+
+
+def _certifying_cost(search: _Search, penalty: float, rel_gap: float) -> float | None:
+    """HiGHS's cost (``-minimum + penalty * missing looks``, scaled) at or below which a schedule is
+    within ``rel_gap`` of the heuristics' certified bound, or None when that bound cannot certify it.
+
+    The bound holds among schedules with the incumbent's missing looks; when those are all
+    unavoidable (targets with too few allowed counted slots) no schedule misses fewer, so every
+    schedule of at most this cost misses exactly as many and has a minimum of at least
+    ``(1 - rel_gap) * bound``. Slew conflicts only (where the needs are known)."""
+    if search.incumbent is None or search.need is None:
+        return None
+    bound = search.certified()
+    if search.missing != int((search.data.n_min - search.need).sum()) or not (np.isfinite(bound) and bound > 0):
+        return None
+    return -(1.0 - rel_gap) * bound + penalty * search.missing
+
+
+def _lp_support_mip(
+    program: SparseProgram, alloc: np.ndarray | None, data: SlotData, target: float, threads: int, clock: Clock
+) -> np.ndarray | None:
+    """The MILP restricted to the looks its LP relaxation uses (a relaxation-enforced neighbourhood),
+    started from ``alloc`` when that lies inside, within ``_SUPPORT_NODES`` nodes, stopping at cost
+    ``target``; its best schedule ``(M, N, L)`` bool or None.
+
+    With slew conflicts the LP optimum is nearly the column-generation bound, and a schedule close to
+    it mostly uses looks the LP uses: about a third of the looks, so HiGHS's root heuristics find it
+    where the whole MILP needs a search."""
+    lp = solve_program(program, time_limit_s=clock.left(), mip_rel_gap=0.0, threads=threads, relax=True)
+    clock.note(lp.time_limit_hit)
+    if lp.x is None:
+        return None
+    off = lp.x[: program.n_u] < _SUPPORT_EPS
+    upper = program.upper.copy()
+    upper[: program.n_u][off] = 0.0
+    start = None if alloc is None else start_vector(program, alloc, data)
+    if start is not None and (start[: program.n_u][off] > 0.5).any():
+        start = None
+    res = solve_program(
+        dataclasses.replace(program, upper=upper), time_limit_s=clock.left(), mip_rel_gap=0.0, threads=threads,
+        start=start, node_limit=_SUPPORT_NODES, objective_target=target,
+    )
+    clock.note(res.time_limit_hit)
+    return None if res.x is None else allocation_from(program, res.x, data.shape)
 
 
 def _better(ctx: PlanningContext, a: np.ndarray, b: np.ndarray) -> bool:
