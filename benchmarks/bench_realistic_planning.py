@@ -3,7 +3,8 @@
 Runs the realistic closed loop for ``--days`` in a child process per code (this checkout, and with
 ``--baseline DIR`` the checkout at DIR, e.g. /work/main, put first on PYTHONPATH) and prints per code:
 planning CPU s (``time.process_time`` around every window's plan: the machine is shared, so CPU, not
-wall), windows, windows that ran the HiGHS MIP and their CPU, windows short of the requested gap
+wall), windows, windows that ran the whole HiGHS MIP and their CPU, windows certified by the MIP on the
+LP relaxation's support (max-min with slew conflicts) and their CPU, windows short of the requested gap
 (planner.mip_rel_gap; no certified gap counts as short), the run's worst 1-sigma (time mean) and
 custody, the load before and after; then whether both codes planned the same schedules, and the
 CPU ratio.
@@ -47,7 +48,8 @@ def run_case(days: float, out_dir: str) -> dict[str, Any]:
         tic = time.process_time()
         schedule = plan(self, ctx)
         cpu = time.process_time() - tic
-        windows.append({"cpu": cpu, "mip": schedule.backend.endswith("highs"), "gap": schedule.gap})
+        windows.append({"cpu": cpu, "mip": schedule.backend.endswith("highs"), "support": schedule.backend.endswith("support"),
+                        "gap": schedule.gap})
         digest.update(schedule.allocation.tobytes())
         return schedule
 
@@ -61,6 +63,8 @@ def run_case(days: float, out_dir: str) -> dict[str, Any]:
         "cpu": sum(w["cpu"] for w in windows),
         "mip": sum(w["mip"] for w in windows),
         "mip_cpu": sum(w["cpu"] for w in windows if w["mip"]),
+        "support": sum(w["support"] for w in windows),
+        "support_cpu": sum(w["cpu"] for w in windows if w["support"]),
         "short": sum(w["gap"] is None or w["gap"] > gap + 1e-9 for w in windows),
         "max_gap": max((w["gap"] for w in windows if w["gap"] is not None), default=float("nan")),
         "sigma_mean": o["worst_pos_sigma_km_mean"],
@@ -92,7 +96,8 @@ def main() -> None:
         return
     codes = ([args.baseline.resolve()] if args.baseline else []) + [ROOT]
     print(f"realistic run ({CONFIG.name}), {args.days:g} days, planning CPU (process time)")
-    head = (f"{'code':<28} {'CPU s':>7} {'windows':>7} {'MIP':>4} {'MIP CPU s':>9} {'short':>5} {'max gap':>8} "
+    head = (f"{'code':<28} {'CPU s':>7} {'windows':>7} {'MIP':>4} {'MIP CPU s':>9} {'supp':>4} {'supp CPU s':>10} "
+            f"{'short':>5} {'max gap':>8} "
             f"{'sigma mean km':>13} {'custody':>8} {'schedules':>16}  load")
     print(head)
     print("-" * len(head))
@@ -100,7 +105,8 @@ def main() -> None:
     for code in codes:
         r = in_child(code, args.days, args.out)
         rows.append(r)
-        print(f"{r['code']:<28} {r['cpu']:>7.2f} {r['windows']:>7d} {r['mip']:>4d} {r['mip_cpu']:>9.2f} {r['short']:>5d} "
+        print(f"{r['code']:<28} {r['cpu']:>7.2f} {r['windows']:>7d} {r['mip']:>4d} {r['mip_cpu']:>9.2f} "
+              f"{r['support']:>4d} {r['support_cpu']:>10.2f} {r['short']:>5d} "
               f"{r['max_gap']:>8.2%} {r['sigma_mean']:>13.4f} {r['custody']:>8.1%} {r['schedules']:>16}  {r['load']}", flush=True)
     if len(rows) == 2:
         same = rows[0]["schedules"] == rows[1]["schedules"]

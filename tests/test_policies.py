@@ -469,3 +469,56 @@ def test_maxmin_slew_priced_bound_is_certified_with_any_warm_prices(seed: int) -
         assert s.objective == pytest.approx(best, rel=1e-9)
         assert s.prices is not None and s.prices.shape == (3,)
 
+
+
+@pytest.mark.parametrize("gap", [0.0, 0.05, 0.3])
+def test_maxmin_slew_mip_stopped_at_the_certifying_cost_keeps_the_gap(gap: float) -> None:
+    """With slew conflicts, the MILP on its LP relaxation's support and the MILP stopped at the cost the
+    heuristics' bound certifies return admissible schedules whose bound holds (>= the exhaustive
+    optimum) and whose certified gap is within the one asked for (weak bounds after one round, and
+    the default rounds)."""
+    for seed in range(5):
+        rng = np.random.default_rng(500 + seed)
+        kw = {"slew_conflicts": rng.random((2, 3, 3)) < 0.5, "n_min": int(rng.integers(0, 3))}
+        if seed % 2:
+            kw["allowed"] = rng.random((2, 3, 3)) < 0.7
+        ctx = _ctx(rng, 2, 3, 3, prior_trace=10.0 ** rng.uniform(11, 12.5, 3), **kw)
+        miss, best = exhaustive(ctx, maxmin=True)
+        for rounds in (1, None):
+            opts = {} if rounds is None else {"rounds": rounds}
+            s = make_policy("predictive-maxmin", backend="direct", mip_rel_gap=gap, **opts).plan(ctx)
+            assert sum(s.relaxed.values()) == miss
+            assert slew_violations(s.allocation, ctx) == 0 and np.all(ctx.allowed[s.allocation])
+            assert (s.allocation.sum(axis=1) <= 1).all()
+            assert s.bound >= best * (1 - 1e-9)
+            assert s.objective <= best * (1 + 1e-9)
+            assert s.gap <= gap + 1e-9 and s.status == "optimal"
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_lp_support_mip_schedules_are_admissible_and_inside_the_support(seed: int) -> None:
+    """The MILP restricted to the LP relaxation's support: an admissible schedule (mask, slew, one look
+    per slot) using only looks the LP uses, no better than the exhaustive optimum, whether it runs
+    to its node budget or stops at a cost target."""
+    from policies.budget import Clock
+    from policies.maxmin import _lp_support_mip
+
+    rng = np.random.default_rng(700 + seed)
+    kw = {"slew_conflicts": rng.random((2, 3, 3)) < 0.5, "n_min": int(rng.integers(0, 3))}
+    if seed % 2:
+        kw["allowed"] = rng.random((2, 3, 3)) < 0.7
+    ctx = _ctx(rng, 2, 3, 3, prior_trace=10.0 ** rng.uniform(11, 12.5, 3), **kw)
+    miss, best = exhaustive(ctx, maxmin=True)
+    data = slot_data(ctx)
+    program = build_program(ctx, MAX_MIN.linear_form(data))
+    lp = solve_program(program, time_limit_s=10.0, mip_rel_gap=0.0, threads=1, relax=True)
+    support = np.zeros(ctx.shape, bool)
+    ii, jj, kk = program.u_index
+    on = lp.x[: program.n_u] >= 1e-7
+    support[ii[on], jj[on], kk[on]] = True
+    for target in (-np.inf, -0.5 * best / data.scale + program.penalty * miss):
+        alloc = _lp_support_mip(program, None, data, target, 1, Clock(None))
+        assert alloc is not None
+        assert slew_violations(alloc, ctx) == 0 and np.all(ctx.allowed[alloc]) and (alloc.sum(axis=1) <= 1).all()
+        assert np.all(support[alloc])
+        assert MAX_MIN.value(alloc, ctx) <= best * (1 + 1e-9)
