@@ -15,7 +15,10 @@ Same constraints as max-trace. HiGHS alone is slow on this MILP beyond small siz
    prices (``ctx.warm_prices``, from :attr:`Schedule.prices`) a starting point of the price search.
 3. When the certified gap is still above ``mip_rel_gap``: the MILP by HiGHS (direct sparse path, or
    the Pyomo model) with the incumbent handed over by ``setSolution``, within ``node_limit`` nodes; the
-   final bound is the smaller of the column-generation and MIP bounds. The Pyomo path builds and
+   final bound is the smaller of the column-generation and MIP bounds. With slew conflicts (direct
+   path), first the MILP restricted to the looks its LP relaxation uses (``_SUPPORT_NODES`` nodes):
+   there the bound is mostly tight and only a schedule is missing. Both MILPs stop at the cost the
+   column-generation bound already certifies (:func:`_certifying_cost`). The Pyomo path builds and
    solves the Pyomo model only then (backend "pyomo-skipped" when the heuristics certified the gap).
 
 Budgets are work (:mod:`policies.budget`): ``rounds`` column-generation / price / LP rounds, local
