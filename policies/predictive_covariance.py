@@ -56,10 +56,11 @@ class PredictiveCovariancePolicy:
             schedule, and in a ``min`` aggregate one of them being the worst makes the objective flat
             in every look). With "observable" the window is planned on those targets alone, and the
             schedule's objective, bound and gap are those of their aggregate.
-        block_lengths: lengths b (steps) of the block starts tried before the local search
-            (:func:`policies.frank_wolfe.block_starts`: one observer on one target for the window's
-            first b steps); () (the default): none. They reach a target that slew conflicts isolate
-            from every other target, which single-slot moves cannot.
+        block_lengths: lengths b (steps) of the block starts tried before the local search in a
+            window with slew conflicts (:func:`policies.frank_wolfe.block_starts`: one observer on one
+            target for the window's first b steps); () for none. They reach a target that slew
+            conflicts isolate from every other target, which single-slot moves cannot; without slew
+            conflicts every single-slot move is open, so they are not tried.
     """
 
     solver: str = "frank-wolfe"
@@ -69,7 +70,7 @@ class PredictiveCovariancePolicy:
     max_moves: int = 20
     warm_greedy: bool = False
     targets: str = "all"
-    block_lengths: tuple[int, ...] = ()
+    block_lengths: tuple[int, ...] = (2, 5, 10, 20)
     objective: ClassVar[CovarianceObjective] = LOGDET_SUM
     needs_look_information: ClassVar[bool] = True
 
@@ -126,7 +127,7 @@ class PredictiveCovariancePolicy:
         if ctx.warm_start is not None:
             starts.append(round_schedule(ctx, ctx.warm_start + 1e-12 * fw.x))
         best = best_schedule(ctx, obj, starts)
-        if self.block_lengths:
+        if self.block_lengths and ctx.conflicts() is not None:
             best = best_schedule(ctx, obj, [best] + block_starts(ctx, best, self.block_lengths))
         if self.max_moves:
             best = local_search(ctx, obj, best, deadline, int(self.max_moves))

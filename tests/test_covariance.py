@@ -423,16 +423,35 @@ def test_block_starts_are_admissible_and_slew_feasible() -> None:
 @pytest.mark.parametrize("policy_id", ["predictive-position", "predictive-minmax-position"])
 def test_block_starts_reach_a_target_isolated_by_slew(policy_id: str) -> None:
     """Without block starts the plan never looks at the isolated, poorly known target (every single-slot
-    move onto it conflicts with a neighbour); with them it does, its objective is higher and it stays
-    within the exhaustive optimum, slew-feasible and admissible."""
+    move onto it conflicts with a neighbour); with them (the default) it does, its objective is higher
+    and it stays within the exhaustive optimum, slew-feasible and admissible."""
     objective = OBJECTIVES[policy_id]
     for seed in range(3):
         ctx = isolated_target_context(500 + seed)
-        plain = make_policy(policy_id).plan(ctx)
-        blocks = make_policy(policy_id, block_lengths=(2, 5)).plan(ctx)
+        plain = make_policy(policy_id, block_lengths=()).plan(ctx)
+        blocks = make_policy(policy_id).plan(ctx)
         _, best = exhaustive(ctx, objective)
         assert not plain.allocation[:, 0].any()
         assert blocks.allocation[:, 0].any()
         assert blocks.objective > plain.objective
         assert blocks.objective <= best + 1e-9 * max(abs(best), 1.0)
         assert slew_violations(blocks.allocation, ctx) == 0 and np.all(ctx.allowed[blocks.allocation])
+
+
+def test_block_starts_are_tried_only_where_slews_conflict(monkeypatch) -> None:
+    """Without slew conflicts every single-slot move is open, so the plan tries no block start; with
+    them it tries the default lengths."""
+    import policies.predictive_covariance as pc
+
+    calls: list[tuple[int, ...]] = []
+
+    def spy(ctx, alloc, lengths):
+        calls.append(tuple(lengths))
+        return []
+
+    monkeypatch.setattr(pc, "block_starts", spy)
+    free = covariance_context(3, 2, 4, 6, n_min=0)
+    make_policy("predictive-position").plan(free)
+    assert calls == []
+    make_policy("predictive-position").plan(isolated_target_context(3))
+    assert calls == [(2, 5, 10, 20)]
