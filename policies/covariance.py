@@ -187,17 +187,20 @@ class Evaluator:
         if objective.criterion == "logdet":
             self.offset = -self.combine(self.unit_values(np.broadcast_to(info.prior[:, None], (n, self.units, 6, 6))))
 
-    def information(self, x: np.ndarray) -> np.ndarray:
-        """Each unit's information ``(N, T, 6, 6)`` at t_eval (over the window: looks up to that step)."""
+    def information(self, x: np.ndarray, targets: np.ndarray | None = None) -> np.ndarray:
+        """Each unit's information ``(N, T, 6, 6)`` at t_eval (over the window: looks up to that step);
+        ``targets`` ``(C,)``: only those targets' rows, from their looks ``x`` ``(M, C, L)``."""
         x = np.asarray(x, dtype=np.float64)
+        prior = self.info.prior if targets is None else self.info.prior[targets]
         if self.outer is not None:
-            per_step = np.einsum("mjl,mjlab->jlab", x, self.outer, optimize=True)
+            outer = self.outer if targets is None else self.outer[:, targets]
+            per_step = np.einsum("mjl,mjlab->jlab", x, outer, optimize=True)
         else:
-            f = self.info.factors
+            f = self.info.factors if targets is None else self.info.factors[:, targets]
             per_step = np.einsum("mjlar,mjlbr->jlab", f * x[..., None, None], f, optimize=True)
         if self.window:
-            return self.info.prior[:, None] + np.cumsum(per_step, axis=1)
-        return (self.info.prior + per_step.sum(axis=1))[:, None]
+            return prior[:, None] + np.cumsum(per_step, axis=1)
+        return (prior + per_step.sum(axis=1))[:, None]
 
     def values(self, lam: np.ndarray, targets: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(h ``(N, T)``, dh/dLambda ``(N, T, 6, 6)``); ``targets`` ``(C,)``: the rows of ``lam`` ``(C, T, 6, 6)``."""
@@ -206,9 +209,11 @@ class Evaluator:
         assert grad is not None
         return h, grad
 
-    def unit_values(self, lam: np.ndarray) -> np.ndarray:
-        """h ``(N, T)`` of the unit informations ``lam`` ``(N, T, 6, 6)`` (no gradient)."""
-        return criterion_values(self.objective.criterion, lam, self.maps, gradient=False)[0]
+    def unit_values(self, lam: np.ndarray, targets: np.ndarray | None = None) -> np.ndarray:
+        """h ``(N, T)`` of the unit informations ``lam`` ``(N, T, 6, 6)`` (no gradient); ``targets``
+        ``(C,)``: the rows of ``lam`` ``(C, T, 6, 6)``."""
+        maps = self.maps if self.maps is None or targets is None else self.maps[targets]
+        return criterion_values(self.objective.criterion, lam, maps, gradient=False)[0]
 
     def combine(self, h: np.ndarray) -> float:
         """The aggregate (offset left out): the mean over units of the sum over targets, or of the minimum."""

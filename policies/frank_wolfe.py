@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from policies.base import LookInformation, PlanningContext, missing_looks
-from policies.covariance import CovarianceObjective, Evaluator, criterion_values, soft_weights
+from policies.covariance import CovarianceObjective, Evaluator, criterion_values, look_information, soft_weights
 from policies.myopic import greedy_allocation, repair_min_looks
 from policies.slots import assign_with_minimum_looks, open_targets, slew_ok, slot_data, to_allocation, to_assignment
 from policies.stacked_cholesky import stacked_position_traces
@@ -381,7 +381,25 @@ def block_starts(ctx: PlanningContext, alloc: np.ndarray, lengths: tuple[int, ..
 
 
 def best_schedule(ctx: PlanningContext, objective: CovarianceObjective, candidates: list[np.ndarray]) -> np.ndarray:
-    """The candidate with the fewest missing looks, then the largest objective (the first on ties);
-    each candidate evaluated once."""
-    keys = [(-missing_looks(a, ctx), objective.value(a, ctx)) for a in candidates]
+    """The candidate with the fewest missing looks, then the largest objective (the first on ties)."""
+    values = candidate_values(ctx, objective, candidates)
+    keys = [(-missing_looks(a, ctx), v) for a, v in zip(candidates, values, strict=True)]
     return candidates[max(range(len(candidates)), key=lambda q: (keys[q], -q))]
+
+
+def candidate_values(ctx: PlanningContext, objective: CovarianceObjective, candidates: list[np.ndarray]) -> list[float]:
+    """:meth:`CovarianceObjective.value` of each schedule ``(M, N, L)``, bit for bit, re-evaluating after
+    the first only the targets whose looks differ from the first's (each target's unit values depend on
+    its own looks alone, and are computed as a whole evaluation computes them)."""
+    ev = objective.bind(look_information(ctx))
+    first = candidates[0]
+    h_first = ev.unit_values(ev.information(first))
+    values = []
+    for a in candidates:
+        h = h_first
+        rows = np.flatnonzero((a != first).any(axis=(0, 2)))
+        if rows.size:
+            h = h_first.copy()
+            h[rows] = ev.unit_values(ev.information(a[:, rows], rows), rows)
+        values.append(ev.combine(h) + ev.offset)
+    return values

@@ -455,3 +455,28 @@ def test_block_starts_are_tried_only_where_slews_conflict(monkeypatch) -> None:
     assert calls == []
     make_policy("predictive-position").plan(isolated_target_context(3))
     assert calls == [(2, 5, 10, 20)]
+
+
+@pytest.mark.parametrize("objective", list(OBJECTIVES.values()), ids=list(OBJECTIVES))
+@pytest.mark.parametrize("outer", [True, False], ids=["outer", "factors"])
+def test_candidate_values_are_the_objective_bit_for_bit(objective, outer: bool, monkeypatch) -> None:
+    """Re-evaluating only the targets whose looks changed gives each schedule's objective exactly (==),
+    with the looks' outer products kept and through the factors."""
+    import policies.covariance as cov
+    from policies.frank_wolfe import candidate_values
+
+    if not outer:
+        monkeypatch.setattr(cov, "_OUTER_ENTRIES", 0)
+    for seed in range(3):
+        rng = np.random.default_rng(600 + seed)
+        ctx = covariance_context(seed, 3, 4, 6)
+        first = _random_schedule(rng, ctx.shape)
+        schedules = [first, first.copy()]
+        for _ in range(6):  # one observer's slots moved, as a block start does; or a whole other schedule
+            s = first.copy()
+            i = int(rng.integers(3))
+            s[i] = _random_schedule(rng, ctx.shape)[i]
+            schedules.append(s)
+        schedules.append(_random_schedule(rng, ctx.shape))
+        got = candidate_values(ctx, objective, schedules)
+        assert got == [objective.value(s, ctx) for s in schedules]
