@@ -18,20 +18,16 @@ Same constraints as max-trace. HiGHS alone is slow on this MILP beyond small siz
    final bound is the smaller of the column-generation and MIP bounds. The Pyomo path builds and
    solves the Pyomo model only then (backend "pyomo-skipped" when the heuristics certified the gap).
 
-Budgets are work (:mod:`policies.budget`): ``rounds`` column-generation / price / LP rounds, local
+Budgets are work (:mod:`policies.budget`): ``rounds`` column-generation rounds, local
 searches until no move improves (intermediate ones at most ``_POLISH_MOVES_PER_SLOT`` moves per
 slot), ``node_limit`` nodes per MIP; ``time_limit_s`` is only a safety net.
 
-Small windows without slew conflicts (S * N < ``_LP_MIN_SIZE``) replace steps 1-2 by one solve of
-the compact LP over every look (dual simplex, ~5 ms at 3 x 7 x 60): its duals give a certified bound
-(:func:`policies.maxmin_lp.dual_bound`, the LP optimum), its vertex (few fractional slots) is rounded,
-repaired and improved, then the warm start; column generation runs only when n_min cannot hold.
-When that certifies ``mip_rel_gap`` no MIP runs (closed loop, paper scenario: ~9 ms per window, was
-~60 ms).
-
-Large windows without slew conflicts (S * N >= ``_LP_MIN_SIZE``) replace steps 1-2 by the price
-search, the restricted compact LP and its rounding of :mod:`policies.maxmin_lp` (column generation
-converges too slowly there: 23% certified after 60 s at 20 x 200 x 1000, vs 0.5% in ~26 s).
+Windows without slew conflicts replace steps 1-2 by one solve of the compact LP over every look
+(:mod:`policies.maxmin_lp`; dual simplex, ~5 ms at 3 x 7 x 60; interior point from S * N >=
+``_LP_MIN_SIZE``): its duals give a certified bound (:func:`policies.maxmin_lp.dual_bound`, the LP
+optimum), its solution is rounded to each slot's largest fraction, repaired and improved, then the
+warm start. On small windows column generation runs only when n_min cannot hold. When that certifies
+``mip_rel_gap`` no MIP runs (closed loop, paper scenario: ~9 ms per window).
 
 Without slew conflicts the inner problem is exact; with them it is one longest path per observer
 (:func:`policies.slew_dp.best_paths`, slew-feasible columns) and the master also carries the minimum
@@ -57,7 +53,7 @@ import numpy as np
 from policies.base import PlanningContext, Schedule, counted_looks, missing_looks
 from policies.budget import DEFAULT_NODE_LIMIT, DEFAULT_ROUNDS, Clock
 from policies.highs_direct import allocation_from, build_program, quiet_stdout, solve_program, start_vector
-from policies.maxmin_lp import RestrictedLP, lagrangian_bound, lp_duals_bound, lp_solve, round_fractions
+from policies.maxmin_lp import RestrictedLP, lagrangian_bound, lp_duals_bound, round_fractions
 from policies.myopic import greedy_allocation, repair_min_looks
 from policies.objectives import MAX_MIN, LinearObjective
 from policies.result import finish
@@ -219,7 +215,7 @@ _POLISH_MOVES_PER_SLOT = 4
 """Most moves of an intermediate local search, per slot (the final one runs until no move improves)."""
 
 _LP_MIN_SIZE = 100_000
-"""Smallest S * N solved by prices and the restricted LP instead of column generation (no slew)."""
+"""Smallest S * N whose compact LP is solved by interior point instead of dual simplex (no slew)."""
 
 _WARM_UNIFORM = 0.05
 """Share of the uniform prices in the warm-started prices."""
@@ -385,9 +381,7 @@ def _heuristic_solve(ctx: PlanningContext, data: SlotData, target_gap: float, ro
         search.offer(local_search(data, to_assignment(alloc), conf, clock, _POLISH_MOVES_PER_SLOT * assign.size,
                                   stop_value=search.certified() * (1 - target_gap / 2)))
 
-    if conf is None and data.c.size >= _LP_MIN_SIZE:
-        return _large_solve(ctx, data, search, improve, target_gap, rounds, node_limit)
-    if conf is None and _small_solve(ctx, data, search, improve, target_gap):
+    if conf is None and _compact_lp_solve(ctx, data, search, improve, target_gap, large=data.c.size >= _LP_MIN_SIZE):
         return search
     priced = conf is not None  # the minimum looks priced in the master and the longest paths
     if priced:
@@ -471,12 +465,13 @@ def _warm_assignment(ctx: PlanningContext, data: SlotData) -> np.ndarray | None:
     return np.where((warm >= 0) & data.allowed[np.arange(warm.size), np.maximum(warm, 0)], warm, -1)
 
 
-def _small_solve(ctx: PlanningContext, data: SlotData, search: _Search, improve, target_gap: float) -> bool:
-    """Small windows without slew conflicts: the compact LP over every look (dual simplex, one solve),
-    its duals' certified bound, the vertex rounded (few fractional slots) and improved, then the warm
-    start. Returns False (the caller goes on with column generation) when the LP gives no duals or
-    n_min cannot hold."""
-    lp = RestrictedLP(data, solver="simplex")
+def _compact_lp_solve(ctx: PlanningContext, data: SlotData, search: _Search, improve, target_gap: float, large: bool) -> bool:
+    """Windows without slew conflicts: the compact LP over every look (one solve; dual simplex, or on
+    ``large`` windows interior point), its duals' certified bound, the solution rounded to each slot's
+    largest fraction and improved, then the warm start. Returns False (the caller goes on with column
+    generation) when the LP gives no duals, or on small windows when n_min cannot hold (there the
+    exact pricing of column generation bounds tighter than the LP; on large windows it is too slow)."""
+    lp = RestrictedLP(data, solver="ipm" if large else "simplex")
     lp.cols = data.allowed.copy()
     out = lp.solve(search.clock)
     if out is None:
@@ -491,35 +486,14 @@ def _small_solve(ctx: PlanningContext, data: SlotData, search: _Search, improve,
         search.bound = min(search.bound, bound)
 
     improve(round_fractions(data, x, lam_n), lam_n, final=True)
-    if search.missing:
-        return False  # n_min cannot hold: the exact pricing of column generation bounds tighter than the LP
+    if search.missing and not large:
+        return False
     tighten()
     warm = _warm_assignment(ctx, data)
     if search.gap() > target_gap and warm is not None:
         improve(warm, lam_n, final=True)
         tighten()
     return True
-
-
-def _large_solve(
-    ctx: PlanningContext, data: SlotData, search: _Search, improve, target_gap: float, rounds: int, node_limit: int
-) -> _Search:
-    """Large windows without slew conflicts: prices, restricted LP and rounding (:mod:`policies.maxmin_lp`)."""
-    warm = _warm_assignment(ctx, data)
-    if warm is not None:
-        search.offer(warm)
-
-    def offer(assign: np.ndarray, lam: np.ndarray, bound: float, final: bool) -> tuple[float, int]:
-        if bound < search.bound:
-            search.bound, search.best_lam = bound, lam
-        improve(assign, lam, final=final)
-        search.iterations += 1
-        return search.value, int(search.missing)
-
-    bound, lam = lp_solve(data, rounds, node_limit, search.clock, target_gap, offer, start=_warm_prices(ctx))
-    if search.gap() > target_gap and not search.clock.expired() and search.incumbent is not None:
-        improve(search.incumbent, lam, final=True)
-    return search
 
 
 @dataclass(frozen=True)
@@ -536,7 +510,7 @@ class PredictiveMaxMinPolicy:
         mip_max_vars: the direct path runs the HiGHS MIP (when the heuristics leave a gap) only up to
             this many look variables; above it HiGHS's root work, which no node limit bounds, can
             run for minutes.
-        rounds: rounds of column generation / price search / restricted LP per window.
+        rounds: rounds of column generation per window.
         node_limit: branch-and-bound nodes of each HiGHS MIP solve.
     """
 

@@ -347,7 +347,7 @@ def test_min_looks_assignment_equals_milp_where_candidates_are_pruned() -> None:
 
 
 def test_large_window_maxmin_bounds_are_certified(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The price/LP path (used above ~1e5 looks) on tiny instances: objective <= optimum <= bound."""
+    """The interior-point LP path (used from ~1e5 looks) on tiny instances: objective <= optimum <= bound."""
     import policies.maxmin as maxmin
     from policies.maxmin_lp import lagrangian_bound
 
@@ -394,36 +394,6 @@ def test_pyomo_maxmin_skipped_when_heuristics_certify_and_built_otherwise() -> N
     exact = make_policy("predictive-maxmin", backend="pyomo", mip_rel_gap=0.0).plan(ctx)
     assert exact.backend == "pyomo" and exact.status == "optimal" and exact.timings["build_s"] > 0
     assert exact.objective >= loose.objective * (1 - 1e-12)
-
-
-def test_fractional_mip_rounding_is_feasible_and_exact_when_every_slot_is_free() -> None:
-    """fractional_mip: with every slot fractional over all its allowed looks it is the whole MIP
-    (equals the exhaustive optimum); from the LP vertex it keeps the integral slots and stays feasible."""
-    from policies.maxmin import _counted_looks, _info
-    from policies.budget import Clock
-    from policies.maxmin_lp import RestrictedLP, fractional_mip
-
-    rng = np.random.default_rng(37)
-    for case in ("plain", "prior", "mask", "executed", "n_min3", "infeasible_n_min"):
-        ctx = _case(case, int(rng.integers(1000)))
-        miss, best = exhaustive(ctx, maxmin=True)
-        data = slot_data(ctx)
-        lam = np.full(ctx.shape[1], 1.0 / ctx.shape[1])
-        spread = data.allowed / (data.allowed.sum(axis=1, keepdims=True) + 1.0)
-        a = fractional_mip(data, spread, lam, 10_000, Clock(None), 0.0)
-        busy = a >= 0
-        assert data.allowed[np.nonzero(busy)[0], a[busy]].all()
-        got_miss = int(np.maximum(data.n_min - _counted_looks(data, a), 0).sum())
-        assert got_miss == miss and _info(data, a).min() * data.scale == pytest.approx(best, rel=1e-9)
-        lp = RestrictedLP(data, solver="simplex")
-        lp.cols = data.allowed.copy()
-        x = lp.solve(Clock(None))[0]
-        a = fractional_mip(data, x, lam, 10_000, Clock(None), 0.0)
-        busy = a >= 0
-        assert data.allowed[np.nonzero(busy)[0], a[busy]].all()
-        whole = x.max(axis=1) >= 1 - 1e-6
-        assert (a[whole] == x[whole].argmax(axis=1)).all()
-        assert _info(data, a).min() * data.scale <= best * (1 + 1e-12)
 
 
 def test_an_interrupt_inside_a_pyomo_solve_stays_an_interrupt() -> None:
