@@ -26,7 +26,9 @@ Windows without slew conflicts replace steps 1-2 by one solve of the compact LP 
 (:mod:`policies.maxmin_lp`; dual simplex, ~5 ms at 3 x 7 x 60; interior point from S * N >=
 ``_LP_MIN_SIZE``): its duals give a certified bound (:func:`policies.maxmin_lp.dual_bound`, the LP
 optimum), its solution is rounded to each slot's largest fraction, repaired and improved, then the
-warm start. On small windows column generation runs only when n_min cannot hold. When that certifies
+warm start. When the gap is still open, n_min holds and no MIP follows, the LP's slot prices certify
+a tighter bound with whole looks per target (:func:`policies.maxmin_lp.knapsack_bound`, one covering knapsack per
+target). On small windows column generation runs only when n_min cannot hold. When that certifies
 ``mip_rel_gap`` no MIP runs (closed loop, paper scenario: ~9 ms per window).
 
 Without slew conflicts the inner problem is exact; with them it is one longest path per observer
@@ -53,7 +55,7 @@ import numpy as np
 from policies.base import PlanningContext, Schedule, counted_looks, missing_looks
 from policies.budget import DEFAULT_NODE_LIMIT, DEFAULT_ROUNDS, Clock
 from policies.highs_direct import allocation_from, build_program, quiet_stdout, solve_program, start_vector
-from policies.maxmin_lp import RestrictedLP, lagrangian_bound, lp_duals_bound, round_fractions
+from policies.maxmin_lp import RestrictedLP, knapsack_bound, lagrangian_bound, lp_duals_bound, round_fractions
 from policies.myopic import greedy_allocation, repair_min_looks
 from policies.objectives import MAX_MIN, LinearObjective
 from policies.result import finish
@@ -217,6 +219,10 @@ _POLISH_MOVES_PER_SLOT = 4
 _LP_MIN_SIZE = 100_000
 """Smallest S * N whose compact LP is solved by interior point instead of dual simplex (no slew)."""
 
+_KNAPSACK_LEVELS = 2000
+"""Value levels per target of :func:`policies.maxmin_lp.knapsack_bound` (each look's value is rounded up
+by at most 1/levels of the target's range, so finer levels bound tighter; work grows linearly)."""
+
 _WARM_UNIFORM = 0.05
 """Share of the uniform prices in the warm-started prices."""
 
@@ -339,8 +345,12 @@ def _round(columns: list[np.ndarray], weights: np.ndarray, data: SlotData) -> np
     return np.where(data.allowed.any(axis=1) & (frac.max(axis=1) > 0.5), out, -1)
 
 
-def _heuristic_solve(ctx: PlanningContext, data: SlotData, target_gap: float, rounds: int, node_limit: int, clock: Clock) -> _Search:
-    """Column generation bound + rounding, repair and local search (see the module docstring)."""
+def _heuristic_solve(
+    ctx: PlanningContext, data: SlotData, target_gap: float, rounds: int, node_limit: int, clock: Clock,
+    whole_looks: bool = False,
+) -> _Search:
+    """Column generation bound + rounding, repair and local search (see the module docstring);
+    ``whole_looks``: tighten the LP bound by :func:`policies.maxmin_lp.knapsack_bound` (when no MIP follows)."""
     n = data.c.shape[1]
     conf = ctx.conflicts()
     search = _Search(data, conf, clock)
@@ -381,7 +391,7 @@ def _heuristic_solve(ctx: PlanningContext, data: SlotData, target_gap: float, ro
         search.offer(local_search(data, to_assignment(alloc), conf, clock, _POLISH_MOVES_PER_SLOT * assign.size,
                                   stop_value=search.certified() * (1 - target_gap / 2)))
 
-    if conf is None and _compact_lp_solve(ctx, data, search, improve, target_gap, large=data.c.size >= _LP_MIN_SIZE):
+    if conf is None and _compact_lp_solve(ctx, data, search, improve, target_gap, data.c.size >= _LP_MIN_SIZE, whole_looks):
         return search
     priced = conf is not None  # the minimum looks priced in the master and the longest paths
     if priced:
@@ -465,10 +475,12 @@ def _warm_assignment(ctx: PlanningContext, data: SlotData) -> np.ndarray | None:
     return np.where((warm >= 0) & data.allowed[np.arange(warm.size), np.maximum(warm, 0)], warm, -1)
 
 
-def _compact_lp_solve(ctx: PlanningContext, data: SlotData, search: _Search, improve, target_gap: float, large: bool) -> bool:
+def _compact_lp_solve(
+    ctx: PlanningContext, data: SlotData, search: _Search, improve, target_gap: float, large: bool, whole_looks: bool
+) -> bool:
     """Windows without slew conflicts: the compact LP over every look (one solve; dual simplex, or on
     ``large`` windows interior point), its duals' certified bound, the solution rounded to each slot's
-    largest fraction and improved, then the warm start. Returns False (the caller goes on with column
+    largest fraction and improved, then the warm start, then (``whole_looks``) the knapsack bound. Returns False (the caller goes on with column
     generation) when the LP gives no duals, or on small windows when n_min cannot hold (there the
     exact pricing of column generation bounds tighter than the LP; on large windows it is too slow)."""
     lp = RestrictedLP(data, solver="ipm" if large else "simplex")
@@ -476,7 +488,7 @@ def _compact_lp_solve(ctx: PlanningContext, data: SlotData, search: _Search, imp
     out = lp.solve(search.clock)
     if out is None:
         return False
-    x, lam, _, mu = out
+    x, lam, sigma, mu = out
     lam_n = lam / lam.sum() if lam.sum() > 0 else np.full(lam.size, 1.0 / lam.size)
     search.bound, search.best_lam = lagrangian_bound(data, lam_n), lam_n
     search.iterations += 1
@@ -493,6 +505,9 @@ def _compact_lp_solve(ctx: PlanningContext, data: SlotData, search: _Search, imp
     if search.gap() > target_gap and warm is not None:
         improve(warm, lam_n, final=True)
         tighten()
+    if whole_looks and search.gap() > target_gap and search.missing == 0 and not search.clock.expired():
+        # whole looks per target at the LP's slot prices: tighter than the LP bound (its integrality gap)
+        search.bound = min(search.bound, knapsack_bound(data, sigma, search.value, search.bound, _KNAPSACK_LEVELS))
     return True
 
 
@@ -538,7 +553,8 @@ class PredictiveMaxMinPolicy:
         data = slot_data(ctx)
         pyomo = use_pyomo(self.backend, ctx, self.pyomo_max_vars)
         run_mip_at_all = (pyomo or int(ctx.allowed.sum()) <= self.mip_max_vars) and self.node_limit > 0
-        search = _heuristic_solve(ctx, data, self.mip_rel_gap, self.rounds, self.node_limit, clock)
+        # the knapsack bound only where no MIP follows: where one does, it decides (and certifies) as before
+        search = _heuristic_solve(ctx, data, self.mip_rel_gap, self.rounds, self.node_limit, clock, whole_looks=not run_mip_at_all)
         t1 = time.perf_counter()
         timings = {"heuristic_s": t1 - t0, "cg_iterations": float(search.iterations)}
         alloc = None if search.incumbent is None else to_allocation(search.incumbent, ctx.shape)

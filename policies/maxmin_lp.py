@@ -140,3 +140,60 @@ def lp_duals_bound(data: SlotData, lam: np.ndarray, mu: np.ndarray, penalty: flo
     lam_n = lam / total
     h = dual_bound(data, lam_n, mu / total, penalty) + penalty * missing
     return min(lagrangian_bound(data, lam_n), h), lam_n
+
+
+def _cover_costs(c: np.ndarray, counted: np.ndarray, sigma: np.ndarray, n_min: int, delta: float, levels: int) -> np.ndarray:
+    """``F (levels + 1,)``: ``F[q]`` <= the least ``sum sigma_s`` over sets of one target's looks (values
+    ``c (K,)`` >= 0, ``counted (K,)`` bool, prices ``sigma (K,)`` >= 0) with at least ``n_min`` counted
+    looks and a value of at least ``q * delta``; exact for the values rounded up to multiples of
+    ``delta`` (so a lower bound for the true values), by a 0/1 knapsack over the ``levels`` value levels."""
+    q = np.minimum(np.ceil(c / delta * (1 + 1e-12)), levels).astype(np.int64)
+    f = np.full((levels + 1, n_min + 1), np.inf)
+    f[0, 0] = 0.0
+    src = np.empty_like(f)
+    for qs, cnt, cost in zip(q, counted, sigma):
+        src[qs:] = f[: levels + 1 - qs]
+        src[:qs] = f[0]
+        if cnt and n_min > 0:
+            src[:, 1:] = src[:, :-1].copy()
+        src += cost
+        np.minimum(f, src, out=f)
+    return f[:, n_min]
+
+
+def knapsack_bound(data: SlotData, sigma: np.ndarray, lower: float, upper: float, levels: int) -> float:
+    """An upper bound (scaled) of the minimum of every schedule with n_min counted looks per target,
+    from slot prices ``sigma (S,)`` >= 0, given that it is at most ``upper`` and an incumbent reaches ``lower``.
+
+    A schedule whose targets all reach ``v`` gives each target n a set of looks reaching ``v - prior_n``
+    with n_min counted looks, and uses each slot at most once: so ``sum_n K_n(v) <= sum_s sigma_s``,
+    where ``K_n(v)`` is the least price of such a set (a covering knapsack, solved exactly here, on
+    ``levels`` value levels per target with the looks' values rounded up: a lower bound of ``K_n``).
+    The bound is the least ``v`` in ``[lower, upper]`` where the inequality fails (bisection; ``K_n`` is
+    nondecreasing in ``v``), ``upper`` where it holds throughout. With the compact LP's slot duals and
+    fractional sets in place of whole looks it is the LP bound; whole looks make it tighter.
+    """
+    s_count, n = data.c.shape
+    span = np.maximum(upper - data.prior, 0.0)
+    delta = np.where(span > 0, span / levels, 1.0)
+    costs = np.empty((n, levels + 1))
+    for j in range(n):
+        on = np.nonzero(data.allowed[:, j])[0]
+        costs[j] = _cover_costs(data.c[on, j], data.counted[on], sigma[on], data.n_min, float(delta[j]), levels)
+    budget = float(sigma.sum()) * (1 + 1e-9)
+    rows = np.arange(n)
+
+    def holds(v: float) -> bool:
+        need = np.ceil(np.maximum(v - data.prior, 0.0) / delta * (1 - 1e-12))
+        return float(costs[rows, np.minimum(need, levels).astype(np.int64)].sum()) <= budget
+
+    if holds(upper) or not holds(lower):
+        return upper
+    lo, hi = lower, upper
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if holds(mid):
+            lo = mid
+        else:
+            hi = mid
+    return hi

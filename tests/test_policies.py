@@ -386,6 +386,65 @@ def test_small_window_lp_path_bounds_are_certified() -> None:
                 assert (dual_bound(data, lam, mu, penalty) + penalty * miss) * data.scale >= best * (1 - 1e-12)
 
 
+def test_cover_costs_bound_every_cover_and_are_exact_on_the_grid() -> None:
+    """_cover_costs against every subset: a lower bound of the least price of a cover of each level
+    (value >= q * delta, >= n_min counted), and exact for the values rounded up to the grid."""
+    from policies.maxmin_lp import _cover_costs
+
+    rng = np.random.default_rng(41)
+    for trial in range(40):
+        k, n_min, levels = int(rng.integers(1, 8)), int(rng.integers(0, 3)), int(rng.integers(1, 30))
+        delta = float(rng.uniform(0.1, 2.0))
+        c = delta * rng.integers(0, 6, k) if trial % 2 else rng.uniform(0.0, 6 * delta, k)
+        counted = rng.random(k) < 0.6
+        sigma = rng.exponential(1.0, k)
+        f = _cover_costs(c, counted, sigma, n_min, delta, levels)
+        steps = np.ceil(c / delta * (1 + 1e-12))  # each value rounded up to the grid, as the knapsack does
+        true, rounded = np.full(levels + 1, np.inf), np.full(levels + 1, np.inf)
+        for pick in itertools.product([False, True], repeat=k):
+            y = np.array(pick, bool)
+            if counted[y].sum() < n_min:
+                continue
+            for q in range(levels + 1):
+                if c[y].sum() >= q * delta:
+                    true[q] = min(true[q], sigma[y].sum())
+                if steps[y].sum() >= q:
+                    rounded[q] = min(rounded[q], sigma[y].sum())
+        assert np.all(f <= true * (1 + 1e-12) + 1e-12)
+        assert np.array_equal(np.isinf(f), np.isinf(rounded))
+        assert np.allclose(f[np.isfinite(f)], rounded[np.isfinite(rounded)], rtol=1e-12, atol=1e-12)
+
+
+def test_knapsack_bound_is_certified_and_can_beat_the_lp() -> None:
+    """knapsack_bound from the compact LP's slot duals (and from arbitrary prices) >= the exhaustive
+    optimum on tiny instances, at coarse and fine levels; below the LP bound on some of them."""
+    from policies.budget import Clock
+    from policies.maxmin_lp import RestrictedLP, knapsack_bound, lp_duals_bound
+
+    rng = np.random.default_rng(43)
+    tighter = 0
+    for case in ("plain", "prior", "mask", "executed", "n_min3"):
+        for seed in range(4):
+            ctx = _case(case, int(rng.integers(1000)))
+            miss, best = exhaustive(ctx, maxmin=True)
+            if miss:
+                continue
+            data = slot_data(ctx)
+            lp = RestrictedLP(data, solver="simplex")
+            lp.cols = data.allowed.copy()
+            _, lam, sigma, mu = lp.solve(Clock(None))
+            upper, _ = lp_duals_bound(data, lam, mu, lp.penalty, 0)
+            opt = best / data.scale
+            assert upper >= opt * (1 - 1e-12)
+            for levels in (1, 7, 2000):
+                got = knapsack_bound(data, sigma, opt, upper, levels)
+                assert opt * (1 - 1e-12) <= got <= upper
+                other = knapsack_bound(data, rng.exponential(1.0, sigma.size), opt, upper, levels)
+                assert opt * (1 - 1e-12) <= other <= upper
+            tighter += got < upper * (1 - 1e-6)
+    assert tighter > 0
+
+
 def test_pyomo_maxmin_skipped_when_heuristics_certify_and_built_otherwise() -> None:
     ctx = _ctx(np.random.default_rng(31), 3, 5, 12)
     loose = make_policy("predictive-maxmin", backend="pyomo", mip_rel_gap=0.5).plan(ctx)
