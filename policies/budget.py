@@ -1,7 +1,7 @@
 """Deterministic planning budgets, and the optional wall-clock safety net.
 
-Results are decided by work, never by seconds: rounds of price search, column generation, the
-Lagrangian on the minimum looks and the restricted LP (``rounds``), moves of the local search, and
+Results are decided by work, never by seconds: rounds of column generation and the Lagrangian on
+the minimum looks (``rounds``), moves of the local search, value levels of the knapsack bound, and
 branch-and-bound nodes of every HiGHS MIP (``node_limit``). So a config and seed give the same
 schedule on any executor and under any load. The wall-clock cap ``time_limit_s`` (None: off) is a
 safety net only: when it fires the plan returns its incumbent, the schedule's status says

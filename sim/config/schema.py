@@ -68,7 +68,7 @@ Steps = Annotated[int, Field(ge=1, le=100_000)]
 """A count of decision steps."""
 Rounds = Annotated[int | None, Field(
     ge=1, le=1_000_000,
-    description="Work budget: rounds of price search / column generation / Lagrangian per window (null: the policy's default, 200).",
+    description="Work budget: rounds of column generation / Lagrangian per window (null: the policy's default, 200).",
 )]
 """The predictive policies' round budget (null: their default)."""
 NodeLimit = Annotated[int | None, Field(
