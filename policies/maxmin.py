@@ -506,8 +506,13 @@ def _compact_lp_solve(
         improve(warm, lam_n, final=True)
         tighten()
     if whole_looks and search.gap() > target_gap and search.missing == 0 and not search.clock.expired():
-        # whole looks per target at the LP's slot prices: tighter than the LP bound (its integrality gap)
-        search.bound = min(search.bound, knapsack_bound(data, sigma, search.value, search.bound, _KNAPSACK_LEVELS))
+        # whole looks per target at the LP's slot prices: tighter than the LP bound (its integrality gap).
+        # When the counted slots just suffice for n_min, the duals are unique only up to a common price
+        # on the counted slots and the minimum looks; interior point picks a large one, which would swamp
+        # the knapsack's sums: it is shifted out (still dual feasible, objective no worse)
+        shift = min(float(sigma[data.counted].min(initial=np.inf)), float(mu.min(initial=np.inf)))
+        prices = sigma - (shift if np.isfinite(shift) else 0.0) * data.counted
+        search.bound = min(search.bound, knapsack_bound(data, prices, search.value, search.bound, _KNAPSACK_LEVELS))
     return True
 
 

@@ -180,7 +180,7 @@ def knapsack_bound(data: SlotData, sigma: np.ndarray, lower: float, upper: float
     for j in range(n):
         on = np.nonzero(data.allowed[:, j])[0]
         costs[j] = _cover_costs(data.c[on, j], data.counted[on], sigma[on], data.n_min, float(delta[j]), levels)
-    budget = float(sigma.sum()) * (1 + 1e-9)
+    budget = float(sigma.sum()) * (1 + 1e-12)
     rows = np.arange(n)
 
     def holds(v: float) -> bool:
