@@ -423,16 +423,60 @@ def test_block_starts_are_admissible_and_slew_feasible() -> None:
 @pytest.mark.parametrize("policy_id", ["predictive-position", "predictive-minmax-position"])
 def test_block_starts_reach_a_target_isolated_by_slew(policy_id: str) -> None:
     """Without block starts the plan never looks at the isolated, poorly known target (every single-slot
-    move onto it conflicts with a neighbour); with them it does, its objective is higher and it stays
-    within the exhaustive optimum, slew-feasible and admissible."""
+    move onto it conflicts with a neighbour); with them (the default) it does, its objective is higher
+    and it stays within the exhaustive optimum, slew-feasible and admissible."""
     objective = OBJECTIVES[policy_id]
     for seed in range(3):
         ctx = isolated_target_context(500 + seed)
-        plain = make_policy(policy_id).plan(ctx)
-        blocks = make_policy(policy_id, block_lengths=(2, 5)).plan(ctx)
+        plain = make_policy(policy_id, block_lengths=()).plan(ctx)
+        blocks = make_policy(policy_id).plan(ctx)
         _, best = exhaustive(ctx, objective)
         assert not plain.allocation[:, 0].any()
         assert blocks.allocation[:, 0].any()
         assert blocks.objective > plain.objective
         assert blocks.objective <= best + 1e-9 * max(abs(best), 1.0)
         assert slew_violations(blocks.allocation, ctx) == 0 and np.all(ctx.allowed[blocks.allocation])
+
+
+def test_block_starts_are_tried_only_where_slews_conflict(monkeypatch) -> None:
+    """Without slew conflicts every single-slot move is open, so the plan tries no block start; with
+    them it tries the default lengths."""
+    import policies.predictive_covariance as pc
+
+    calls: list[tuple[int, ...]] = []
+
+    def spy(ctx, alloc, lengths):
+        calls.append(tuple(lengths))
+        return []
+
+    monkeypatch.setattr(pc, "block_starts", spy)
+    free = covariance_context(3, 2, 4, 6, n_min=0)
+    make_policy("predictive-position").plan(free)
+    assert calls == []
+    make_policy("predictive-position").plan(isolated_target_context(3))
+    assert calls == [(2, 5, 10, 20)]
+
+
+@pytest.mark.parametrize("objective", list(OBJECTIVES.values()), ids=list(OBJECTIVES))
+@pytest.mark.parametrize("outer", [True, False], ids=["outer", "factors"])
+def test_candidate_values_are_the_objective_bit_for_bit(objective, outer: bool, monkeypatch) -> None:
+    """Re-evaluating only the targets whose looks changed gives each schedule's objective exactly (==),
+    with the looks' outer products kept and through the factors."""
+    import policies.covariance as cov
+    from policies.frank_wolfe import candidate_values
+
+    if not outer:
+        monkeypatch.setattr(cov, "_OUTER_ENTRIES", 0)
+    for seed in range(3):
+        rng = np.random.default_rng(600 + seed)
+        ctx = covariance_context(seed, 3, 4, 6)
+        first = _random_schedule(rng, ctx.shape)
+        schedules = [first, first.copy()]
+        for _ in range(6):  # one observer's slots moved, as a block start does; or a whole other schedule
+            s = first.copy()
+            i = int(rng.integers(3))
+            s[i] = _random_schedule(rng, ctx.shape)[i]
+            schedules.append(s)
+        schedules.append(_random_schedule(rng, ctx.shape))
+        got = candidate_values(ctx, objective, schedules)
+        assert got == [objective.value(s, ctx) for s in schedules]
