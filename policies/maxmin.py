@@ -21,20 +21,18 @@ Same constraints as max-trace. HiGHS alone is slow on this MILP beyond small siz
    column-generation bound already certifies (:func:`_certifying_cost`). The Pyomo path builds and
    solves the Pyomo model only then (backend "pyomo-skipped" when the heuristics certified the gap).
 
-Budgets are work (:mod:`policies.budget`): ``rounds`` column-generation / price / LP rounds, local
+Budgets are work (:mod:`policies.budget`): ``rounds`` column-generation rounds, local
 searches until no move improves (intermediate ones at most ``_POLISH_MOVES_PER_SLOT`` moves per
 slot), ``node_limit`` nodes per MIP; ``time_limit_s`` is only a safety net.
 
-Small windows without slew conflicts (S * N < ``_LP_MIN_SIZE``) replace steps 1-2 by one solve of
-the compact LP over every look (dual simplex, ~5 ms at 3 x 7 x 60): its duals give a certified bound
-(:func:`policies.maxmin_lp.dual_bound`, the LP optimum), its vertex (few fractional slots) is rounded,
-repaired and improved, then the warm start; column generation runs only when n_min cannot hold.
-When that certifies ``mip_rel_gap`` no MIP runs (closed loop, paper scenario: ~9 ms per window, was
-~60 ms).
-
-Large windows without slew conflicts (S * N >= ``_LP_MIN_SIZE``) replace steps 1-2 by the price
-search, the restricted compact LP and its rounding of :mod:`policies.maxmin_lp` (column generation
-converges too slowly there: 23% certified after 60 s at 20 x 200 x 1000, vs 0.5% in ~26 s).
+Windows without slew conflicts replace steps 1-2 by one solve of the compact LP over every look
+(:mod:`policies.maxmin_lp`; dual simplex, ~5 ms at 3 x 7 x 60; interior point from S * N >=
+``_LP_MIN_SIZE``): its duals give a certified bound (:func:`policies.maxmin_lp.dual_bound`, the LP
+optimum), its solution is rounded to each slot's largest fraction, repaired and improved, then the
+warm start. When the gap is still open, n_min holds and no MIP follows, the LP's slot prices certify
+a tighter bound with whole looks per target (:func:`policies.maxmin_lp.knapsack_bound`, one covering
+knapsack per target). On small windows column generation runs only when n_min cannot hold. When that certifies
+``mip_rel_gap`` no MIP runs (closed loop, paper scenario: ~9 ms per window).
 
 Without slew conflicts the inner problem is exact; with them it is one longest path per observer
 (:func:`policies.slew_dp.best_paths`, slew-feasible columns) and the master also carries the minimum
@@ -60,7 +58,7 @@ import numpy as np
 from policies.base import PlanningContext, Schedule, counted_looks, missing_looks
 from policies.budget import DEFAULT_NODE_LIMIT, DEFAULT_ROUNDS, Clock
 from policies.highs_direct import SparseProgram, allocation_from, build_program, quiet_stdout, solve_program, start_vector
-from policies.maxmin_lp import RestrictedLP, lagrangian_bound, lp_duals_bound, lp_solve, round_fractions
+from policies.maxmin_lp import RestrictedLP, knapsack_bound, lagrangian_bound, lp_duals_bound, round_fractions
 from policies.myopic import greedy_allocation, repair_min_looks
 from policies.objectives import MAX_MIN, LinearObjective
 from policies.result import finish
@@ -222,7 +220,11 @@ _POLISH_MOVES_PER_SLOT = 4
 """Most moves of an intermediate local search, per slot (the final one runs until no move improves)."""
 
 _LP_MIN_SIZE = 100_000
-"""Smallest S * N solved by prices and the restricted LP instead of column generation (no slew)."""
+"""Smallest S * N whose compact LP is solved by interior point instead of dual simplex (no slew)."""
+
+_KNAPSACK_LEVELS = 2000
+"""Value levels per target of :func:`policies.maxmin_lp.knapsack_bound` (each look's value is rounded up
+by at most 1/levels of the target's range, so finer levels bound tighter; work grows linearly)."""
 
 _WARM_UNIFORM = 0.05
 """Share of the uniform prices in the warm-started prices."""
@@ -346,8 +348,12 @@ def _round(columns: list[np.ndarray], weights: np.ndarray, data: SlotData) -> np
     return np.where(data.allowed.any(axis=1) & (frac.max(axis=1) > 0.5), out, -1)
 
 
-def _heuristic_solve(ctx: PlanningContext, data: SlotData, target_gap: float, rounds: int, node_limit: int, clock: Clock) -> _Search:
-    """Column generation bound + rounding, repair and local search (see the module docstring)."""
+def _heuristic_solve(
+    ctx: PlanningContext, data: SlotData, target_gap: float, rounds: int, node_limit: int, clock: Clock,
+    whole_looks: bool = False,
+) -> _Search:
+    """Column generation bound + rounding, repair and local search (see the module docstring);
+    ``whole_looks``: tighten the LP bound by :func:`policies.maxmin_lp.knapsack_bound` (when no MIP follows)."""
     n = data.c.shape[1]
     conf = ctx.conflicts()
     search = _Search(data, conf, clock)
@@ -388,9 +394,7 @@ def _heuristic_solve(ctx: PlanningContext, data: SlotData, target_gap: float, ro
         search.offer(local_search(data, to_assignment(alloc), conf, clock, _POLISH_MOVES_PER_SLOT * assign.size,
                                   stop_value=search.certified() * (1 - target_gap / 2)))
 
-    if conf is None and data.c.size >= _LP_MIN_SIZE:
-        return _large_solve(ctx, data, search, improve, target_gap, rounds, node_limit)
-    if conf is None and _small_solve(ctx, data, search, improve, target_gap):
+    if conf is None and _compact_lp_solve(ctx, data, search, improve, target_gap, data.c.size >= _LP_MIN_SIZE, whole_looks):
         return search
     priced = conf is not None  # the minimum looks priced in the master and the longest paths
     if priced:
@@ -474,17 +478,21 @@ def _warm_assignment(ctx: PlanningContext, data: SlotData) -> np.ndarray | None:
     return np.where((warm >= 0) & data.allowed[np.arange(warm.size), np.maximum(warm, 0)], warm, -1)
 
 
-def _small_solve(ctx: PlanningContext, data: SlotData, search: _Search, improve, target_gap: float) -> bool:
-    """Small windows without slew conflicts: the compact LP over every look (dual simplex, one solve),
-    its duals' certified bound, the vertex rounded (few fractional slots) and improved, then the warm
-    start. Returns False (the caller goes on with column generation) when the LP gives no duals or
-    n_min cannot hold."""
-    lp = RestrictedLP(data, solver="simplex")
+def _compact_lp_solve(
+    ctx: PlanningContext, data: SlotData, search: _Search, improve, target_gap: float, large: bool, whole_looks: bool
+) -> bool:
+    """Windows without slew conflicts: the compact LP over every look (one solve; dual simplex, or on
+    ``large`` windows interior point), its duals' certified bound, the solution rounded to each slot's
+    largest fraction and improved, then the warm start, then (``whole_looks``) the knapsack bound.
+    Returns False (the caller goes on with column generation) when the LP gives no duals, or on small
+    windows when n_min cannot hold (there the exact pricing of column generation bounds tighter than
+    the LP; on large windows it is too slow)."""
+    lp = RestrictedLP(data, solver="ipm" if large else "simplex")
     lp.cols = data.allowed.copy()
     out = lp.solve(search.clock)
     if out is None:
         return False
-    x, lam, _, mu = out
+    x, lam, sigma, mu = out
     lam_n = lam / lam.sum() if lam.sum() > 0 else np.full(lam.size, 1.0 / lam.size)
     search.bound, search.best_lam = lagrangian_bound(data, lam_n), lam_n
     search.iterations += 1
@@ -494,35 +502,22 @@ def _small_solve(ctx: PlanningContext, data: SlotData, search: _Search, improve,
         search.bound = min(search.bound, bound)
 
     improve(round_fractions(data, x, lam_n), lam_n, final=True)
-    if search.missing:
-        return False  # n_min cannot hold: the exact pricing of column generation bounds tighter than the LP
+    if search.missing and not large:
+        return False
     tighten()
     warm = _warm_assignment(ctx, data)
     if search.gap() > target_gap and warm is not None:
         improve(warm, lam_n, final=True)
         tighten()
+    if whole_looks and search.gap() > target_gap and search.missing == 0 and not search.clock.expired():
+        # whole looks per target at the LP's slot prices: tighter than the LP bound (its integrality gap).
+        # When the counted slots just suffice for n_min, the duals are unique only up to a common price
+        # on the counted slots and the minimum looks; interior point picks a large one, which would swamp
+        # the knapsack's sums: it is shifted out (still dual feasible, objective no worse)
+        shift = min(float(sigma[data.counted].min(initial=np.inf)), float(mu.min(initial=np.inf)))
+        prices = sigma - (shift if np.isfinite(shift) else 0.0) * data.counted
+        search.bound = min(search.bound, knapsack_bound(data, prices, search.value, search.bound, _KNAPSACK_LEVELS))
     return True
-
-
-def _large_solve(
-    ctx: PlanningContext, data: SlotData, search: _Search, improve, target_gap: float, rounds: int, node_limit: int
-) -> _Search:
-    """Large windows without slew conflicts: prices, restricted LP and rounding (:mod:`policies.maxmin_lp`)."""
-    warm = _warm_assignment(ctx, data)
-    if warm is not None:
-        search.offer(warm)
-
-    def offer(assign: np.ndarray, lam: np.ndarray, bound: float, final: bool) -> tuple[float, int]:
-        if bound < search.bound:
-            search.bound, search.best_lam = bound, lam
-        improve(assign, lam, final=final)
-        search.iterations += 1
-        return search.value, int(search.missing)
-
-    bound, lam = lp_solve(data, rounds, node_limit, search.clock, target_gap, offer, start=_warm_prices(ctx))
-    if search.gap() > target_gap and not search.clock.expired() and search.incumbent is not None:
-        improve(search.incumbent, lam, final=True)
-    return search
 
 
 @dataclass(frozen=True)
@@ -539,7 +534,7 @@ class PredictiveMaxMinPolicy:
         mip_max_vars: the direct path runs the HiGHS MIP (when the heuristics leave a gap) only up to
             this many look variables; above it HiGHS's root work, which no node limit bounds, can
             run for minutes.
-        rounds: rounds of column generation / price search / restricted LP per window.
+        rounds: rounds of column generation per window.
         node_limit: branch-and-bound nodes of each HiGHS MIP solve.
     """
 
@@ -567,7 +562,8 @@ class PredictiveMaxMinPolicy:
         data = slot_data(ctx)
         pyomo = use_pyomo(self.backend, ctx, self.pyomo_max_vars)
         run_mip_at_all = (pyomo or int(ctx.allowed.sum()) <= self.mip_max_vars) and self.node_limit > 0
-        search = _heuristic_solve(ctx, data, self.mip_rel_gap, self.rounds, self.node_limit, clock)
+        # the knapsack bound only where no MIP follows: where one does, it decides (and certifies) as before
+        search = _heuristic_solve(ctx, data, self.mip_rel_gap, self.rounds, self.node_limit, clock, whole_looks=not run_mip_at_all)
         t1 = time.perf_counter()
         timings = {"heuristic_s": t1 - t0, "cg_iterations": float(search.iterations)}
         alloc = None if search.incumbent is None else to_allocation(search.incumbent, ctx.shape)
