@@ -500,6 +500,18 @@ def test_maxmin_slew_priced_bound_is_certified_with_any_warm_prices(seed: int) -
 
 
 
+def _tiny_slew_maxmin(seed: int, masked: bool) -> tuple[PlanningContext, int, float]:
+    """A 2 x 3 x 3 max-min window with random slew conflicts and n_min (and a random mask when
+    ``masked``), with its exhaustive fewest missing looks and best minimum."""
+    rng = np.random.default_rng(seed)
+    kw = {"slew_conflicts": rng.random((2, 3, 3)) < 0.5, "n_min": int(rng.integers(0, 3))}
+    if masked:
+        kw["allowed"] = rng.random((2, 3, 3)) < 0.7
+    ctx = _ctx(rng, 2, 3, 3, prior_trace=10.0 ** rng.uniform(11, 12.5, 3), **kw)
+    miss, best = exhaustive(ctx, maxmin=True)
+    return ctx, miss, best
+
+
 @pytest.mark.parametrize("gap", [0.0, 0.05, 0.3])
 def test_maxmin_slew_mip_stopped_at_the_certifying_cost_keeps_the_gap(gap: float) -> None:
     """With slew conflicts, the MILP on its LP relaxation's support and the MILP stopped at the cost the
@@ -507,12 +519,7 @@ def test_maxmin_slew_mip_stopped_at_the_certifying_cost_keeps_the_gap(gap: float
     optimum) and whose certified gap is within the one asked for (weak bounds after one round, and
     the default rounds)."""
     for seed in range(5):
-        rng = np.random.default_rng(500 + seed)
-        kw = {"slew_conflicts": rng.random((2, 3, 3)) < 0.5, "n_min": int(rng.integers(0, 3))}
-        if seed % 2:
-            kw["allowed"] = rng.random((2, 3, 3)) < 0.7
-        ctx = _ctx(rng, 2, 3, 3, prior_trace=10.0 ** rng.uniform(11, 12.5, 3), **kw)
-        miss, best = exhaustive(ctx, maxmin=True)
+        ctx, miss, best = _tiny_slew_maxmin(500 + seed, masked=bool(seed % 2))
         for rounds in (1, None):
             opts = {} if rounds is None else {"rounds": rounds}
             s = make_policy("predictive-maxmin", backend="direct", mip_rel_gap=gap, **opts).plan(ctx)
@@ -532,12 +539,7 @@ def test_lp_support_mip_schedules_are_admissible_and_inside_the_support(seed: in
     from policies.budget import Clock
     from policies.maxmin import _lp_support_mip
 
-    rng = np.random.default_rng(700 + seed)
-    kw = {"slew_conflicts": rng.random((2, 3, 3)) < 0.5, "n_min": int(rng.integers(0, 3))}
-    if seed % 2:
-        kw["allowed"] = rng.random((2, 3, 3)) < 0.7
-    ctx = _ctx(rng, 2, 3, 3, prior_trace=10.0 ** rng.uniform(11, 12.5, 3), **kw)
-    miss, best = exhaustive(ctx, maxmin=True)
+    ctx, miss, best = _tiny_slew_maxmin(700 + seed, masked=bool(seed % 2))
     data = slot_data(ctx)
     program = build_program(ctx, MAX_MIN.linear_form(data))
     lp = solve_program(program, time_limit_s=10.0, mip_rel_gap=0.0, threads=1, relax=True)
