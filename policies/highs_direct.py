@@ -167,6 +167,7 @@ class HighsResult:
         status: HiGHS model status string.
         time_limit_hit: True when HiGHS stopped on its time limit.
         solve_s: wall time of the run, s.
+        row_dual: an LP's row duals (HiGHS's sign: <= 0 on an active upper row) or None (MIP, no solution).
     """
 
     x: np.ndarray | None
@@ -175,6 +176,7 @@ class HighsResult:
     status: str
     time_limit_hit: bool
     solve_s: float
+    row_dual: np.ndarray | None = None
 
 
 def solve_program(
@@ -249,15 +251,19 @@ def solve_program(
         "Target for objective reached",
     )
     has_x = settled and info.primal_solution_status == 2
-    x = np.array(h.getSolution().col_value) if has_x else None
+    solution = h.getSolution()
+    x = np.array(solution.col_value) if has_x else None
     objective = float(info.objective_function_value) if has_x else None
+    row_dual = None
     if relax:
         bound = objective if status == "Optimal" and objective is not None else -np.inf
+        if status == "Optimal" and solution.dual_valid:
+            row_dual = np.array(solution.row_dual)
     else:
         bound = float(info.mip_dual_bound) if settled else -np.inf
         if not np.isfinite(bound):
             bound = -np.inf
-    return HighsResult(x, objective, bound, status, status == "Time limit reached", time.perf_counter() - t0)
+    return HighsResult(x, objective, bound, status, status == "Time limit reached", time.perf_counter() - t0, row_dual)
 
 
 def allocation_from(program: SparseProgram, x: np.ndarray, shape: tuple[int, int, int]) -> np.ndarray:

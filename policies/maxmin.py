@@ -39,7 +39,9 @@ Without slew conflicts the inner problem is exact; with them it is one longest p
 looks (``need_j`` = n_min capped by target j's allowed counted slots, with penalised slacks): their
 duals ``mu`` price the counted looks in the paths, and ``lam . prior + sum_i path_i(lam c + mu) -
 need . mu`` bounds the minimum of every schedule missing none of the needed looks (:meth:`_Search.certified`;
-the mu-free bound holds for all). Each priced column is repaired to the needed looks by idling
+the mu-free bound holds for all). When the warm start leaves the gap open, the MILP's LP relaxation is solved once
+(:func:`_relaxation_step`): its row duals as ``(lam, mu)`` certify nearly the column-generation limit with one
+longest path per observer, its solution is rounded and improved, and a MIP that follows reuses it. Each priced column is repaired to the needed looks by idling
 conflicting neighbours (:func:`policies.slew_dp.repair_with_idling`) and improved; the local search
 keeps every move slew-feasible (swaps are then skipped). A MIP that follows stops on the absolute gap
 of the minimum when missing looks make the penalised objective's relative gap meaningless.
@@ -57,7 +59,9 @@ import numpy as np
 
 from policies.base import PlanningContext, Schedule, counted_looks, missing_looks
 from policies.budget import DEFAULT_NODE_LIMIT, DEFAULT_ROUNDS, Clock
-from policies.highs_direct import SparseProgram, allocation_from, build_program, quiet_stdout, solve_program, start_vector
+from policies.highs_direct import (
+    HighsResult, SparseProgram, allocation_from, build_program, quiet_stdout, solve_program, start_vector,
+)
 from policies.maxmin_lp import RestrictedLP, knapsack_bound, lagrangian_bound, lp_duals_bound, round_fractions
 from policies.myopic import greedy_allocation, repair_min_looks
 from policies.objectives import MAX_MIN, LinearObjective
@@ -155,6 +159,7 @@ class _Search:
     penalty: float = 0.0
     priced_bound: float = np.inf
     priced_at: tuple[np.ndarray, np.ndarray] | None = None
+    relaxation: tuple[SparseProgram, HighsResult] | None = None
 
     def price(self, lam: np.ndarray, mu: np.ndarray | None = None) -> tuple[np.ndarray, float]:
         """Best schedule for target prices ``lam`` (and minimum-look prices ``mu``, slew conflicts
@@ -343,14 +348,48 @@ def _neighbourhood_mip(
 
 def _round(columns: list[np.ndarray], weights: np.ndarray, data: SlotData) -> np.ndarray:
     """Each slot to the target with the largest weight in the master's mixture (ties: larger c)."""
-    frac = _mixture(columns, weights, data) + 1e-9 * data.c
+    return _round_fractions(_mixture(columns, weights, data), data)
+
+
+def _round_fractions(frac: np.ndarray, data: SlotData) -> np.ndarray:
+    """Each slot to the target with the largest fraction ``frac (S, N)`` when above 0.5 (ties: larger c), else idle."""
+    frac = frac + 1e-9 * data.c
     out = np.where(data.allowed, frac, -np.inf).argmax(axis=1)
     return np.where(data.allowed.any(axis=1) & (frac.max(axis=1) > 0.5), out, -1)
 
 
+def _relaxation_step(ctx: PlanningContext, data: SlotData, search: _Search, improve, threads: int) -> None:
+    """Slew conflicts: the MILP's LP relaxation (kept in ``search.relaxation`` for a MIP that follows).
+
+    Its row duals are target and minimum-look prices near the column-generation limit (the LP, with
+    the slew conflicts as aggregated rows, is a little weaker than the path relaxation), so one
+    longest path per observer at them certifies nearly that limit at once; its solution is rounded
+    slot by slot and improved."""
+    program = build_program(ctx, MAX_MIN.linear_form(data))
+    lp = solve_program(program, time_limit_s=search.clock.left(), mip_rel_gap=0.0, threads=threads, relax=True)
+    search.clock.note(lp.time_limit_hit)
+    search.relaxation = (program, lp)
+    if lp.x is None or lp.row_dual is None:
+        return
+    n, l_steps = data.c.shape[1], data.shape[2]
+    ii, jj, kk = program.u_index
+    slot_rows = np.unique(ii * l_steps + kk).size
+    # rows: slots, minimum looks (n_min > 0), slew, information (the last N); HiGHS minimises
+    lam = np.maximum(-lp.row_dual[-n:], 0.0)
+    mu = np.maximum(lp.row_dual[slot_rows : slot_rows + n], 0.0) if data.n_min > 0 else np.zeros(n)
+    total = lam.sum()
+    if not total > 0:
+        return
+    lam, mu = lam / total, mu / total
+    search.price(lam, mu)
+    frac = np.zeros(data.c.shape)
+    frac[ii * l_steps + kk, jj] = lp.x[: program.n_u]
+    improve(_round_fractions(frac, data), lam)
+
+
 def _heuristic_solve(
     ctx: PlanningContext, data: SlotData, target_gap: float, rounds: int, node_limit: int, clock: Clock,
-    whole_looks: bool = False,
+    whole_looks: bool = False, threads: int = 1,
 ) -> _Search:
     """Column generation bound + rounding, repair and local search (see the module docstring);
     ``whole_looks``: tighten the LP bound by :func:`policies.maxmin_lp.knapsack_bound` (when no MIP follows)."""
@@ -417,6 +456,10 @@ def _heuristic_solve(
         improve(warm, lam)
         add(search.incumbent)
     improve(assign, lam)
+    if priced and search.gap() > target_gap and not clock.expired():
+        _relaxation_step(ctx, data, search, improve, threads)
+        if search.gap() <= target_gap:
+            return search
     alpha = 0.7
     polished_at = np.inf
     converged = False
@@ -563,7 +606,9 @@ class PredictiveMaxMinPolicy:
         pyomo = use_pyomo(self.backend, ctx, self.pyomo_max_vars)
         run_mip_at_all = (pyomo or int(ctx.allowed.sum()) <= self.mip_max_vars) and self.node_limit > 0
         # the knapsack bound only where no MIP follows: where one does, it decides (and certifies) as before
-        search = _heuristic_solve(ctx, data, self.mip_rel_gap, self.rounds, self.node_limit, clock, whole_looks=not run_mip_at_all)
+        search = _heuristic_solve(
+            ctx, data, self.mip_rel_gap, self.rounds, self.node_limit, clock, whole_looks=not run_mip_at_all, threads=self.threads
+        )
         t1 = time.perf_counter()
         timings = {"heuristic_s": t1 - t0, "cg_iterations": float(search.iterations)}
         alloc = None if search.incumbent is None else to_allocation(search.incumbent, ctx.shape)
@@ -581,11 +626,11 @@ class PredictiveMaxMinPolicy:
                 ctx, alloc, objective=self.objective, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=clock.fired,
                 backend="direct-cg", t_start=t0, timings=timings, prices=search.prices(),
             )
-        program = build_program(ctx, self.objective.linear_form(data))
+        program, relaxed = search.relaxation if search.relaxation is not None else (build_program(ctx, self.objective.linear_form(data)), None)
         t2 = time.perf_counter()
         target = _certifying_cost(search, program.penalty, self.mip_rel_gap)
         if target is not None and ctx.conflicts() is not None:
-            found = _lp_support_mip(program, alloc, data, target, self.threads, clock)
+            found = _lp_support_mip(program, alloc, data, target, self.threads, clock, relaxed)
             if found is not None and (alloc is None or _better(ctx, found, alloc)):
                 alloc = found
             if alloc is not None and float(program.cost @ start_vector(program, alloc, data)) <= target:
@@ -662,7 +707,8 @@ def _certifying_cost(search: _Search, penalty: float, rel_gap: float) -> float |
 
 
 def _lp_support_mip(
-    program: SparseProgram, alloc: np.ndarray | None, data: SlotData, target: float, threads: int, clock: Clock
+    program: SparseProgram, alloc: np.ndarray | None, data: SlotData, target: float, threads: int, clock: Clock,
+    lp: HighsResult | None = None,
 ) -> np.ndarray | None:
     """The MILP restricted to the looks its LP relaxation uses (a relaxation-enforced neighbourhood),
     started from ``alloc`` when that lies inside, within ``_SUPPORT_NODES`` nodes, stopping at cost
@@ -671,8 +717,9 @@ def _lp_support_mip(
     With slew conflicts the LP optimum is nearly the column-generation bound, and a schedule close to
     it mostly uses looks the LP uses: about a third of the looks, so HiGHS's root heuristics find it
     where the whole MILP needs a search."""
-    lp = solve_program(program, time_limit_s=clock.left(), mip_rel_gap=0.0, threads=threads, relax=True)
-    clock.note(lp.time_limit_hit)
+    if lp is None:
+        lp = solve_program(program, time_limit_s=clock.left(), mip_rel_gap=0.0, threads=threads, relax=True)
+        clock.note(lp.time_limit_hit)
     if lp.x is None:
         return None
     off = lp.x[: program.n_u] < _SUPPORT_EPS

@@ -512,6 +512,30 @@ def _tiny_slew_maxmin(seed: int, masked: bool) -> tuple[PlanningContext, int, fl
     return ctx, miss, best
 
 
+@pytest.mark.parametrize("seed", range(8))
+def test_maxmin_slew_relaxation_prices_bound_between_the_optimum_and_the_lp(seed: int) -> None:
+    """With slew conflicts, the longest paths at the LP relaxation's row duals certify a bound of the
+    schedules with the fewest missing looks that is at least their exhaustive optimum and at most the
+    LP optimum (the paths relax less than the aggregated slew rows; duals of the wrong sign would
+    break the second)."""
+    from policies.budget import Clock
+    from policies.maxmin import _relaxation_step, _Search
+
+    ctx, miss, best = _tiny_slew_maxmin(900 + seed, masked=bool(seed % 2))
+    data = slot_data(ctx)
+    search = _Search(data, ctx.conflicts(), Clock(None))
+    search.need = np.minimum(data.n_min, (data.allowed & data.counted[:, None]).sum(axis=0))
+    search.penalty = MAX_MIN.linear_form(data).penalty(data.shape)
+    offered = []
+    _relaxation_step(ctx, data, search, lambda start, lam, final=False: offered.append(start), 1)
+    program, lp = search.relaxation
+    assert lp.row_dual is not None and len(offered) == 1 and np.isfinite(search.priced_bound)
+    search.missing = miss
+    lp_value = -lp.objective + program.penalty * miss
+    assert search.certified() * data.scale >= best * (1 - 1e-9)
+    assert search.certified() <= lp_value + 1e-9 * max(1.0, program.penalty * (miss + 1))
+
+
 @pytest.mark.parametrize("gap", [0.0, 0.05, 0.3])
 def test_maxmin_slew_mip_stopped_at_the_certifying_cost_keeps_the_gap(gap: float) -> None:
     """With slew conflicts, the MILP on its LP relaxation's support and the MILP stopped at the cost the
