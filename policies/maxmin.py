@@ -18,7 +18,11 @@ Same constraints as max-trace. HiGHS alone is slow on this MILP beyond small siz
    final bound is the smaller of the column-generation and MIP bounds. With slew conflicts (direct
    path), first the MILP restricted to the looks its LP relaxation uses (``_SUPPORT_NODES`` nodes):
    there the bound is mostly tight and only a schedule is missing. Both MILPs stop at the cost the
-   column-generation bound already certifies (:func:`_certifying_cost`). The Pyomo path builds and
+   column-generation bound already certifies (:func:`_certifying_cost`). With slew conflicts the whole MILP first
+   runs within ``_FIRST_NODES`` nodes; when that ends short of the gap, count probing
+   (:func:`_count_probing`) sets aside the pieces ``looks of j <= q`` / ``>= q + 1`` whose LP cannot beat
+   the incumbent by the gap and solves the MILP on the rest within ``node_limit`` nodes (the whole MILP
+   again when no piece could be set aside). The Pyomo path builds and
    solves the Pyomo model only then (backend "pyomo-skipped" when the heuristics certified the gap).
 
 Budgets are work (:mod:`policies.budget`): ``rounds`` column-generation rounds, local
@@ -56,6 +60,7 @@ from typing import ClassVar
 
 import highspy
 import numpy as np
+import scipy.sparse as sp
 
 from policies.base import PlanningContext, Schedule, counted_looks, missing_looks
 from policies.budget import DEFAULT_NODE_LIMIT, DEFAULT_ROUNDS, Clock
@@ -643,10 +648,11 @@ class PredictiveMaxMinPolicy:
         # the gap asked for is of the minimum, not of the penalised objective: with missing looks the
         # penalty dominates it, so HiGHS stops on the absolute gap the incumbent's minimum allows
         abs_gap = self.mip_rel_gap * search.value if search.missing and search.value > 0 else 0.0
-        res = solve_program(
-            program, time_limit_s=clock.left(), mip_rel_gap=0.0 if abs_gap else self.mip_rel_gap,
-            threads=self.threads, start=start, node_limit=self.node_limit, mip_abs_gap=abs_gap, objective_target=target,
-        )
+        options = {"mip_rel_gap": 0.0 if abs_gap else self.mip_rel_gap, "threads": self.threads, "node_limit": self.node_limit,
+                   "objective_target": target, "mip_abs_gap": abs_gap}
+        # with slew conflicts a first MIP within a few nodes: beyond them count probing closes the gap faster
+        first = min(self.node_limit, _FIRST_NODES) if relaxed is not None else self.node_limit
+        res = solve_program(program, time_limit_s=clock.left(), start=start, **{**options, "node_limit": first})
         clock.note(res.time_limit_hit)
         timings.update(build_s=t2 - t1, solve_s=time.perf_counter() - t2)
         if res.x is not None:
@@ -655,6 +661,27 @@ class PredictiveMaxMinPolicy:
                 alloc = mip_alloc
         if alloc is not None and np.isfinite(res.bound):
             bound = min(bound, (-res.bound + program.penalty * missing_looks(alloc, ctx)) * data.scale)
+        if (relaxed is not None and alloc is not None and res.status == "Solution limit reached" and not clock.expired()
+                and bound > MAX_MIN.value(alloc, ctx) / (1.0 - self.mip_rel_gap)):
+            # the first MIP ran out of nodes short of the gap: count probing on its incumbent, then the MIP on
+            # the rest within the whole node budget (the whole MILP again when no piece could be set aside)
+            miss = missing_looks(alloc, ctx)
+            incumbent = start_vector(program, alloc, data)
+            found, probed = _count_probing(
+                program, data, relaxed, incumbent, MAX_MIN.value(alloc, ctx) / data.scale, miss, self.mip_rel_gap, clock, options,
+            )
+            if found is None and first < self.node_limit and not clock.expired():
+                found = solve_program(program, time_limit_s=clock.left(), start=incumbent, **options)
+                clock.note(found.time_limit_hit)
+            if found is not None:
+                if found.x is not None:
+                    probe_alloc = allocation_from(program, found.x, ctx.shape)
+                    if _better(ctx, probe_alloc, alloc):
+                        alloc = probe_alloc
+                        miss = missing_looks(alloc, ctx)
+                rest = -np.inf if found.status == "Infeasible" else -found.bound + program.penalty * miss
+                if np.isfinite(max(probed, rest)):  # the pieces set aside and the rest hold every schedule
+                    bound = min(bound, max(probed, rest) * data.scale)
         return finish(
             ctx, alloc, objective=self.objective, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=clock.fired,
             backend="direct-cg+highs", t_start=t0, timings=timings, prices=search.prices(),
@@ -685,6 +712,10 @@ class PredictiveMaxMinPolicy:
 
 _SUPPORT_NODES = 20
 """Branch-and-bound nodes of the MIP restricted to the LP relaxation's support."""
+
+_FIRST_NODES = 200
+"""Branch-and-bound nodes of the first whole MIP with slew conflicts (count probing and one more MIP
+within ``node_limit`` nodes follow when it ends short of the gap)."""
 
 _SUPPORT_EPS = 1e-7
 """LP values below this leave a look out of the support."""
@@ -734,6 +765,71 @@ def _lp_support_mip(
     )
     clock.note(res.time_limit_hit)
     return None if res.x is None else allocation_from(program, res.x, data.shape)
+
+
+def _count_probing(
+    program: SparseProgram, data: SlotData, lp: HighsResult, start: np.ndarray, value: float, missing: int, rel_gap: float,
+    clock: Clock, options: dict,
+) -> tuple[HighsResult | None, float]:
+    """After a MIP ran out of nodes short of ``rel_gap`` with an incumbent of minimum ``value`` (scaled) and
+    ``missing`` missing looks: the schedules are split by target look counts, each piece whose LP cannot
+    beat ``value / (1 - rel_gap)`` set aside, and the MILP on what is left solved once more.
+
+    With slew conflicts much of the integrality gap comes from targets whose looks are few and large
+    next to what the target needs (the LP takes e.g. 8.3 looks of about 1.0 for a need of 8.3); HiGHS
+    branches on single looks and closes it slowly. For each target the LP ``lp`` takes a fractional
+    number of looks of (most fractional first, weighted by the largest look over the need), the pieces
+    ``looks of j <= floor`` and ``>= ceil`` are tried by their LP (the rows kept so far included); a piece
+    whose LP bound is below the threshold is set aside and the other piece's row kept. Returns (the MILP's
+    result on the rows kept, or None when no piece was set aside; the largest bound of the pieces set
+    aside, in scaled minimum units with the missing looks' penalty as :meth:`PredictiveMaxMinPolicy.plan`
+    converts a MIP bound). The schedules are those pieces and the MILP's: the bound is the larger."""
+    if lp.x is None:
+        return None, -np.inf
+    n, l_steps = data.c.shape[1], data.shape[2]
+    ii, jj, kk = program.u_index
+    x = np.clip(lp.x[: program.n_u], 0.0, 1.0)
+    look_value = data.c[ii * l_steps + kk, jj]
+    counts = np.bincount(jj, weights=x, minlength=n)
+    need = np.bincount(jj, weights=x * look_value, minlength=n)
+    top = np.zeros(n)
+    np.maximum.at(top, jj, look_value)
+    frac = counts - np.floor(counts)
+    close = np.minimum(frac, 1.0 - frac)
+    score = np.where((need > 0) & (close > 1e-6), close * top / np.maximum(need, 1e-300), 0.0)
+    threshold = value / (1.0 - rel_gap)
+    sub, probed = program, -np.inf
+    for j in np.argsort(-score, kind="stable"):
+        if not score[j] > 0 or clock.expired():
+            break
+        row = np.zeros(program.a.shape[1])
+        row[: program.n_u] = jj == j
+        q = float(np.floor(counts[j]))
+        pieces = ((0.0, q), (q + 1.0, np.inf))
+        for aside, kept in (pieces, pieces[::-1]):
+            test = _with_row(sub, row, *aside)
+            out = solve_program(test, time_limit_s=clock.left(), mip_rel_gap=0.0, threads=options["threads"], relax=True)
+            clock.note(out.time_limit_hit)
+            piece = -np.inf if out.status == "Infeasible" else (-out.bound + program.penalty * missing if np.isfinite(out.bound) else np.inf)
+            if piece <= threshold:
+                probed = max(probed, piece)
+                sub = _with_row(sub, row, *kept)
+                break
+    if sub is program:
+        return None, probed
+    inside = start if np.all(sub.a[program.a.shape[0] :] @ start >= sub.row_lower[program.a.shape[0] :] - 1e-9) and np.all(
+        sub.a[program.a.shape[0] :] @ start <= sub.row_upper[program.a.shape[0] :] + 1e-9) else None
+    res = solve_program(sub, time_limit_s=clock.left(), start=inside, **options)
+    clock.note(res.time_limit_hit)
+    return res, probed
+
+
+def _with_row(program: SparseProgram, row: np.ndarray, lo: float, hi: float) -> SparseProgram:
+    """``program`` with the row ``lo <= row . x <= hi`` appended."""
+    return dataclasses.replace(
+        program, a=sp.vstack([program.a, sp.csr_matrix(row[None, :])]).tocsc(),
+        row_lower=np.append(program.row_lower, lo), row_upper=np.append(program.row_upper, hi),
+    )
 
 
 def _better(ctx: PlanningContext, a: np.ndarray, b: np.ndarray) -> bool:

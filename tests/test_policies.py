@@ -536,6 +536,32 @@ def test_maxmin_slew_relaxation_prices_bound_between_the_optimum_and_the_lp(seed
     assert search.certified() <= lp_value + 1e-9 * max(1.0, program.penalty * (miss + 1))
 
 
+@pytest.mark.parametrize("seed", range(8))
+def test_maxmin_slew_count_probing_bound_holds(seed: int) -> None:
+    """Count probing (slew conflicts): the pieces of schedules set aside by their LP and the MILP on the
+    rest bound the exhaustive optimum among the schedules with the fewest missing looks, whatever the
+    incumbent value and gap that set the threshold; the rest's schedule is admissible."""
+    from policies.budget import Clock
+    from policies.maxmin import _count_probing
+
+    ctx, miss, best = _tiny_slew_maxmin(1100 + seed, masked=bool(seed % 2))
+    data = slot_data(ctx)
+    program = build_program(ctx, MAX_MIN.linear_form(data))
+    lp = solve_program(program, time_limit_s=10.0, mip_rel_gap=0.0, threads=1, relax=True)
+    start = np.concatenate([np.zeros(program.n_u), np.full(ctx.shape[1], float(ctx.n_min)), [0.0]])
+    options = {"mip_rel_gap": 0.0, "threads": 1, "node_limit": 50, "objective_target": None, "mip_abs_gap": 0.0}
+    for value, gap in ((best / data.scale, 0.3), (best / data.scale, 0.01), (0.5 * best / data.scale, 0.5)):
+        found, probed = _count_probing(program, data, lp, start, value, miss, gap, Clock(None), options)
+        if found is None:
+            continue
+        rest = -np.inf if found.status == "Infeasible" else -found.bound + program.penalty * miss
+        assert max(probed, rest) * data.scale >= best * (1 - 1e-9)
+        if found.x is not None:
+            alloc = allocation_from(program, found.x, ctx.shape)
+            assert slew_violations(alloc, ctx) == 0 and np.all(ctx.allowed[alloc]) and (alloc.sum(axis=1) <= 1).all()
+            assert MAX_MIN.value(alloc, ctx) <= best * (1 + 1e-9)
+
+
 @pytest.mark.parametrize("gap", [0.0, 0.05, 0.3])
 def test_maxmin_slew_mip_stopped_at_the_certifying_cost_keeps_the_gap(gap: float) -> None:
     """With slew conflicts, the MILP on its LP relaxation's support and the MILP stopped at the cost the
