@@ -222,7 +222,7 @@ _POLISH_MOVES_PER_SLOT = 4
 _LP_MIN_SIZE = 100_000
 """Smallest S * N whose compact LP is solved by interior point instead of dual simplex (no slew)."""
 
-_KNAPSACK_LEVELS = 2000
+_KNAPSACK_LEVELS = 12_000
 """Value levels per target of :func:`policies.maxmin_lp.knapsack_bound` (each look's value is rounded up
 by at most 1/levels of the target's range, so finer levels bound tighter; work grows linearly)."""
 

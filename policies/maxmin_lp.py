@@ -142,23 +142,47 @@ def lp_duals_bound(data: SlotData, lam: np.ndarray, mu: np.ndarray, penalty: flo
     return min(lagrangian_bound(data, lam_n), h), lam_n
 
 
-def _cover_costs(c: np.ndarray, counted: np.ndarray, sigma: np.ndarray, n_min: int, delta: float, levels: int) -> np.ndarray:
-    """``F (levels + 1,)``: ``F[q]`` <= the least ``sum sigma_s`` over sets of one target's looks (values
-    ``c (K,)`` >= 0, ``counted (K,)`` bool, prices ``sigma (K,)`` >= 0) with at least ``n_min`` counted
-    looks and a value of at least ``q * delta``; exact for the values rounded up to multiples of
-    ``delta`` (so a lower bound for the true values), by a 0/1 knapsack over the ``levels`` value levels."""
+def _part_costs(c: np.ndarray, sigma: np.ndarray, n_min: int, delta: float, levels: int) -> np.ndarray:
+    """``F (levels + 1,)``: ``F[q]`` <= the least ``sum sigma_s`` over sets of looks (values ``c (K,)`` >= 0,
+    prices ``sigma (K,)`` >= 0) with at least ``n_min`` looks and a value of at least ``q * delta``; exact
+    for the values rounded up to multiples of ``delta`` (so a lower bound for the true values), by a 0/1
+    knapsack over the ``levels`` value levels (a value beyond the last level counts as the last)."""
     q = np.minimum(np.ceil(c / delta * (1 + 1e-12)), levels).astype(np.int64)
-    f = np.full((levels + 1, n_min + 1), np.inf)
+    # f[k, l]: least price reaching level >= l with k looks (k = n_min: at least; a set with more takes
+    # its first looks at k = 0). Each look updates f from a copy of the old rows (0/1 knapsack)
+    f = np.full((n_min + 1, levels + 1), np.inf)
     f[0, 0] = 0.0
-    src = np.empty_like(f)
-    for qs, cnt, cost in zip(q, counted, sigma):
-        src[qs:] = f[: levels + 1 - qs]
-        src[:qs] = f[0]
-        if cnt and n_min > 0:
-            src[:, 1:] = src[:, :-1].copy()
-        src += cost
-        np.minimum(f, src, out=f)
-    return f[:, n_min]
+    for qs, cost in zip(q, sigma):
+        moved = f[:, : levels + 1 - qs] + cost
+        below = f[:, :1] + cost  # reaching any level under qs: the old level-0 prices plus this look
+        if n_min > 0:
+            np.minimum(f[1:, qs:], moved[:-1], out=f[1:, qs:])
+            np.minimum(f[1:, :qs], below[:-1], out=f[1:, :qs])
+        np.minimum(f[0, qs:], moved[0], out=f[0, qs:])
+        np.minimum(f[0, :qs], below[0], out=f[0, :qs])
+    return f[n_min]
+
+
+def _cover_tables(
+    c: np.ndarray, counted: np.ndarray, sigma: np.ndarray, n_min: int, delta: float, levels: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """The least prices of one target's covers (values ``c (K,)``, ``counted (K,)`` bool, prices
+    ``sigma (K,)``), split into its counted and its other looks, each ``(levels + 1,)`` by
+    :func:`_part_costs`: the counted part with at least ``n_min`` looks, the other part with any.
+
+    A cover of level ``q`` is a counted part of some level ``l`` and another part of level ``q - l``, so
+    its least price is ``min_l counted[l] + other[max(q - l, 0)]`` (:func:`_combined_costs`). The split
+    keeps the look-count dimension off the other looks, most of a window's."""
+    return (_part_costs(c[counted], sigma[counted], n_min, delta, levels),
+            _part_costs(c[~counted], sigma[~counted], 0, delta, levels))
+
+
+def _combined_costs(counted: np.ndarray, other: np.ndarray, need: np.ndarray) -> np.ndarray:
+    """``(N,)`` least prices of covers of level ``need (N,)`` from the tables ``counted``, ``other``
+    ``(N, levels + 1)`` of :func:`_cover_tables` (both nondecreasing in the level)."""
+    l_idx = np.arange(counted.shape[1])
+    rest = np.maximum(need[:, None] - l_idx[None, :], 0)
+    return (counted + np.take_along_axis(other, rest, axis=1)).min(axis=1)
 
 
 def knapsack_bound(data: SlotData, sigma: np.ndarray, lower: float, upper: float, levels: int) -> float:
@@ -173,24 +197,23 @@ def knapsack_bound(data: SlotData, sigma: np.ndarray, lower: float, upper: float
     nondecreasing in ``v``), ``upper`` where it holds throughout. With the compact LP's slot duals and
     fractional sets in place of whole looks it is the LP bound; whole looks make it tighter.
     """
-    s_count, n = data.c.shape
+    n = data.c.shape[1]
     span = np.maximum(upper - data.prior, 0.0)
     delta = np.where(span > 0, span / levels, 1.0)
-    costs = np.empty((n, levels + 1))
+    counted_costs, other_costs = np.empty((n, levels + 1)), np.empty((n, levels + 1))
     for j in range(n):
         on = np.nonzero(data.allowed[:, j])[0]
-        costs[j] = _cover_costs(data.c[on, j], data.counted[on], sigma[on], data.n_min, float(delta[j]), levels)
+        counted_costs[j], other_costs[j] = _cover_tables(data.c[on, j], data.counted[on], sigma[on], data.n_min, float(delta[j]), levels)
     budget = float(sigma.sum()) * (1 + 1e-12)
-    rows = np.arange(n)
 
     def holds(v: float) -> bool:
         need = np.ceil(np.maximum(v - data.prior, 0.0) / delta * (1 - 1e-12))
-        return float(costs[rows, np.minimum(need, levels).astype(np.int64)].sum()) <= budget
+        return float(_combined_costs(counted_costs, other_costs, np.minimum(need, levels).astype(np.int64)).sum()) <= budget
 
     if holds(upper) or not holds(lower):
         return upper
     lo, hi = lower, upper
-    for _ in range(60):
+    for _ in range(40):  # (upper - lower) / 2^40: far below any gap asked for
         mid = 0.5 * (lo + hi)
         if holds(mid):
             lo = mid

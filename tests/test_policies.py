@@ -387,9 +387,9 @@ def test_small_window_lp_path_bounds_are_certified() -> None:
 
 
 def test_cover_costs_bound_every_cover_and_are_exact_on_the_grid() -> None:
-    """_cover_costs against every subset: a lower bound of the least price of a cover of each level
-    (value >= q * delta, >= n_min counted), and exact for the values rounded up to the grid."""
-    from policies.maxmin_lp import _cover_costs
+    """The cover tables, combined, against every subset: a lower bound of the least price of a cover of
+    each level (value >= q * delta, >= n_min counted), and exact for the values rounded up to the grid."""
+    from policies.maxmin_lp import _combined_costs, _cover_tables
 
     rng = np.random.default_rng(41)
     for trial in range(40):
@@ -398,7 +398,8 @@ def test_cover_costs_bound_every_cover_and_are_exact_on_the_grid() -> None:
         c = delta * rng.integers(0, 6, k) if trial % 2 else rng.uniform(0.0, 6 * delta, k)
         counted = rng.random(k) < 0.6
         sigma = rng.exponential(1.0, k)
-        f = _cover_costs(c, counted, sigma, n_min, delta, levels)
+        tables = _cover_tables(c, counted, sigma, n_min, delta, levels)
+        f = np.array([_combined_costs(tables[0][None], tables[1][None], np.array([q]))[0] for q in range(levels + 1)])
         steps = np.ceil(c / delta * (1 + 1e-12))  # each value rounded up to the grid, as the knapsack does
         true, rounded = np.full(levels + 1, np.inf), np.full(levels + 1, np.inf)
         for pick in itertools.product([False, True], repeat=k):
