@@ -29,9 +29,10 @@ Windows without slew conflicts replace steps 1-2 by one solve of the compact LP 
 (:mod:`policies.maxmin_lp`; dual simplex, ~5 ms at 3 x 7 x 60; interior point from S * N >=
 ``_LP_MIN_SIZE``): its duals give a certified bound (:func:`policies.maxmin_lp.dual_bound`, the LP
 optimum), its solution is rounded to each slot's largest fraction, repaired and improved, then the
-warm start. When the gap is still open, n_min holds and no MIP follows, the LP's slot prices certify
-a tighter bound with whole looks per target (:func:`policies.maxmin_lp.knapsack_bound`, one covering
-knapsack per target). On small windows column generation runs only when n_min cannot hold. When that certifies
+warm start. When the gap is still open, n_min holds and no MIP follows: on dual-simplex windows the
+MILP restricted to the LP vertex's support (``_SUPPORT_NODES`` nodes) gives another start of the local
+search, and the LP's slot prices certify a tighter bound with whole looks per target
+(:func:`policies.maxmin_lp.knapsack_bound`, one covering knapsack per target). On small windows column generation runs only when n_min cannot hold. When that certifies
 ``mip_rel_gap`` no MIP runs (closed loop, paper scenario: ~9 ms per window).
 
 Without slew conflicts the inner problem is exact; with them it is one longest path per observer
@@ -350,10 +351,11 @@ def _round(columns: list[np.ndarray], weights: np.ndarray, data: SlotData) -> np
 
 def _heuristic_solve(
     ctx: PlanningContext, data: SlotData, target_gap: float, rounds: int, node_limit: int, clock: Clock,
-    whole_looks: bool = False,
+    last: bool = False,
 ) -> _Search:
     """Column generation bound + rounding, repair and local search (see the module docstring);
-    ``whole_looks``: tighten the LP bound by :func:`policies.maxmin_lp.knapsack_bound` (when no MIP follows)."""
+    ``last``: no MIP follows, so windows without slew conflicts also try the LP-support schedule and
+    tighten the LP bound by :func:`policies.maxmin_lp.knapsack_bound`."""
     n = data.c.shape[1]
     conf = ctx.conflicts()
     search = _Search(data, conf, clock)
@@ -394,7 +396,7 @@ def _heuristic_solve(
         search.offer(local_search(data, to_assignment(alloc), conf, clock, _POLISH_MOVES_PER_SLOT * assign.size,
                                   stop_value=search.certified() * (1 - target_gap / 2)))
 
-    if conf is None and _compact_lp_solve(ctx, data, search, improve, target_gap, data.c.size >= _LP_MIN_SIZE, whole_looks):
+    if conf is None and _compact_lp_solve(ctx, data, search, improve, target_gap, data.c.size >= _LP_MIN_SIZE, last):
         return search
     priced = conf is not None  # the minimum looks priced in the master and the longest paths
     if priced:
@@ -479,11 +481,13 @@ def _warm_assignment(ctx: PlanningContext, data: SlotData) -> np.ndarray | None:
 
 
 def _compact_lp_solve(
-    ctx: PlanningContext, data: SlotData, search: _Search, improve, target_gap: float, large: bool, whole_looks: bool
+    ctx: PlanningContext, data: SlotData, search: _Search, improve, target_gap: float, large: bool, last: bool
 ) -> bool:
     """Windows without slew conflicts: the compact LP over every look (one solve; dual simplex, or on
     ``large`` windows interior point), its duals' certified bound, the solution rounded to each slot's
-    largest fraction and improved, then the warm start, then (``whole_looks``) the knapsack bound.
+    largest fraction and improved, then the warm start, then (``last``: no MIP follows) on small windows
+    the schedule of the MIP restricted to the LP's support (:func:`_support_schedule`), improved, and the
+    knapsack bound.
     Returns False (the caller goes on with column generation) when the LP gives no duals, or on small
     windows when n_min cannot hold (there the exact pricing of column generation bounds tighter than
     the LP; on large windows it is too slow)."""
@@ -509,7 +513,14 @@ def _compact_lp_solve(
     if search.gap() > target_gap and warm is not None:
         improve(warm, lam_n, final=True)
         tighten()
-    if whole_looks and search.gap() > target_gap and search.missing == 0 and not search.clock.expired():
+    if last and not large and search.gap() > target_gap and search.missing == 0 and not search.clock.expired():
+        # the LP vertex's support (a few fractional slots) holds schedules the rounding misses; the local
+        # search from the support MIP's schedule often climbs past the incumbent (interior points of
+        # large windows have a support too wide for it)
+        found = _support_schedule(ctx, x, search.clock)
+        if found is not None:
+            improve(found, lam_n, final=True)
+    if last and search.gap() > target_gap and search.missing == 0 and not search.clock.expired():
         # whole looks per target at the LP's slot prices: tighter than the LP bound (its integrality gap).
         # When the counted slots just suffice for n_min, the duals are unique only up to a common price
         # on the counted slots and the minimum looks; interior point picks a large one, which would swamp
@@ -518,6 +529,19 @@ def _compact_lp_solve(
         prices = sigma - (shift if np.isfinite(shift) else 0.0) * data.counted
         search.bound = min(search.bound, knapsack_bound(data, prices, search.value, search.bound, _KNAPSACK_LEVELS))
     return True
+
+
+def _support_schedule(ctx: PlanningContext, x: np.ndarray, clock: Clock) -> np.ndarray | None:
+    """The best schedule (slot assignment ``(S,)``) of the MILP restricted to the looks of the compact LP
+    solution ``x (S, N)`` (a relaxation-enforced neighbourhood), within ``_SUPPORT_NODES`` nodes; None if
+    it has none."""
+    m, n, l_steps = ctx.shape
+    used = (x > _SUPPORT_EPS).reshape(m, l_steps, n).transpose(0, 2, 1)
+    sub = dataclasses.replace(ctx, allowed=ctx.allowed & used, warm_start=None)
+    program = build_program(sub, MAX_MIN.linear_form(slot_data(sub)))
+    res = solve_program(program, time_limit_s=clock.left(), mip_rel_gap=0.0, threads=1, node_limit=_SUPPORT_NODES)
+    clock.note(res.time_limit_hit)
+    return None if res.x is None else to_assignment(allocation_from(program, res.x, ctx.shape))
 
 
 @dataclass(frozen=True)
@@ -562,8 +586,9 @@ class PredictiveMaxMinPolicy:
         data = slot_data(ctx)
         pyomo = use_pyomo(self.backend, ctx, self.pyomo_max_vars)
         run_mip_at_all = (pyomo or int(ctx.allowed.sum()) <= self.mip_max_vars) and self.node_limit > 0
-        # the knapsack bound only where no MIP follows: where one does, it decides (and certifies) as before
-        search = _heuristic_solve(ctx, data, self.mip_rel_gap, self.rounds, self.node_limit, clock, whole_looks=not run_mip_at_all)
+        # the support schedule and the knapsack bound only where no MIP follows: where one does, it
+        # decides (and certifies) as before
+        search = _heuristic_solve(ctx, data, self.mip_rel_gap, self.rounds, self.node_limit, clock, last=not run_mip_at_all)
         t1 = time.perf_counter()
         timings = {"heuristic_s": t1 - t0, "cg_iterations": float(search.iterations)}
         alloc = None if search.incumbent is None else to_allocation(search.incumbent, ctx.shape)

@@ -14,6 +14,7 @@ from policies.base import (
     Schedule,
     counted_looks,
     make_policy,
+    missing_looks,
     policy_ids,
     slew_violations,
     target_information,
@@ -21,7 +22,7 @@ from policies.base import (
 from policies.highs_direct import allocation_from, build_program, solve_program
 from policies.myopic import myopic_allocation, repair_min_looks
 from policies.objectives import MAX_MIN, MAX_TRACE
-from policies.slots import slot_data
+from policies.slots import slot_data, to_allocation
 from sim.errors import UserError
 
 
@@ -530,6 +531,32 @@ def test_maxmin_slew_mip_stopped_at_the_certifying_cost_keeps_the_gap(gap: float
             assert s.bound >= best * (1 - 1e-9)
             assert s.objective <= best * (1 + 1e-9)
             assert s.gap <= gap + 1e-9 and s.status == "optimal"
+
+
+def test_support_schedule_is_admissible_inside_the_lp_vertex_support_and_never_beats_the_optimum() -> None:
+    """Without slew conflicts: the MILP restricted to the compact LP vertex's looks gives a schedule of
+    allowed looks, one per slot, all in the LP's support, no better than the exhaustive optimum."""
+    from policies.budget import Clock
+    from policies.maxmin import _support_schedule
+    from policies.maxmin_lp import RestrictedLP
+
+    rng = np.random.default_rng(47)
+    for case in ("plain", "prior", "mask", "executed", "n_min3"):
+        for _ in range(2):
+            ctx = _case(case, int(rng.integers(1000)))
+            miss, best = exhaustive(ctx, maxmin=True)
+            data = slot_data(ctx)
+            lp = RestrictedLP(data, solver="simplex")
+            lp.cols = data.allowed.copy()
+            x = lp.solve(Clock(None))[0]
+            assign = _support_schedule(ctx, x, Clock(None))
+            assert assign is not None
+            busy = assign >= 0
+            assert np.all(data.allowed[np.nonzero(busy)[0], assign[busy]])
+            assert np.all(x[np.nonzero(busy)[0], assign[busy]] > 1e-7)
+            alloc = to_allocation(assign, ctx.shape)
+            if missing_looks(alloc, ctx) == miss:
+                assert MAX_MIN.value(alloc, ctx) <= best * (1 + 1e-9)
 
 
 @pytest.mark.parametrize("seed", range(6))
