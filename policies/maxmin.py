@@ -843,9 +843,10 @@ def _count_probing(
                 break
     if sub is program:
         return None, probed
-    inside = start if np.all(sub.a[program.a.shape[0] :] @ start >= sub.row_lower[program.a.shape[0] :] - 1e-9) and np.all(
-        sub.a[program.a.shape[0] :] @ start <= sub.row_upper[program.a.shape[0] :] + 1e-9) else None
-    res = solve_program(sub, time_limit_s=clock.left(), start=inside, **options)
+    first_new = program.a.shape[0]  # the incumbent starts the MILP on the rest when it lies there
+    rows = sub.a[first_new:] @ start
+    inside = bool(np.all(rows >= sub.row_lower[first_new:] - 1e-9) and np.all(rows <= sub.row_upper[first_new:] + 1e-9))
+    res = solve_program(sub, time_limit_s=clock.left(), start=start if inside else None, **options)
     clock.note(res.time_limit_hit)
     return res, probed
 
