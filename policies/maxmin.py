@@ -36,7 +36,8 @@ optimum), its solution is rounded to each slot's largest fraction, repaired and 
 warm start. When the gap is still open, n_min holds and no MIP follows: on dual-simplex windows the
 MILP restricted to the LP vertex's support (``_SUPPORT_NODES`` nodes) gives another start of the local
 search, and the LP's slot prices certify a tighter bound with whole looks per target
-(:func:`policies.maxmin_lp.knapsack_bound`, one covering knapsack per target). On small windows column generation runs only when n_min cannot hold. When that certifies
+(:func:`policies.maxmin_lp.knapsack_bound`, one covering knapsack per target). Where a MIP follows and
+ends short of the gap, the same bound tightens its certificate (:func:`_whole_look_bound`). On small windows column generation runs only when n_min cannot hold. When that certifies
 ``mip_rel_gap`` no MIP runs (closed loop, paper scenario: ~9 ms per window).
 
 Without slew conflicts the inner problem is exact; with them it is one longest path per observer
@@ -166,6 +167,7 @@ class _Search:
     priced_bound: float = np.inf
     priced_at: tuple[np.ndarray, np.ndarray] | None = None
     relaxation: tuple[SparseProgram, HighsResult] | None = None
+    slot_prices: np.ndarray | None = None
 
     def price(self, lam: np.ndarray, mu: np.ndarray | None = None) -> tuple[np.ndarray, float]:
         """Best schedule for target prices ``lam`` (and minimum-look prices ``mu``, slew conflicts
@@ -569,15 +571,29 @@ def _compact_lp_solve(
         found = _support_schedule(ctx, x, search.clock)
         if found is not None:
             improve(found, lam_n, final=True)
+    # the slot prices of the whole-look bound. When the counted slots just suffice for n_min, the duals
+    # are unique only up to a common price on the counted slots and the minimum looks; interior point
+    # picks a large one, which would swamp the knapsack's sums: it is shifted out (still dual feasible,
+    # objective no worse)
+    shift = min(float(sigma[data.counted].min(initial=np.inf)), float(mu.min(initial=np.inf)))
+    search.slot_prices = sigma - (shift if np.isfinite(shift) else 0.0) * data.counted
     if last and search.gap() > target_gap and search.missing == 0 and not search.clock.expired():
-        # whole looks per target at the LP's slot prices: tighter than the LP bound (its integrality gap).
-        # When the counted slots just suffice for n_min, the duals are unique only up to a common price
-        # on the counted slots and the minimum looks; interior point picks a large one, which would swamp
-        # the knapsack's sums: it is shifted out (still dual feasible, objective no worse)
-        shift = min(float(sigma[data.counted].min(initial=np.inf)), float(mu.min(initial=np.inf)))
-        prices = sigma - (shift if np.isfinite(shift) else 0.0) * data.counted
-        search.bound = min(search.bound, knapsack_bound(data, prices, search.value, search.bound, _KNAPSACK_LEVELS))
+        # whole looks per target at the LP's slot prices: tighter than the LP bound (its integrality gap)
+        search.bound = min(search.bound, knapsack_bound(data, search.slot_prices, search.value, search.bound, _KNAPSACK_LEVELS))
     return True
+
+
+def _whole_look_bound(search: _Search, ctx: PlanningContext, alloc: np.ndarray | None, bound: float, rel_gap: float) -> float:
+    """``bound`` (original units) after a MIP, tightened by :func:`policies.maxmin_lp.knapsack_bound` at the
+    compact LP's slot prices when the schedule ``alloc (M, N, L)`` has all its minimum looks and is still
+    short of ``rel_gap`` (without slew conflicts; the schedule is not changed)."""
+    data = search.data
+    if search.slot_prices is None or alloc is None or missing_looks(alloc, ctx) or not np.isfinite(bound):
+        return bound
+    value, upper = MAX_MIN.value(alloc, ctx) / data.scale, bound / data.scale
+    if upper - value <= rel_gap * abs(upper) or search.clock.expired():
+        return bound
+    return min(bound, knapsack_bound(data, search.slot_prices, value, upper, _KNAPSACK_LEVELS) * data.scale)
 
 
 def _support_schedule(ctx: PlanningContext, x: np.ndarray, clock: Clock) -> np.ndarray | None:
@@ -646,7 +662,7 @@ class PredictiveMaxMinPolicy:
         bound = search.certified() * data.scale
         need_mip = search.gap() > self.mip_rel_gap and not clock.expired()
         if pyomo and need_mip and run_mip_at_all:
-            return self._plan_pyomo(ctx, data, alloc, bound, t0, clock, timings, search.best_lam)
+            return self._plan_pyomo(ctx, data, alloc, bound, t0, clock, timings, search)
         if pyomo and not need_mip:  # the heuristics certified the gap: the Pyomo model would only confirm it
             return finish(
                 ctx, alloc, objective=self.objective, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=clock.fired,
@@ -708,12 +724,13 @@ class PredictiveMaxMinPolicy:
                 rest = -np.inf if found.status == "Infeasible" else -found.bound + program.penalty * miss
                 if np.isfinite(max(probed, rest)):  # the pieces set aside and the rest hold every schedule
                     bound = min(bound, max(probed, rest) * data.scale)
+        bound = _whole_look_bound(search, ctx, alloc, bound, self.mip_rel_gap)
         return finish(
             ctx, alloc, objective=self.objective, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=clock.fired,
             backend="direct-cg+highs", t_start=t0, timings=timings, prices=search.prices(),
         )
 
-    def _plan_pyomo(self, ctx, data, start, bound, t0, clock: Clock, timings, prices) -> Schedule:
+    def _plan_pyomo(self, ctx, data, start, bound, t0, clock: Clock, timings, search: _Search) -> Schedule:
         from policies.pyomo_model import build_model, solve
 
         t1 = time.perf_counter()
@@ -730,9 +747,10 @@ class PredictiveMaxMinPolicy:
             alloc = start
         if alloc is not None and np.isfinite(res.bound):
             bound = min(bound, (res.bound + float(model.penalty.value) * missing_looks(alloc, ctx)) * data.scale)
+        bound = _whole_look_bound(search, ctx, alloc, bound, self.mip_rel_gap)
         return finish(
             ctx, alloc, objective=self.objective, bound=bound, mip_rel_gap=self.mip_rel_gap,
-            timed_out=clock.fired, backend="pyomo", t_start=t0, timings=timings, prices=prices,
+            timed_out=clock.fired, backend="pyomo", t_start=t0, timings=timings, prices=search.best_lam,
         )
 
 

@@ -609,6 +609,37 @@ def test_support_schedule_is_admissible_inside_the_lp_vertex_support_and_never_b
                 assert MAX_MIN.value(alloc, ctx) <= best * (1 + 1e-9)
 
 
+def test_whole_look_bound_after_a_mip_is_certified_and_can_tighten() -> None:
+    """_whole_look_bound on what a MIP left (the compact LP bound and a weaker schedule with every minimum
+    look): between the exhaustive optimum and the bound it was given, strictly below it on some instance."""
+    from policies.budget import Clock
+    from policies.maxmin import _heuristic_solve, _whole_look_bound
+    from policies.maxmin_lp import RestrictedLP, lp_duals_bound
+
+    rng = np.random.default_rng(53)
+    tighter = 0
+    for case in ("plain", "prior", "mask", "executed", "n_min3"):
+        for _ in range(4):
+            ctx = _case(case, int(rng.integers(1000)))
+            miss, best = exhaustive(ctx, maxmin=True)
+            if miss:
+                continue
+            data = slot_data(ctx)
+            search = _heuristic_solve(ctx, data, 0.0, 10, 0, Clock(None))
+            assert search.slot_prices is not None
+            lp = RestrictedLP(data, solver="simplex")
+            lp.cols = data.allowed.copy()
+            _, lam, _, mu = lp.solve(Clock(None))
+            upper = lp_duals_bound(data, lam, mu, lp.penalty, 0)[0] * data.scale
+            alloc = repair_min_looks(myopic_allocation(ctx), ctx)
+            if missing_looks(alloc, ctx):
+                continue
+            got = _whole_look_bound(search, ctx, alloc, upper, 0.0)
+            assert best * (1 - 1e-12) <= got <= upper
+            tighter += got < upper * (1 - 1e-6)
+    assert tighter > 0
+
+
 @pytest.mark.parametrize("seed", range(6))
 def test_lp_support_mip_schedules_are_admissible_and_inside_the_support(seed: int) -> None:
     """The MILP restricted to the LP relaxation's support: an admissible schedule (mask, slew, one look
