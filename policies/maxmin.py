@@ -333,21 +333,21 @@ def _mixture(columns: list[np.ndarray], weights: np.ndarray, data: SlotData) -> 
 
 
 def _neighbourhood_mip(
-    ctx: PlanningContext, frac: np.ndarray, incumbent: np.ndarray, node_limit: int, clock: Clock, gap: float
+    ctx: PlanningContext, frac: np.ndarray, incumbent: np.ndarray | None, node_limit: int, clock: Clock, gap: float,
+    eps: float = 1e-9,
 ) -> np.ndarray | None:
-    """Relaxation-induced neighbourhood: the MILP restricted to the looks used by the master's mixture
-    or by the incumbent (started from the incumbent); returns its best assignment or None."""
+    """Relaxation-induced neighbourhood: the MILP restricted to the looks whose fraction ``frac (S, N)``
+    exceeds ``eps`` or that the incumbent ``(S,)`` uses (started from it; None: the fractions' looks
+    alone, no start), within ``node_limit`` nodes; its best slot assignment ``(S,)`` or None."""
     m, n, l_steps = ctx.shape
-    inc = incumbent.reshape(m, l_steps)
-    used = frac.reshape(m, l_steps, n).transpose(0, 2, 1) > 1e-9
-    used |= to_allocation(incumbent, ctx.shape)
+    used = frac.reshape(m, l_steps, n).transpose(0, 2, 1) > eps
+    if incumbent is not None:
+        used |= to_allocation(incumbent, ctx.shape)
     sub = dataclasses.replace(ctx, allowed=ctx.allowed & used, warm_start=None)
     sub_data = slot_data(sub)
     program = build_program(sub, MAX_MIN.linear_form(sub_data))
-    res = solve_program(
-        program, time_limit_s=clock.left(), mip_rel_gap=gap, threads=1,
-        start=start_vector(program, to_allocation(inc.reshape(-1), ctx.shape), sub_data), node_limit=node_limit,
-    )
+    start = None if incumbent is None else start_vector(program, to_allocation(incumbent, ctx.shape), sub_data)
+    res = solve_program(program, time_limit_s=clock.left(), mip_rel_gap=gap, threads=1, start=start, node_limit=node_limit)
     clock.note(res.time_limit_hit)
     if res.x is None:
         return None
@@ -356,10 +356,10 @@ def _neighbourhood_mip(
 
 def _round(columns: list[np.ndarray], weights: np.ndarray, data: SlotData) -> np.ndarray:
     """Each slot to the target with the largest weight in the master's mixture (ties: larger c)."""
-    return _round_fractions(_mixture(columns, weights, data), data)
+    return _round_majority(_mixture(columns, weights, data), data)
 
 
-def _round_fractions(frac: np.ndarray, data: SlotData) -> np.ndarray:
+def _round_majority(frac: np.ndarray, data: SlotData) -> np.ndarray:
     """Each slot to the target with the largest fraction ``frac (S, N)`` when above 0.5 (ties: larger c), else idle."""
     frac = frac + 1e-9 * data.c
     out = np.where(data.allowed, frac, -np.inf).argmax(axis=1)
@@ -392,7 +392,7 @@ def _relaxation_step(ctx: PlanningContext, data: SlotData, search: _Search, impr
     search.price(lam, mu)
     frac = np.zeros(data.c.shape)
     frac[ii * l_steps + kk, jj] = lp.x[: program.n_u]
-    improve(_round_fractions(frac, data), lam)
+    improve(_round_majority(frac, data), lam)
 
 
 def _heuristic_solve(
@@ -537,7 +537,7 @@ def _compact_lp_solve(
     """Windows without slew conflicts: the compact LP over every look (one solve; dual simplex, or on
     ``large`` windows interior point), its duals' certified bound, the solution rounded to each slot's
     largest fraction and improved, then the warm start, then (``last``: no MIP follows) on small windows
-    the schedule of the MIP restricted to the LP's support (:func:`_support_schedule`), improved, and the
+    the schedule of the MIP restricted to the LP's support (:func:`_neighbourhood_mip`), improved, and the
     knapsack bound.
     Returns False (the caller goes on with column generation) when the LP gives no duals, or on small
     windows when n_min cannot hold (there the exact pricing of column generation bounds tighter than
@@ -568,7 +568,7 @@ def _compact_lp_solve(
         # the LP vertex's support (a few fractional slots) holds schedules the rounding misses; the local
         # search from the support MIP's schedule often climbs past the incumbent (interior points of
         # large windows have a support too wide for it)
-        found = _support_schedule(ctx, x, search.clock)
+        found = _neighbourhood_mip(ctx, x, None, _SUPPORT_NODES, search.clock, 0.0, eps=_SUPPORT_EPS)
         if found is not None:
             improve(found, lam_n, final=True)
     # the slot prices of the whole-look bound. When the counted slots just suffice for n_min, the duals
@@ -594,19 +594,6 @@ def _whole_look_bound(search: _Search, ctx: PlanningContext, alloc: np.ndarray |
     if upper - value <= rel_gap * abs(upper) or search.clock.expired():
         return bound
     return min(bound, knapsack_bound(data, search.slot_prices, value, upper, _KNAPSACK_LEVELS) * data.scale)
-
-
-def _support_schedule(ctx: PlanningContext, x: np.ndarray, clock: Clock) -> np.ndarray | None:
-    """The best schedule (slot assignment ``(S,)``) of the MILP restricted to the looks of the compact LP
-    solution ``x (S, N)`` (a relaxation-enforced neighbourhood), within ``_SUPPORT_NODES`` nodes; None if
-    it has none."""
-    m, n, l_steps = ctx.shape
-    used = (x > _SUPPORT_EPS).reshape(m, l_steps, n).transpose(0, 2, 1)
-    sub = dataclasses.replace(ctx, allowed=ctx.allowed & used, warm_start=None)
-    program = build_program(sub, MAX_MIN.linear_form(slot_data(sub)))
-    res = solve_program(program, time_limit_s=clock.left(), mip_rel_gap=0.0, threads=1, node_limit=_SUPPORT_NODES)
-    clock.note(res.time_limit_hit)
-    return None if res.x is None else to_assignment(allocation_from(program, res.x, ctx.shape))
 
 
 @dataclass(frozen=True)

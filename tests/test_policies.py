@@ -587,7 +587,7 @@ def test_support_schedule_is_admissible_inside_the_lp_vertex_support_and_never_b
     """Without slew conflicts: the MILP restricted to the compact LP vertex's looks gives a schedule of
     allowed looks, one per slot, all in the LP's support, no better than the exhaustive optimum."""
     from policies.budget import Clock
-    from policies.maxmin import _support_schedule
+    from policies.maxmin import _SUPPORT_EPS, _SUPPORT_NODES, _neighbourhood_mip
     from policies.maxmin_lp import RestrictedLP
 
     rng = np.random.default_rng(47)
@@ -599,7 +599,7 @@ def test_support_schedule_is_admissible_inside_the_lp_vertex_support_and_never_b
             lp = RestrictedLP(data, solver="simplex")
             lp.cols = data.allowed.copy()
             x = lp.solve(Clock(None))[0]
-            assign = _support_schedule(ctx, x, Clock(None))
+            assign = _neighbourhood_mip(ctx, x, None, _SUPPORT_NODES, Clock(None), 0.0, eps=_SUPPORT_EPS)
             assert assign is not None
             busy = assign >= 0
             assert np.all(data.allowed[np.nonzero(busy)[0], assign[busy]])
