@@ -78,10 +78,20 @@ from policies.result import finish
 from policies.slew_dp import best_paths, repair_with_idling
 from policies.slew_search import piece_families, piece_search
 from policies.slots import (
-    SlotData, assign_with_minimum_looks, assignment_value, slew_ok, slot_counted_looks, slot_data, target_values, to_allocation,
-    to_assignment,
+    SlotData, assign_with_minimum_looks, assignment_value, slew_ok, slot_data, to_allocation, to_assignment,
 )
 from policies.solver_options import check_options, use_pyomo
+
+
+def _info(data: SlotData, assign: np.ndarray) -> np.ndarray:
+    """Scaled per-target information, prior included, ``(N,)``."""
+    busy = assign >= 0
+    return data.prior + np.bincount(assign[busy], weights=assignment_value(data.c, assign)[busy], minlength=data.c.shape[1])
+
+
+def _counted_looks(data: SlotData, assign: np.ndarray) -> np.ndarray:
+    sel = (assign >= 0) & data.counted
+    return np.bincount(assign[sel], minlength=data.c.shape[1])
 
 
 class _Master:
@@ -207,8 +217,8 @@ class _Search:
 
     def offer(self, assign: np.ndarray) -> None:
         """Keep ``assign`` if it has the fewest missing looks and a larger minimum."""
-        miss = int(np.maximum(self.data.n_min - slot_counted_looks(self.data, assign), 0).sum())
-        value = float(target_values(self.data, assign).min())
+        miss = int(np.maximum(self.data.n_min - _counted_looks(self.data, assign), 0).sum())
+        value = float(_info(self.data, assign).min())
         if self.missing is None or miss < self.missing or (miss == self.missing and value > self.value):
             self.incumbent, self.value, self.missing = assign.copy(), value, miss
 
@@ -255,8 +265,8 @@ def local_search(
     c, allowed, counted, n_min = data.c, data.allowed, data.counted, data.n_min
     m, n, l_steps = data.shape
     assign = assign.copy()
-    v = target_values(data, assign)
-    looks = slot_counted_looks(data, assign)
+    v = _info(data, assign)
+    looks = _counted_looks(data, assign)
     slots = np.arange(assign.size)
     done = 0
     while (moves is None or done < moves) and not clock.expired():
@@ -409,7 +419,7 @@ def _heuristic_solve(
         key = assign.tobytes()
         if key not in seen:
             seen.add(key)
-            master.add(target_values(data, assign), assign, slot_counted_looks(data, assign))
+            master.add(_info(data, assign), assign, _counted_looks(data, assign))
 
     def improve(start: np.ndarray, lam: np.ndarray, final: bool = False) -> None:
         if conf is None:
@@ -503,7 +513,7 @@ def _heuristic_solve(
             continue
         lam = alpha * search.best_lam + (1 - alpha) * lam_m
         assign, _ = search.price(lam)
-        if float(lam_m @ target_values(data, assign)) <= z * (1 + 1e-12):
+        if float(lam_m @ _info(data, assign)) <= z * (1 + 1e-12):
             assign, _ = search.price(lam_m)
         add(assign)
     if not converged and search.gap() > target_gap and w.size:

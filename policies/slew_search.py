@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from policies.slots import SlotData, slot_counted_looks, target_values
+from policies.slots import SlotData
 
 RUN_CANDIDATES = 64
 """Most assignments of one run: runs are as long as (N + 1)^T stays within it."""
@@ -175,6 +175,18 @@ class _FamilyState:
         self.refresh(np.unique(np.concatenate([self.fam.near[s] for s in slots])), assign)
 
 
+def target_values(data: SlotData, assign: np.ndarray) -> np.ndarray:
+    """Scaled value of each target, prior included, ``(N,)``."""
+    busy = assign >= 0
+    idx = np.nonzero(busy)[0]
+    return data.prior + np.bincount(assign[busy], weights=data.c[idx, assign[busy]], minlength=data.shape[1])
+
+
+def _looks(data: SlotData, assign: np.ndarray) -> np.ndarray:
+    sel = (assign >= 0) & data.counted
+    return np.bincount(assign[sel], minlength=data.shape[1])
+
+
 def _best_move(states: list[_FamilyState], v: np.ndarray, looks: np.ndarray, need: np.ndarray, tau: float | None) -> tuple[int, int] | None:
     """The best improving candidate (family index, candidate index) under the rule of ``tau`` (None:
     lexicographic), for target values ``v`` and counted looks ``looks``."""
@@ -222,7 +234,7 @@ def piece_search(
     """
     assign = assign.copy()
     states = [_FamilyState(fam, data, conf, assign) for fam in families]
-    v, looks = target_values(data, assign), slot_counted_looks(data, assign)
+    v, looks = target_values(data, assign), _looks(data, assign)
     best, best_min = assign.copy(), float(v.min())
     stop = min(stop_value, np.inf if tau is None else tau)
     for _ in range(assign.size if moves is None else int(moves)):

@@ -89,18 +89,6 @@ def assignment_value(weights: np.ndarray, assign: np.ndarray) -> np.ndarray:
     return out
 
 
-def target_values(data: SlotData, assign: np.ndarray) -> np.ndarray:
-    """Scaled value of each target under slot assignment ``assign`` ``(S,)``, prior included, ``(N,)``."""
-    busy = assign >= 0
-    return data.prior + np.bincount(assign[busy], weights=assignment_value(data.c, assign)[busy], minlength=data.c.shape[1])
-
-
-def slot_counted_looks(data: SlotData, assign: np.ndarray) -> np.ndarray:
-    """Counted looks of each target under slot assignment ``assign`` ``(S,)``, ``(N,)``."""
-    sel = (assign >= 0) & data.counted
-    return np.bincount(assign[sel], minlength=data.c.shape[1])
-
-
 def assign_with_minimum_looks(
     weights: np.ndarray,
     allowed: np.ndarray,

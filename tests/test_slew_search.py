@@ -9,8 +9,8 @@ import pytest
 
 import policies.slew_search as slew_search
 from policies.base import PlanningContext, counted_looks, slew_violations
-from policies.slew_search import piece_families, piece_search
-from policies.slots import slot_data, target_values, to_allocation
+from policies.slew_search import piece_families, piece_search, target_values
+from policies.slots import slot_data, to_allocation
 
 
 def _window(rng: np.random.Generator, m: int, n: int, l_steps: int, n_min: int) -> PlanningContext:
