@@ -49,9 +49,7 @@ the mu-free bound holds for all). When the warm start leaves the gap open, the M
 (:func:`_relaxation_step`): its row duals as ``(lam, mu)`` certify nearly the column-generation limit with one
 longest path per observer, its solution is rounded and improved, and a MIP that follows reuses it. Each priced column is repaired to the needed looks by idling
 conflicting neighbours (:func:`policies.slew_dp.repair_with_idling`) and improved; the local search
-keeps every move slew-feasible (swaps are then skipped). Where the gap is still open after the price
-search, piece moves (:mod:`policies.slew_search`: a few steps of one observer, or one step of every
-observer, rewritten in every slew-feasible way) improve the incumbent before any MIP. A MIP that follows stops on the absolute gap
+keeps every move slew-feasible (swaps are then skipped). A MIP that follows stops on the absolute gap
 of the minimum when missing looks make the penalised objective's relative gap meaningless.
 """
 
@@ -76,7 +74,6 @@ from policies.myopic import greedy_allocation, repair_min_looks
 from policies.objectives import MAX_MIN, LinearObjective
 from policies.result import finish
 from policies.slew_dp import best_paths, repair_with_idling
-from policies.slew_search import piece_families, piece_search
 from policies.slots import (
     SlotData, assign_with_minimum_looks, assignment_value, slew_ok, slot_data, to_allocation, to_assignment,
 )
@@ -241,10 +238,6 @@ _LP_MIN_SIZE = 100_000
 _KNAPSACK_LEVELS = 12_000
 """Value levels per target of :func:`policies.maxmin_lp.knapsack_bound` (each look's value is rounded up
 by at most 1/levels of the target's range, so finer levels bound tighter; work grows linearly)."""
-
-_PIECE_MOVES = 8
-"""Most moves of each rule of the piece search with slew conflicts (a work budget: the first moves gain
-most, and where a MIP follows the better start is what counts)."""
 
 _WARM_UNIFORM = 0.05
 """Share of the uniform prices in the warm-started prices."""
@@ -518,22 +511,7 @@ def _heuristic_solve(
         add(assign)
     if not converged and search.gap() > target_gap and w.size:
         improve(_round(master.columns, w, data), lam_m, final=True)
-    if priced and search.gap() > target_gap and not clock.expired():
-        _piece_polish(search, target_gap)
     return search
-
-
-def _piece_polish(search: _Search, target_gap: float) -> None:
-    """Slew conflicts, gap still open after the price search: the incumbent improved by piece moves
-    (:mod:`policies.slew_search`), lexicographic, then by the deficit below the level the gap asks for,
-    then lexicographic again, each within ``_PIECE_MOVES`` moves."""
-    if search.incumbent is None or search.need is None:
-        return
-    families = piece_families(search.data, search.conf)
-    enough = search.certified() * (1 - target_gap / 2)
-    assign = piece_search(search.data, search.incumbent, search.conf, search.need, families, moves=_PIECE_MOVES, stop_value=enough)
-    assign = piece_search(search.data, assign, search.conf, search.need, families, tau=enough, moves=_PIECE_MOVES)
-    search.offer(piece_search(search.data, assign, search.conf, search.need, families, moves=_PIECE_MOVES, stop_value=enough))
 
 
 def _warm_prices(ctx: PlanningContext) -> np.ndarray | None:
