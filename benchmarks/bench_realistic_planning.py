@@ -7,10 +7,14 @@ wall), windows, windows that ran the whole HiGHS MIP and their CPU, windows cert
 LP relaxation's support (max-min with slew conflicts) and their CPU, windows short of the requested gap
 (planner.mip_rel_gap; no certified gap counts as short), the run's worst 1-sigma (time mean) and
 custody, the load before and after; then whether both codes planned the same schedules, and the
-CPU ratio.
+CPU ratio. ``--repeat N`` runs the codes N times, interleaved in alternating order (baseline then this,
+this then baseline, ...), and prints each pair's ratio and their median: the planning CPU of the same
+schedules varies by 10-25% from run to run on a shared machine (HiGHS's work dominates), so one pair
+cannot show a gain of that size.
 
     nice -n 5 .venv/bin/python benchmarks/bench_realistic_planning.py --days 3 --baseline /work/main
     nice -n 5 .venv/bin/python benchmarks/bench_realistic_planning.py --days 28      # the 28-day realistic run
+    nice -n 5 .venv/bin/python benchmarks/bench_realistic_planning.py --days 28 --baseline /work/main --repeat 3
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ import argparse
 import hashlib
 import json
 import os
+import statistics
 import subprocess
 import sys
 import time
@@ -89,6 +94,7 @@ def main() -> None:
     parser.add_argument("--days", type=float, default=3.0, help="mission days")
     parser.add_argument("--baseline", type=Path, help="another checkout to run beside this one (e.g. /work/main)")
     parser.add_argument("--out", default="/tmp/bench_realistic_planning", help="runs' output directory")
+    parser.add_argument("--repeat", type=int, default=1, help="runs of each code, interleaved")
     parser.add_argument("--case", help=argparse.SUPPRESS)  # internal: DAYS
     args = parser.parse_args()
     if args.case:
@@ -101,16 +107,27 @@ def main() -> None:
             f"{'sigma mean km':>13} {'custody':>8} {'schedules':>16}  load")
     print(head)
     print("-" * len(head))
-    rows = []
-    for code in codes:
-        r = in_child(code, args.days, args.out)
-        rows.append(r)
-        print(f"{r['code']:<28} {r['cpu']:>7.2f} {r['windows']:>7d} {r['mip']:>4d} {r['mip_cpu']:>9.2f} "
-              f"{r['support']:>4d} {r['support_cpu']:>10.2f} {r['short']:>5d} "
-              f"{r['max_gap']:>8.2%} {r['sigma_mean']:>13.4f} {r['custody']:>8.1%} {r['schedules']:>16}  {r['load']}", flush=True)
+    rows: list[list[dict[str, Any]]] = [[] for _ in codes]
+    if args.repeat < 1:
+        parser.error(f"--repeat: must be >= 1, got {args.repeat}")
+    for rep in range(args.repeat):
+        # the order alternates (baseline first, then this code first, ...), so that neither code always
+        # meets the machine in the same state
+        for idx in range(len(codes)) if rep % 2 == 0 else reversed(range(len(codes))):
+            r = in_child(codes[idx], args.days, args.out)
+            rows[idx].append(r)
+            print(f"{r['code']:<28} {r['cpu']:>7.2f} {r['windows']:>7d} {r['mip']:>4d} {r['mip_cpu']:>9.2f} "
+                  f"{r['support']:>4d} {r['support_cpu']:>10.2f} {r['short']:>5d} "
+                  f"{r['max_gap']:>8.2%} {r['sigma_mean']:>13.4f} {r['custody']:>8.1%} {r['schedules']:>16}  {r['load']}",
+                  flush=True)
+    for runs in rows:
+        if len({r["schedules"] for r in runs}) > 1:
+            print(f"warning: {runs[0]['code']} planned different schedules across repeats (it should not)")
     if len(rows) == 2:
-        same = rows[0]["schedules"] == rows[1]["schedules"]
-        print(f"same schedules: {same}; planning CPU this / baseline {rows[1]['cpu'] / rows[0]['cpu']:.2f}")
+        same = rows[0][0]["schedules"] == rows[1][0]["schedules"]
+        ratios = [b["cpu"] / a["cpu"] for a, b in zip(*rows)]
+        print(f"same schedules: {same}; planning CPU this / baseline per pair {', '.join(f'{q:.2f}' for q in ratios)}"
+              f" (median {statistics.median(ratios):.2f})")
     print("aim: planning < 30 CPU-s on the 28-day run, no window short of the gap")
 
 
