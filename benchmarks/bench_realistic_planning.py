@@ -97,6 +97,8 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=1, help="runs of each code, interleaved")
     parser.add_argument("--case", help=argparse.SUPPRESS)  # internal: DAYS
     args = parser.parse_args()
+    if args.repeat < 1:
+        parser.error(f"--repeat: must be >= 1, got {args.repeat}")
     if args.case:
         print(json.dumps(run_case(float(args.case), args.out)))
         return
@@ -108,8 +110,6 @@ def main() -> None:
     print(head)
     print("-" * len(head))
     rows: list[list[dict[str, Any]]] = [[] for _ in codes]
-    if args.repeat < 1:
-        parser.error(f"--repeat: must be >= 1, got {args.repeat}")
     for rep in range(args.repeat):
         # the order alternates (baseline first, then this code first, ...), so that neither code always
         # meets the machine in the same state
