@@ -179,6 +179,10 @@ class HighsResult:
     row_dual: np.ndarray | None = None
 
 
+SUB_MIP_HEURISTICS = ("mip_heuristic_run_rins", "mip_heuristic_run_rens")
+"""HiGHS options of the sub-MIP heuristics ``solve_program(sub_mip_heuristics=False)`` turns off."""
+
+
 def solve_program(
     program: SparseProgram,
     *,
@@ -190,6 +194,7 @@ def solve_program(
     node_limit: int | None = None,
     mip_abs_gap: float = 0.0,
     objective_target: float | None = None,
+    sub_mip_heuristics: bool = True,
 ) -> HighsResult:
     """Run HiGHS on ``program`` (as an LP with simplex when ``relax``), quietly.
 
@@ -201,6 +206,8 @@ def solve_program(
     the branch-and-bound nodes (the deterministic budget; ``time_limit_s`` is the safety net).
     ``objective_target``: stop as soon as an incumbent's cost is at most this (a bound known from
     elsewhere already certifies such a solution).
+    ``sub_mip_heuristics``: False turns off RINS and RENS (HiGHS's sub-MIP heuristics), which on a MIP
+    already started from a good schedule can take most of the root's work without improving it.
     """
     t0 = time.perf_counter()
     with quiet_stdout():
@@ -215,6 +222,9 @@ def solve_program(
         h.setOptionValue("mip_max_nodes", int(node_limit))
     if objective_target is not None:
         h.setOptionValue("objective_target", float(objective_target))
+    if not sub_mip_heuristics:
+        for name in SUB_MIP_HEURISTICS:
+            h.setOptionValue(name, False)
     if relax:
         h.setOptionValue("solver", "simplex")
     lp = highspy.HighsLp()

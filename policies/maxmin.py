@@ -677,8 +677,10 @@ class PredictiveMaxMinPolicy:
         # the gap asked for is of the minimum, not of the penalised objective: with missing looks the
         # penalty dominates it, so HiGHS stops on the absolute gap the incumbent's minimum allows
         abs_gap = self.mip_rel_gap * search.value if search.missing and search.value > 0 else 0.0
+        # with slew conflicts the MIP starts from the support MIP's or the heuristics' schedule: there RINS and
+        # RENS took most of HiGHS's work (nested sub-MIPs) and seldom improved on it, while its cuts close the gap
         options = {"mip_rel_gap": 0.0 if abs_gap else self.mip_rel_gap, "threads": self.threads, "node_limit": self.node_limit,
-                   "objective_target": target, "mip_abs_gap": abs_gap}
+                   "objective_target": target, "mip_abs_gap": abs_gap, "sub_mip_heuristics": relaxed is None}
         # with slew conflicts a first MIP within a few nodes: beyond them count probing closes the gap faster
         first = min(self.node_limit, _FIRST_NODES) if relaxed is not None else self.node_limit
         res = solve_program(program, time_limit_s=clock.left(), start=start, **{**options, "node_limit": first})
