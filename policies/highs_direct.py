@@ -17,8 +17,9 @@ import contextlib
 import os
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from typing import Any
 
 import highspy
 import numpy as np
@@ -195,6 +196,7 @@ def solve_program(
     mip_abs_gap: float = 0.0,
     objective_target: float | None = None,
     sub_mip_heuristics: bool = True,
+    check_limit: int | None = None,
 ) -> HighsResult:
     """Run HiGHS on ``program`` (as an LP with simplex when ``relax``), quietly.
 
@@ -208,6 +210,10 @@ def solve_program(
     elsewhere already certifies such a solution).
     ``sub_mip_heuristics``: False turns off RINS and RENS (HiGHS's sub-MIP heuristics), which on a MIP
     already started from a good schedule can take most of the root's work without improving it.
+    ``check_limit``: stop (status "Interrupted by user", best schedule kept) once HiGHS has checked its
+    limits this many times. HiGHS checks them at fixed points of its work (nodes, rounds of its
+    heuristics, inside sub-MIPs too), so this caps the root's work, which ``node_limit`` cannot, and
+    decides the same on any machine and under any load.
     """
     t0 = time.perf_counter()
     with quiet_stdout():
@@ -251,6 +257,8 @@ def solve_program(
             sol.col_value = list(start)
             sol.value_valid = True
             h.setSolution(sol)
+        if check_limit is not None:
+            h.cbMipInterrupt.subscribe(_interrupt_after(int(check_limit)))
         # HiGHS refuses to run when another instance set up its thread pool with another size
         h.resetGlobalScheduler(True)
         ran = h.run() != highspy.HighsStatus.kError
@@ -274,6 +282,18 @@ def solve_program(
         if not np.isfinite(bound):
             bound = -np.inf
     return HighsResult(x, objective, bound, status, status == "Time limit reached", time.perf_counter() - t0, row_dual)
+
+
+def _interrupt_after(checks: int) -> Callable[[Any], None]:
+    """A MIP-interrupt callback that interrupts from the ``checks + 1``-th limit check on."""
+    seen = [0]
+
+    def check(event: Any) -> None:
+        seen[0] += 1
+        if seen[0] > checks:
+            event.interrupt()
+
+    return check
 
 
 def allocation_from(program: SparseProgram, x: np.ndarray, shape: tuple[int, int, int]) -> np.ndarray:

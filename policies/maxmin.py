@@ -746,6 +746,12 @@ class PredictiveMaxMinPolicy:
 _SUPPORT_NODES = 20
 """Branch-and-bound nodes of the MIP restricted to the LP relaxation's support."""
 
+_SUPPORT_CHECKS = 60
+"""Limit checks of HiGHS (its own measure of work, root included) within which the MILP on the LP
+relaxation's support must reach the certifying cost. In two 28-day realistic runs, 79 of the 80 that
+reached it took 3-56 checks (one 73); those that missed ran 160-540 (1-4 CPU-s, most of it at the root)
+before the whole MILP, which runs where it misses in any case."""
+
 _FIRST_NODES = 200
 """Branch-and-bound nodes of the first whole MIP with slew conflicts (count probing and one more MIP
 within ``node_limit`` nodes follow when it ends short of the gap)."""
@@ -775,8 +781,8 @@ def _lp_support_mip(
     lp: HighsResult | None = None,
 ) -> np.ndarray | None:
     """The MILP restricted to the looks its LP relaxation uses (a relaxation-enforced neighbourhood),
-    started from ``alloc`` when that lies inside, within ``_SUPPORT_NODES`` nodes, stopping at cost
-    ``target``; its best schedule ``(M, N, L)`` bool or None.
+    started from ``alloc`` when that lies inside, within ``_SUPPORT_NODES`` nodes and ``_SUPPORT_CHECKS``
+    limit checks, stopping at cost ``target``; its best schedule ``(M, N, L)`` bool or None.
 
     With slew conflicts the LP optimum is nearly the column-generation bound, and a schedule close to
     it mostly uses looks the LP uses: about a third of the looks, so HiGHS's root heuristics find it
@@ -794,7 +800,7 @@ def _lp_support_mip(
         start = None
     res = solve_program(
         dataclasses.replace(program, upper=upper), time_limit_s=clock.left(), mip_rel_gap=0.0, threads=threads,
-        start=start, node_limit=_SUPPORT_NODES, objective_target=target,
+        start=start, node_limit=_SUPPORT_NODES, objective_target=target, check_limit=_SUPPORT_CHECKS,
     )
     clock.note(res.time_limit_hit)
     return None if res.x is None else allocation_from(program, res.x, data.shape)

@@ -604,6 +604,24 @@ def test_mip_without_sub_mip_heuristics_still_reaches_the_exhaustive_optimum() -
         assert MAX_MIN.value(alloc, ctx) == pytest.approx(best, rel=1e-9)
 
 
+def test_mip_check_limit_stops_the_same_way_every_time_with_an_admissible_schedule() -> None:
+    """``check_limit`` (HiGHS's own count of limit checks, a work budget) interrupts a MILP that would run
+    to optimality without it, keeps an admissible schedule, and stops at the same point on every run."""
+    rng = np.random.default_rng(7)
+    ctx = _ctx(rng, 3, 7, 12, slew_conflicts=rng.random((3, 7, 7)) < 0.5, n_min=2, prior_trace=10.0 ** rng.uniform(11, 12.5, 7))
+    data = slot_data(ctx)
+    program = build_program(ctx, MAX_MIN.linear_form(data))
+    whole = solve_program(program, time_limit_s=60.0, mip_rel_gap=0.0, threads=1)
+    capped = [solve_program(program, time_limit_s=60.0, mip_rel_gap=0.0, threads=1, check_limit=5) for _ in range(2)]
+    assert whole.status == "Optimal"
+    for res in capped:
+        assert res.status == "Interrupted by user" and res.x is not None
+        alloc = allocation_from(program, res.x, ctx.shape)
+        assert slew_violations(alloc, ctx) == 0 and (alloc.sum(axis=1) <= 1).all()
+        assert res.objective >= whole.objective - 1e-9 and res.bound <= whole.objective + 1e-9
+    assert np.array_equal(capped[0].x, capped[1].x) and capped[0].bound == capped[1].bound
+
+
 def test_support_schedule_is_admissible_inside_the_lp_vertex_support_and_never_beats_the_optimum() -> None:
     """Without slew conflicts: the MILP restricted to the compact LP vertex's looks gives a schedule of
     allowed looks, one per slot, all in the LP's support, no better than the exhaustive optimum."""
