@@ -183,6 +183,9 @@ class HighsResult:
 SUB_MIP_HEURISTICS = ("mip_heuristic_run_rins", "mip_heuristic_run_rens")
 """HiGHS options of the sub-MIP heuristics ``solve_program(sub_mip_heuristics=False)`` turns off."""
 
+DETECT_SYMMETRY = "mip_detect_symmetry"
+"""HiGHS option ``solve_program(detect_symmetry=False)`` turns off."""
+
 
 def solve_program(
     program: SparseProgram,
@@ -197,6 +200,7 @@ def solve_program(
     objective_target: float | None = None,
     sub_mip_heuristics: bool = True,
     check_limit: int | None = None,
+    detect_symmetry: bool = True,
 ) -> HighsResult:
     """Run HiGHS on ``program`` (as an LP with simplex when ``relax``), quietly.
 
@@ -214,6 +218,8 @@ def solve_program(
     limits this many times. HiGHS checks them at fixed points of its work (nodes, rounds of its
     heuristics, inside sub-MIPs too), so this caps the root's work, which ``node_limit`` cannot, and
     decides the same on any machine and under any load.
+    ``detect_symmetry``: False skips HiGHS's search for symmetric columns, root work wasted where the
+    looks' distinct values leave none (the same search path either way there).
     """
     t0 = time.perf_counter()
     with quiet_stdout():
@@ -228,6 +234,8 @@ def solve_program(
         h.setOptionValue("mip_max_nodes", int(node_limit))
     if objective_target is not None:
         h.setOptionValue("objective_target", float(objective_target))
+    if not detect_symmetry:
+        h.setOptionValue(DETECT_SYMMETRY, False)
     if not sub_mip_heuristics:
         for name in SUB_MIP_HEURISTICS:
             h.setOptionValue(name, False)

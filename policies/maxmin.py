@@ -678,9 +678,11 @@ class PredictiveMaxMinPolicy:
         # penalty dominates it, so HiGHS stops on the absolute gap the incumbent's minimum allows
         abs_gap = self.mip_rel_gap * search.value if search.missing and search.value > 0 else 0.0
         # with slew conflicts the MIP starts from the support MIP's or the heuristics' schedule: there RINS and
-        # RENS took most of HiGHS's work (nested sub-MIPs) and seldom improved on it, while its cuts close the gap
+        # RENS took most of HiGHS's work (nested sub-MIPs) and seldom improved on it, while its cuts close the
+        # gap; and its symmetry detection found nothing to use
         options = {"mip_rel_gap": 0.0 if abs_gap else self.mip_rel_gap, "threads": self.threads, "node_limit": self.node_limit,
-                   "objective_target": target, "mip_abs_gap": abs_gap, "sub_mip_heuristics": relaxed is None}
+                   "objective_target": target, "mip_abs_gap": abs_gap, "sub_mip_heuristics": relaxed is None,
+                   "detect_symmetry": relaxed is None}
         # with slew conflicts a first MIP within a few nodes: beyond them count probing closes the gap faster
         first = min(self.node_limit, _FIRST_NODES) if relaxed is not None else self.node_limit
         res = solve_program(program, time_limit_s=clock.left(), start=start, **{**options, "node_limit": first})
@@ -800,7 +802,7 @@ def _lp_support_mip(
         start = None
     res = solve_program(
         dataclasses.replace(program, upper=upper), time_limit_s=clock.left(), mip_rel_gap=0.0, threads=threads,
-        start=start, node_limit=_SUPPORT_NODES, objective_target=target, check_limit=_SUPPORT_CHECKS,
+        start=start, node_limit=_SUPPORT_NODES, objective_target=target, check_limit=_SUPPORT_CHECKS, detect_symmetry=False,
     )
     clock.note(res.time_limit_hit)
     return None if res.x is None else allocation_from(program, res.x, data.shape)

@@ -583,22 +583,23 @@ def test_maxmin_slew_mip_stopped_at_the_certifying_cost_keeps_the_gap(gap: float
             assert s.gap <= gap + 1e-9 and s.status == "optimal"
 
 
-def test_mip_without_sub_mip_heuristics_still_reaches_the_exhaustive_optimum() -> None:
-    """HiGHS knows the options ``sub_mip_heuristics=False`` sets (an unknown name would be ignored with a
-    log line, not an error), and the MILP without RINS/RENS still reaches the exhaustive optimum."""
+def test_mip_without_sub_mip_heuristics_or_symmetry_detection_still_reaches_the_exhaustive_optimum() -> None:
+    """HiGHS knows the options ``sub_mip_heuristics=False`` and ``detect_symmetry=False`` set (an unknown
+    name would be ignored with a log line, not an error), and the MILP without them still reaches the
+    exhaustive optimum."""
     import highspy
 
-    from policies.highs_direct import SUB_MIP_HEURISTICS
+    from policies.highs_direct import DETECT_SYMMETRY, SUB_MIP_HEURISTICS
 
     h = highspy.Highs()
     h.setOptionValue("output_flag", False)
-    for name in SUB_MIP_HEURISTICS:
+    for name in (*SUB_MIP_HEURISTICS, DETECT_SYMMETRY):
         assert h.setOptionValue(name, False) == highspy.HighsStatus.kOk, name
     for seed in range(4):
         ctx, miss, best = _tiny_slew_maxmin(1300 + seed, masked=bool(seed % 2))
         data = slot_data(ctx)
         program = build_program(ctx, MAX_MIN.linear_form(data))
-        res = solve_program(program, time_limit_s=10.0, mip_rel_gap=0.0, threads=1, sub_mip_heuristics=False)
+        res = solve_program(program, time_limit_s=10.0, mip_rel_gap=0.0, threads=1, sub_mip_heuristics=False, detect_symmetry=False)
         alloc = allocation_from(program, res.x, ctx.shape)
         assert res.status == "Optimal" and missing_looks(alloc, ctx) == miss
         assert MAX_MIN.value(alloc, ctx) == pytest.approx(best, rel=1e-9)
