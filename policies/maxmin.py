@@ -16,8 +16,9 @@ Same constraints as max-trace. HiGHS alone is slow on this MILP beyond small siz
 3. When the certified gap is still above ``mip_rel_gap``: the MILP by HiGHS (direct sparse path, or
    the Pyomo model) with the incumbent handed over by ``setSolution``, within ``node_limit`` nodes; the
    final bound is the smaller of the column-generation and MIP bounds. With slew conflicts (direct
-   path), first the MILP restricted to the looks its LP relaxation uses (``_SUPPORT_NODES`` nodes):
-   there the bound is mostly tight and only a schedule is missing. Both MILPs stop at the cost the
+   path), first the MILP restricted to the looks its LP relaxation uses (``_SUPPORT_NODES`` nodes,
+   ``_SUPPORT_CHECKS`` of HiGHS's limit checks): there the bound is mostly tight and only a schedule is
+   missing. The whole MILP then runs without RINS/RENS and symmetry detection (work that did not pay there). Both MILPs stop at the cost the
    column-generation bound already certifies (:func:`_certifying_cost`). With slew conflicts the whole MILP first
    runs within ``_FIRST_NODES`` nodes; when that ends short of the gap, count probing
    (:func:`_count_probing`) sets aside the pieces ``looks of j <= q`` / ``>= q + 1`` whose LP cannot beat
