@@ -751,9 +751,9 @@ _SUPPORT_NODES = 20
 
 _SUPPORT_CHECKS = 60
 """Limit checks of HiGHS (its own measure of work, root included) within which the MILP on the LP
-relaxation's support must reach the certifying cost. In two 28-day realistic runs, 79 of the 80 that
-reached it took 3-56 checks (one 73); those that missed ran 160-540 (1-4 CPU-s, most of it at the root)
-before the whole MILP, which runs where it misses in any case."""
+relaxation's support must reach the certifying cost. Those that reach it mostly do so within a few dozen
+checks; those that miss would run hundreds, mostly at the root, before the whole MILP, which runs after
+a miss in any case (the README's realistic planning section has the counts)."""
 
 _FIRST_NODES = 200
 """Branch-and-bound nodes of the first whole MIP with slew conflicts (count probing and one more MIP
