@@ -107,6 +107,9 @@ class PlanningContext:
         warm_prices: the previous window's target prices ``(N,)`` >= 0 (:attr:`Schedule.prices`), a
             starting point of the optimisers' price searches; None for a cold start. Any values give
             the same certified bounds' validity: prices only steer the search.
+        warm_look_prices: the previous window's minimum-look prices ``(N,)`` >= 0 (:attr:`Schedule.look_prices`,
+            objective units per look), priced beside ``warm_prices``; None for a cold start. Like those,
+            they only steer the search.
         look_information: the looks' projected information and the targets' current information
             at the evaluation time (:class:`LookInformation`), for the covariance-aware policies;
             None when the caller has only the traces.
@@ -123,6 +126,7 @@ class PlanningContext:
     warm_start: np.ndarray | None = None
     look_information: LookInformation | None = None
     warm_prices: np.ndarray | None = None
+    warm_look_prices: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         c = _frozen_array(self.c_projected, "c_projected", np.float64, None)
@@ -166,6 +170,10 @@ class PlanningContext:
             set_(self, "warm_prices", _frozen_array(self.warm_prices, "warm_prices", np.float64, (n,)))
             if np.any(self.warm_prices < 0):
                 raise UserError("PlanningContext.warm_prices: prices must be >= 0")
+        if self.warm_look_prices is not None:
+            set_(self, "warm_look_prices", _frozen_array(self.warm_look_prices, "warm_look_prices", np.float64, (n,)))
+            if np.any(self.warm_look_prices < 0):
+                raise UserError("PlanningContext.warm_look_prices: prices must be >= 0")
         if self.look_information is not None and self.look_information.factors.shape[:3] != c.shape:
             raise UserError(
                 f"PlanningContext.look_information: factors of shape {self.look_information.factors.shape[:3]} "
@@ -246,6 +254,9 @@ class Schedule:
         timings: named wall-clock parts of the plan, s (e.g. "build_s", "solve_s").
         prices: target prices ``(N,)`` on the simplex behind the certified bound (max-min), handed
             to the next window as :attr:`PlanningContext.warm_prices`; None when the policy has none.
+        look_prices: minimum-look prices ``(N,)`` beside ``prices`` (max-min with slew conflicts), in the
+            objective's units per counted look, handed on as :attr:`PlanningContext.warm_look_prices`;
+            None when the policy has none.
     """
 
     allocation: np.ndarray
@@ -258,6 +269,7 @@ class Schedule:
     backend: str = ""
     timings: Mapping[str, float] = field(default_factory=dict)
     prices: np.ndarray | None = None
+    look_prices: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         alloc = np.array(self.allocation, dtype=bool, copy=True)
@@ -271,12 +283,13 @@ class Schedule:
         object.__setattr__(self, "allocation", alloc)
         object.__setattr__(self, "relaxed", MappingProxyType(dict(self.relaxed)))
         object.__setattr__(self, "timings", MappingProxyType(dict(self.timings)))
-        if self.prices is not None:
-            prices = np.array(self.prices, dtype=np.float64, copy=True)
-            if prices.shape != (alloc.shape[1],) or not np.all(np.isfinite(prices)) or np.any(prices < 0):
-                raise ValueError(f"Schedule.prices: expected finite values >= 0 of shape ({alloc.shape[1]},)")
-            prices.setflags(write=False)
-            object.__setattr__(self, "prices", prices)
+        for name in ("prices", "look_prices"):
+            if getattr(self, name) is not None:
+                prices = np.array(getattr(self, name), dtype=np.float64, copy=True)
+                if prices.shape != (alloc.shape[1],) or not np.all(np.isfinite(prices)) or np.any(prices < 0):
+                    raise ValueError(f"Schedule.{name}: expected finite values >= 0 of shape ({alloc.shape[1]},)")
+                prices.setflags(write=False)
+                object.__setattr__(self, name, prices)
 
     def looks(self, steps: int | None = None) -> np.ndarray:
         """Looks per target, ``(N,)`` int, over the first ``steps`` steps (default all)."""

@@ -13,6 +13,9 @@ Same constraints as max-trace. HiGHS alone is slow on this MILP beyond small siz
    the poorest target for a slot of another target) until no move raises the poorest target. The
    previous window's schedule (``ctx.warm_start``) is a starting column and incumbent, and its
    prices (``ctx.warm_prices``, from :attr:`Schedule.prices`) a starting point of the price search.
+   With slew conflicts the previous window's minimum-look prices (``ctx.warm_look_prices``) come
+   along: priced together with its target prices, they bound within the gap of the shifted schedule
+   improved in most windows of a closed loop, and then the window is done (no LP, no more rounds).
 3. When the certified gap is still above ``mip_rel_gap``: the MILP by HiGHS (direct sparse path, or
    the Pyomo model) with the incumbent handed over by ``setSolution``, within ``node_limit`` nodes; the
    final bound is the smaller of the column-generation and MIP bounds. With slew conflicts (direct
@@ -212,6 +215,11 @@ class _Search:
     def prices(self) -> np.ndarray | None:
         """The target prices of the best bound (priced bound first), for the next window."""
         return self.priced_at[0] if self.priced_at is not None else self.best_lam
+
+    def look_prices(self) -> np.ndarray | None:
+        """The minimum-look prices beside :meth:`prices` in the objective's units per look ``(N,)``
+        (the next window's scale differs), or None without a priced bound."""
+        return None if self.priced_at is None else self.priced_at[1] * self.data.scale
 
     def offer(self, assign: np.ndarray) -> None:
         """Keep ``assign`` if it has the fewest missing looks and a larger minimum."""
@@ -454,15 +462,28 @@ def _heuristic_solve(
     else:
         master = _Master(n)
     zero = np.zeros(n) if priced else None
+    start = _warm_prices(ctx)
+    warm = _warm_assignment(ctx, data)
+    warm_mu = None if not priced or ctx.warm_look_prices is None else ctx.warm_look_prices / data.scale
+    if start is not None and warm_mu is not None and warm is not None:
+        # the previous window's target and look prices together (unmixed: the look prices belong to
+        # those target prices): in most windows they bound within the gap of the shifted schedule
+        # improved, and then nothing else runs
+        warm_lam = ctx.warm_prices / ctx.warm_prices.sum()
+        assign, _ = search.price(warm_lam, warm_mu)
+        add(assign)
+        improve(warm, warm_lam)
+        add(search.incumbent)
+        if search.gap() <= target_gap:
+            return search
+        warm = None  # improved already
     lam = np.full(n, 1.0 / n)
     assign, _ = search.price(lam, zero)
     add(assign)
-    start = _warm_prices(ctx)
     if start is not None:  # the previous window's prices: usually near this window's, so a better first bound
         assign, _ = search.price(start, zero)
         add(assign)
         lam = search.best_lam
-    warm = _warm_assignment(ctx, data)
     if warm is not None:
         improve(warm, lam)
         add(search.incumbent)
@@ -654,27 +675,16 @@ class PredictiveMaxMinPolicy:
         if pyomo and not need_mip:  # the heuristics certified the gap: the Pyomo model would only confirm it
             return finish(
                 ctx, alloc, objective=self.objective, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=clock.fired,
-                backend="pyomo-skipped", t_start=t0, timings=timings, prices=search.prices(),
+                backend="pyomo-skipped", t_start=t0, timings=timings, prices=search.prices(), look_prices=search.look_prices(),
             )
         if not (need_mip and run_mip_at_all):
             return finish(
                 ctx, alloc, objective=self.objective, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=clock.fired,
-                backend="direct-cg", t_start=t0, timings=timings, prices=search.prices(),
+                backend="direct-cg", t_start=t0, timings=timings, prices=search.prices(), look_prices=search.look_prices(),
             )
         program, relaxed = search.relaxation if search.relaxation is not None else (build_program(ctx, self.objective.linear_form(data)), None)
         t2 = time.perf_counter()
         target = _certifying_cost(search, program.penalty, self.mip_rel_gap)
-        if target is not None and ctx.conflicts() is not None:
-            found = _lp_support_mip(program, alloc, data, target, self.threads, clock, relaxed)
-            if found is not None and (alloc is None or _better(ctx, found, alloc)):
-                alloc = found
-            if alloc is not None and float(program.cost @ start_vector(program, alloc, data)) <= target:
-                timings.update(build_s=t2 - t1, solve_s=time.perf_counter() - t2)
-                return finish(
-                    ctx, alloc, objective=self.objective, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=clock.fired,
-                    backend="direct-cg+support", t_start=t0, timings=timings, prices=search.prices(),
-                )
-        start = None if alloc is None else start_vector(program, alloc, data)
         # the gap asked for is of the minimum, not of the penalised objective: with missing looks the
         # penalty dominates it, so HiGHS stops on the absolute gap the incumbent's minimum allows
         abs_gap = self.mip_rel_gap * search.value if search.missing and search.value > 0 else 0.0
@@ -686,15 +696,35 @@ class PredictiveMaxMinPolicy:
                    "detect_symmetry": relaxed is None}
         # with slew conflicts a first MIP within a few nodes: beyond them count probing closes the gap faster
         first = min(self.node_limit, _FIRST_NODES) if relaxed is not None else self.node_limit
-        res = solve_program(program, time_limit_s=clock.left(), start=start, **{**options, "node_limit": first})
-        clock.note(res.time_limit_hit)
-        timings.update(build_s=t2 - t1, solve_s=time.perf_counter() - t2)
-        if res.x is not None:
-            mip_alloc = allocation_from(program, res.x, ctx.shape)
-            if alloc is None or _better(ctx, mip_alloc, alloc):
-                alloc = mip_alloc
-        if alloc is not None and np.isfinite(res.bound):
-            bound = min(bound, (-res.bound + program.penalty * missing_looks(alloc, ctx)) * data.scale)
+
+        def run_mip(start_alloc: np.ndarray | None, **extra) -> HighsResult:
+            """The whole MIP from ``start_alloc``; ``alloc`` and ``bound`` take what it finds."""
+            nonlocal alloc, bound
+            start = None if start_alloc is None else start_vector(program, start_alloc, data)
+            res = solve_program(program, time_limit_s=clock.left(), start=start, **{**options, "node_limit": first, **extra})
+            clock.note(res.time_limit_hit)
+            if res.x is not None:
+                mip_alloc = allocation_from(program, res.x, ctx.shape)
+                if alloc is None or _better(ctx, mip_alloc, alloc):
+                    alloc = mip_alloc
+            if alloc is not None and np.isfinite(res.bound):
+                bound = min(bound, (-res.bound + program.penalty * missing_looks(alloc, ctx)) * data.scale)
+            return res
+
+        def done(backend: str) -> Schedule:
+            timings.update(build_s=t2 - t1, solve_s=time.perf_counter() - t2)
+            return finish(
+                ctx, alloc, objective=self.objective, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=clock.fired,
+                backend=backend, t_start=t0, timings=timings, prices=search.prices(), look_prices=search.look_prices(),
+            )
+
+        if target is not None and ctx.conflicts() is not None:
+            found = _lp_support_mip(program, alloc, data, target, self.threads, clock, relaxed)
+            if found is not None and (alloc is None or _better(ctx, found, alloc)):
+                alloc = found
+            if alloc is not None and float(program.cost @ start_vector(program, alloc, data)) <= target:
+                return done("direct-cg+support")
+        res = run_mip(alloc)
         if (relaxed is not None and alloc is not None and res.status == "Solution limit reached" and not clock.expired()
                 and bound > MAX_MIN.value(alloc, ctx) / (1.0 - self.mip_rel_gap)):
             # the first MIP ran out of nodes short of the gap: count probing on its incumbent, then the MIP on
@@ -717,10 +747,7 @@ class PredictiveMaxMinPolicy:
                 if np.isfinite(max(probed, rest)):  # the pieces set aside and the rest hold every schedule
                     bound = min(bound, max(probed, rest) * data.scale)
         bound = _whole_look_bound(search, ctx, alloc, bound, self.mip_rel_gap)
-        return finish(
-            ctx, alloc, objective=self.objective, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=clock.fired,
-            backend="direct-cg+highs", t_start=t0, timings=timings, prices=search.prices(),
-        )
+        return done("direct-cg+highs")
 
     def _plan_pyomo(self, ctx, data, start, bound, t0, clock: Clock, timings, search: _Search) -> Schedule:
         from policies.pyomo_model import build_model, solve

@@ -182,6 +182,7 @@ def restrict_targets(ctx: PlanningContext, keep: np.ndarray) -> PlanningContext:
         slew_conflicts=None if conf is None else conf[..., keep, :][..., keep],
         warm_start=None if ctx.warm_start is None else ctx.warm_start[:, keep],
         warm_prices=None if ctx.warm_prices is None else ctx.warm_prices[keep],
+        warm_look_prices=None if ctx.warm_look_prices is None else ctx.warm_look_prices[keep],
         look_information=dataclasses.replace(
             info, factors=info.factors[:, keep], prior=info.prior[keep],
             backward_stms=None if info.backward_stms is None else info.backward_stms[keep],

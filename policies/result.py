@@ -36,11 +36,12 @@ def finish(
     t_start: float,
     timings: dict[str, float],
     prices: np.ndarray | None = None,
+    look_prices: np.ndarray | None = None,
 ) -> Schedule:
     """Schedule from an incumbent (or the myopic fallback when there is none).
 
     ``bound`` is a certified upper bound of ``objective`` (original units) among schedules with the
-    fewest missing looks; ``prices`` (N,) go to :attr:`Schedule.prices`. Status: ``optimal`` when the gap is within ``mip_rel_gap``, else
+    fewest missing looks; ``prices`` and ``look_prices`` (N,) go to :attr:`Schedule.prices` and :attr:`Schedule.look_prices`. Status: ``optimal`` when the gap is within ``mip_rel_gap``, else
     ``time_limit`` if ``timed_out``, else ``feasible``.
     """
     if allocation is None:
@@ -49,7 +50,7 @@ def finish(
         return Schedule(
             alloc, "fallback-myopic", value, bound=bound if np.isfinite(bound) else None,
             gap=relative_gap(value, bound) if np.isfinite(bound) else None, relaxed=deficits(alloc, ctx),
-            wall_time_s=time.perf_counter() - t_start, backend=backend, timings=timings, prices=prices,
+            wall_time_s=time.perf_counter() - t_start, backend=backend, timings=timings, prices=prices, look_prices=look_prices,
         )
     value = objective.value(allocation, ctx)
     gap = relative_gap(value, bound)
@@ -60,5 +61,5 @@ def finish(
         status = "time_limit" if timed_out else "feasible"
     return Schedule(
         allocation, status, value, bound=bound, gap=gap, relaxed=deficits(allocation, ctx),
-        wall_time_s=time.perf_counter() - t_start, backend=backend, timings=timings, prices=prices,
+        wall_time_s=time.perf_counter() - t_start, backend=backend, timings=timings, prices=prices, look_prices=look_prices,
     )

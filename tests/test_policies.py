@@ -489,8 +489,11 @@ def test_maxmin_slew_priced_bound_is_certified_with_any_warm_prices(seed: int) -
         kw["executed_steps"] = 2
     ctx = _ctx(rng, **kw)
     miss, best = exhaustive(ctx, maxmin=True)
-    for warm in (None, rng.random(3), np.array([1.0, 0.0, 0.0])):
-        wctx = dataclasses.replace(ctx, warm_prices=warm)
+    scale = slot_data(ctx).scale
+    warm_look = (None, None, None, rng.random(3) * scale, np.zeros(3))
+    for warm, look in zip((None, rng.random(3), np.array([1.0, 0.0, 0.0]), rng.random(3), np.array([0.0, 1.0, 1.0])), warm_look):
+        wctx = dataclasses.replace(ctx, warm_prices=warm, warm_look_prices=look, warm_start=None if look is None else
+                                   make_policy("myopic").plan(ctx).allocation)
         data = slot_data(wctx)
         search = _heuristic_solve(wctx, data, 0.0, 50, 0, Clock(None))
         assert search.missing == miss
@@ -499,6 +502,30 @@ def test_maxmin_slew_priced_bound_is_certified_with_any_warm_prices(seed: int) -
         s = make_policy("predictive-maxmin", backend="direct", mip_rel_gap=0.0).plan(wctx)
         assert s.objective == pytest.approx(best, rel=1e-9)
         assert s.prices is not None and s.prices.shape == (3,)
+        assert s.look_prices is not None and s.look_prices.shape == (3,)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 4, 6])
+def test_maxmin_slew_warm_look_prices_certify_without_the_relaxation(seed: int) -> None:
+    """A window planned again from its own schedule, target prices and minimum-look prices is certified
+    by them at once: the MILP's LP relaxation (and every later step) is skipped, and the certified
+    bound still holds (it is at least the schedule's minimum, and the gap asked for is met)."""
+    from policies.budget import Clock
+    from policies.maxmin import _heuristic_solve
+
+    rng = np.random.default_rng(700 + seed)
+    ctx = _ctx(rng, m=3, n=4, l_steps=8, slew_conflicts=rng.random((3, 4, 4)) < 0.3, n_min=2)
+    first = make_policy("predictive-maxmin", backend="direct", mip_rel_gap=0.05).plan(ctx)
+    # windows the column-generation prices certified (those a MIP certified are not)
+    assert first.backend == "direct-cg" and first.status == "optimal" and first.look_prices is not None
+    cold = _heuristic_solve(ctx, slot_data(ctx), 0.05, 50, 0, Clock(None))
+    warm = dataclasses.replace(ctx, warm_start=first.allocation, warm_prices=first.prices, warm_look_prices=first.look_prices)
+    data = slot_data(warm)
+    search = _heuristic_solve(warm, data, 0.05, 50, 0, Clock(None))
+    assert cold.relaxation is not None  # cold, the first prices do not certify the window
+    assert search.relaxation is None and search.iterations == 0
+    assert search.gap() <= 0.05
+    assert search.certified() * data.scale >= first.objective * (1 - 0.05)
 
 
 
@@ -702,3 +729,18 @@ def test_lp_support_mip_schedules_are_admissible_and_inside_the_support(seed: in
         assert slew_violations(alloc, ctx) == 0 and np.all(ctx.allowed[alloc]) and (alloc.sum(axis=1) <= 1).all()
         assert np.all(support[alloc])
         assert MAX_MIN.value(alloc, ctx) <= best * (1 + 1e-9)
+
+
+@pytest.mark.parametrize("name", ["warm_prices", "warm_look_prices"])
+def test_warm_prices_are_checked_by_name(name: str) -> None:
+    """Warm prices of the wrong shape or sign are refused with the field's name; a schedule's prices alike."""
+    rng = np.random.default_rng(5)
+    ctx = _ctx(rng)
+    with pytest.raises(UserError, match=f"PlanningContext.{name}"):
+        dataclasses.replace(ctx, **{name: np.array([1.0, -1.0, 0.0])})
+    with pytest.raises(UserError, match=f"PlanningContext.{name}"):
+        dataclasses.replace(ctx, **{name: np.ones(4)})
+    schedule = make_policy("myopic").plan(ctx)
+    field = {"warm_prices": "prices", "warm_look_prices": "look_prices"}[name]
+    with pytest.raises(ValueError, match=f"Schedule.{field}"):
+        dataclasses.replace(schedule, **{field: np.array([0.0, np.nan, 1.0])})

@@ -151,9 +151,11 @@ class Planner:
         return LookInformation(projected_factors(obs, fc.states, back, sig, dt), prior, back)
 
     def context(self, times: np.ndarray, coef: Coefficients, view: PlanView, executed: int,
-                warm_start: np.ndarray | None, warm_prices: np.ndarray | None = None) -> PlanningContext:
+                warm_start: np.ndarray | None, warm_prices: np.ndarray | None = None,
+                warm_look_prices: np.ndarray | None = None) -> PlanningContext:
         """The policy's view of the window: decision ``times`` ``(L,)`` and what the loop knows; the
-        previous window's schedule shifted (``warm_start``) and its prices (``warm_prices``) as warm start."""
+        previous window's schedule shifted (``warm_start``) and its prices (``warm_prices``,
+        ``warm_look_prices``) as warm start."""
         return PlanningContext(
             times=times,
             c_projected=coef.projected,
@@ -165,6 +167,7 @@ class Planner:
             executed_steps=executed,
             warm_start=warm_start,
             warm_prices=warm_prices,
+            warm_look_prices=warm_look_prices,
             look_information=coef.look_information,
         )
 
@@ -226,7 +229,8 @@ class ClosedLoop:
 
                 ctx = self.planner.context(grid.decision_times[steps], coef, view, executed,
                                            _shift(previous, prev_exec, length),
-                                           None if previous is None else previous.prices)
+                                           None if previous is None else previous.prices,
+                                           None if previous is None else previous.look_prices)
                 tic = time.perf_counter()
                 schedule = self.planner.plan(ctx)
                 timers["planning_s"] += time.perf_counter() - tic
