@@ -31,19 +31,24 @@ def greedy_allocation(ctx: PlanningContext, scores: np.ndarray, admissible: np.n
     m, n, l_steps = ctx.shape
     ok = ctx.allowed if admissible is None else admissible & ctx.allowed
     conf = ctx.conflicts()
-    alloc = np.zeros((m, n, l_steps), bool)
+    # masked[i, k, j]: the score of an admissible look, -inf otherwise; column n: idle
+    masked = np.full((m, l_steps, n + 1), -np.inf)
+    masked[:, :, :n] = np.where(ok, scores, -np.inf).transpose(0, 2, 1)
+    if conf is not None:
+        # after[i, k, a, j]: -inf where a in step k excludes j in step k + 1 (after idle, row n: nothing)
+        after = np.zeros((m, max(l_steps - 1, 0), n + 1, n + 1))
+        after[:, :, :n, :n][conf] = -np.inf
     obs = np.arange(m)
-    prev = -np.ones(m, np.int64)
+    choice = np.empty((m, l_steps), np.int64)
+    prev = np.full(m, n)
     for k in range(l_steps):
-        cand = ok[:, :, k].copy()
-        if conf is not None and k > 0:
-            busy = prev >= 0
-            cand[busy] &= ~conf[obs[busy], k - 1, prev[busy]]
-        masked = np.where(cand, scores[:, :, k], -np.inf)
-        choice = masked.argmax(axis=1)
-        has = cand.any(axis=1)
-        alloc[obs[has], choice[has], k] = True
-        prev = np.where(has, choice, -1)
+        row = masked[:, k] if conf is None or k == 0 else masked[:, k] + after[obs, k - 1, prev]
+        best = row.argmax(axis=1)
+        prev = np.where(row[obs, best] > -np.inf, best, n)
+        choice[:, k] = prev
+    alloc = np.zeros((m, n, l_steps), bool)
+    ii, kk = np.nonzero(choice < n)
+    alloc[ii, choice[ii, kk], kk] = True
     return alloc
 
 

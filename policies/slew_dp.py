@@ -35,28 +35,23 @@ def best_paths(weights: np.ndarray, allowed: np.ndarray, conflicts: np.ndarray |
         (idle last), so the result is deterministic.
     """
     m, n, l_steps = weights.shape
-    w = np.where(allowed & (weights > 0), weights, -np.inf)
     obs = np.arange(m)
-    # score[i, j]: best value of steps 0..k ending in target j (column n: idle)
-    score = np.concatenate([w[:, :, 0], np.zeros((m, 1))], axis=1)
-    back = np.zeros((m, l_steps, n + 1), np.int64)
-    # trans[i, j_prev, j]: score of j_prev where j_prev -> j is allowed (a conflict adds -inf), idle last
-    blocked = None if conflicts is None else np.where(conflicts, -np.inf, 0.0)
-    trans = np.empty((m, n + 1, n))
+    # w[i, k, j]: value of a look (-inf where it cannot be taken); column n: idle, worth 0
+    w = np.zeros((m, l_steps, n + 1))
+    w[:, :, :n] = np.where(allowed & (weights > 0), weights, -np.inf).transpose(0, 2, 1)
+    # step[i, k, a, b]: 0 where a in step k may precede b in step k+1, -inf on a slew conflict (idle never conflicts)
+    step = np.zeros((m, max(l_steps - 1, 0), n + 1, n + 1))
+    if conflicts is not None:
+        step[:, :, :n, :n][conflicts] = -np.inf
+    # score[i, j]: best value of steps 0..k ending in j; back[i, k, j]: its predecessor in step k - 1
+    score = w[:, 0].copy()
+    back = np.empty((m, l_steps, n + 1), np.int64)
+    trans = np.empty((m, n + 1, n + 1))
     for k in range(1, l_steps):
-        best_prev = score.max(axis=1)
-        arg_prev = score.argmax(axis=1)
-        if blocked is None:
-            into = np.broadcast_to(best_prev[:, None], (m, n))
-            arg = arg_prev[:, None]
-        else:
-            np.add(score[:, :n, None], blocked[:, k - 1], out=trans[:, :n])
-            trans[:, n] = score[:, n, None]
-            arg = trans.argmax(axis=1)
-            into = trans.max(axis=1)
-        back[:, k, :n] = arg
-        back[:, k, n] = arg_prev
-        score = np.concatenate([into + w[:, :, k], best_prev[:, None]], axis=1)
+        np.add(score[:, :, None], step[:, k - 1], out=trans)
+        trans.argmax(axis=1, out=back[:, k])
+        trans.max(axis=1, out=score)
+        score += w[:, k]
     state = score.argmax(axis=1)
     value = score[obs, state]
     path = np.empty((m, l_steps), np.int64)

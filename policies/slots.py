@@ -188,16 +188,15 @@ def _min_looks_matching(value: np.ndarray, start: np.ndarray, n_min: int) -> np.
 def slew_ok(assign2d: np.ndarray, obs: np.ndarray, step: np.ndarray, target: np.ndarray, conf: np.ndarray) -> np.ndarray:
     """Whether putting ``target`` in slots (obs, step) conflicts with neither neighbour, ``(n,)`` bool."""
     l_steps = assign2d.shape[1]
-    ok = np.ones(obs.shape, bool)
-    has_prev = step > 0
-    prev = np.where(has_prev, assign2d[obs, np.maximum(step - 1, 0)], -1)
-    chk = has_prev & (prev >= 0)
-    ok[chk] &= ~conf[obs[chk], step[chk] - 1, prev[chk], target[chk]]
-    has_next = step + 1 < l_steps
-    nxt = np.where(has_next, assign2d[obs, np.minimum(step + 1, l_steps - 1)], -1)
-    chk = has_next & (nxt >= 0)
-    ok[chk] &= ~conf[obs[chk], step[chk], target[chk], nxt[chk]]
-    return ok
+    if l_steps < 2:
+        return np.ones(obs.shape, bool)
+    before = np.maximum(step - 1, 0)
+    prev = assign2d[obs, before]
+    nxt = assign2d[obs, np.minimum(step + 1, l_steps - 1)]
+    # a neighbour's index -1 (idle) reads some entry of conf; the masks drop it
+    clash = (step > 0) & (prev >= 0) & conf[obs, before, prev, target]
+    clash |= (step + 1 < l_steps) & (nxt >= 0) & conf[obs, np.minimum(step, l_steps - 2), target, nxt]
+    return ~clash
 
 
 def open_targets(ctx: PlanningContext, conf: np.ndarray | None, previous: int, i: int, k: int) -> np.ndarray:
