@@ -267,9 +267,7 @@ def solve_program(
             h.setSolution(sol)
         if check_limit is not None:
             h.cbMipInterrupt.subscribe(_interrupt_after(int(check_limit)))
-        # HiGHS refuses to run when another instance set up its thread pool with another size
-        h.resetGlobalScheduler(True)
-        ran = h.run() != highspy.HighsStatus.kError
+    ran = run_highs(h) != highspy.HighsStatus.kError
     status = h.modelStatusToString(h.getModelStatus())
     info = h.getInfo()
     settled = ran and status in (
@@ -290,6 +288,18 @@ def solve_program(
         if not np.isfinite(bound):
             bound = -np.inf
     return HighsResult(x, objective, bound, status, status == "Time limit reached", time.perf_counter() - t0, row_dual)
+
+
+def run_highs(h: highspy.Highs) -> highspy.HighsStatus:
+    """``h.run()``, setting HiGHS's global thread pool up again only when it must: HiGHS refuses to run
+    (status kError) when another instance set the pool up with another size. Setting it up before every
+    run instead costs more than a small LP under load (threads are started anew)."""
+    with quiet_stdout():
+        status = h.run()
+        if status == highspy.HighsStatus.kError:
+            h.resetGlobalScheduler(True)
+            status = h.run()
+    return status
 
 
 def _interrupt_after(checks: int) -> Callable[[Any], None]:

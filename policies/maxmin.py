@@ -71,7 +71,7 @@ import scipy.sparse as sp
 from policies.base import PlanningContext, Schedule, counted_looks, missing_looks
 from policies.budget import DEFAULT_NODE_LIMIT, DEFAULT_ROUNDS, Clock
 from policies.highs_direct import (
-    HighsResult, SparseProgram, allocation_from, build_program, quiet_stdout, solve_program, start_vector,
+    HighsResult, SparseProgram, allocation_from, build_program, quiet_stdout, run_highs, solve_program, start_vector,
 )
 from policies.maxmin_lp import RestrictedLP, knapsack_bound, lagrangian_bound, lp_duals_bound, round_fractions
 from policies.myopic import greedy_allocation, repair_min_looks
@@ -106,6 +106,7 @@ class _Master:
             self.h = highspy.Highs()
             self.h.setOptionValue("output_flag", False)
             self.h.setOptionValue("log_to_console", False)
+            self.h.setOptionValue("threads", 1)  # the size the other solves set HiGHS's thread pool up with
         inf = highspy.kHighsInf
         none_i, none_f = np.array([], np.int32), np.array([])
         self.h.addRows(n, np.full(n, -inf), np.zeros(n), 0, none_i, none_i, none_f)
@@ -132,9 +133,7 @@ class _Master:
     def solve(self) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
         """(master value z - penalty sum m, target duals lam on the simplex (N,), minimum-look duals
         mu (N,) >= 0 scaled alike (zeros without ``need``), column weights (Q,))."""
-        with quiet_stdout():
-            self.h.resetGlobalScheduler(True)
-            self.h.run()
+        run_highs(self.h)
         sol = self.h.getSolution()
         z = -self.h.getInfo().objective_function_value
         duals = np.array(sol.row_dual)
@@ -728,22 +727,23 @@ class PredictiveMaxMinPolicy:
         if (relaxed is not None and alloc is not None and res.status == "Solution limit reached" and not clock.expired()
                 and bound > MAX_MIN.value(alloc, ctx) / (1.0 - self.mip_rel_gap)):
             # the first MIP ran out of nodes short of the gap: count probing on its incumbent, then the MIP on
-            # the rest within the whole node budget (the whole MILP again when no piece could be set aside)
+            # the rest within the whole node budget (the whole MILP again when no piece could be set aside),
+            # both as the question whether a schedule beats the incumbent by the gap (:func:`_rest_mip`)
             miss = missing_looks(alloc, ctx)
             incumbent = start_vector(program, alloc, data)
-            found, probed = _count_probing(
-                program, data, relaxed, incumbent, MAX_MIN.value(alloc, ctx) / data.scale, miss, self.mip_rel_gap, clock, options,
-            )
+            threshold = MAX_MIN.value(alloc, ctx) / data.scale / (1.0 - self.mip_rel_gap)
+            found, probed = _count_probing(program, data, relaxed, incumbent, threshold, miss, clock, options)
             if found is None and first < self.node_limit and not clock.expired():
-                found = solve_program(program, time_limit_s=clock.left(), start=incumbent, **options)
-                clock.note(found.time_limit_hit)
+                found = _rest_mip(program, data, incumbent, threshold, miss, clock, options)
             if found is not None:
+                found, floor = found
                 if found.x is not None:
                     probe_alloc = allocation_from(program, found.x, ctx.shape)
                     if _better(ctx, probe_alloc, alloc):
                         alloc = probe_alloc
                         miss = missing_looks(alloc, ctx)
-                rest = -np.inf if found.status == "Infeasible" else -found.bound + program.penalty * miss
+                # the rest's schedules have a minimum below the threshold, or within the rest MIP's bound
+                rest = floor if found.status == "Infeasible" else -found.bound + program.penalty * miss
                 if np.isfinite(max(probed, rest)):  # the pieces set aside and the rest hold every schedule
                     bound = min(bound, max(probed, rest) * data.scale)
         bound = _whole_look_bound(search, ctx, alloc, bound, self.mip_rel_gap)
@@ -837,22 +837,24 @@ def _lp_support_mip(
 
 
 def _count_probing(
-    program: SparseProgram, data: SlotData, lp: HighsResult, start: np.ndarray, value: float, missing: int, rel_gap: float,
+    program: SparseProgram, data: SlotData, lp: HighsResult, start: np.ndarray, threshold: float, missing: int,
     clock: Clock, options: dict,
-) -> tuple[HighsResult | None, float]:
-    """After a MIP ran out of nodes short of ``rel_gap`` with an incumbent of minimum ``value`` (scaled) and
-    ``missing`` missing looks: the schedules are split by target look counts, each piece whose LP cannot
-    beat ``value / (1 - rel_gap)`` set aside, and the MILP on what is left solved once more.
+) -> tuple[tuple[HighsResult, float] | None, float]:
+    """After a MIP ran out of nodes short of the gap with an incumbent ``start`` whose minimum is below
+    ``threshold`` (scaled) by the gap, and ``missing`` missing looks: the schedules are split by target
+    look counts, each piece whose LP cannot reach ``threshold`` set aside, and on what is left
+    :func:`_rest_mip` decides whether a schedule reaches it.
 
     With slew conflicts much of the integrality gap comes from targets whose looks are few and large
     next to what the target needs (the LP takes e.g. 8.3 looks of about 1.0 for a need of 8.3); HiGHS
     branches on single looks and closes it slowly. For each target the LP ``lp`` takes a fractional
     number of looks of (most fractional first, weighted by the largest look over the need), the pieces
     ``looks of j <= floor`` and ``>= ceil`` are tried by their LP (the rows kept so far included); a piece
-    whose LP bound is below the threshold is set aside and the other piece's row kept. Returns (the MILP's
-    result on the rows kept, or None when no piece was set aside; the largest bound of the pieces set
-    aside, in scaled minimum units with the missing looks' penalty as :meth:`PredictiveMaxMinPolicy.plan`
-    converts a MIP bound). The schedules are those pieces and the MILP's: the bound is the larger."""
+    whose LP bound is below the threshold is set aside and the other piece's row kept. Returns (the rest
+    MILP's result and floor from :func:`_rest_mip`, or None when no piece was set aside; the largest bound
+    of the pieces set aside, in scaled minimum units with the missing looks' penalty as
+    :meth:`PredictiveMaxMinPolicy.plan` converts a MIP bound). The schedules are those pieces and the
+    rest: the bound is the larger."""
     if lp.x is None:
         return None, -np.inf
     n, l_steps = data.c.shape[1], data.shape[2]
@@ -866,7 +868,6 @@ def _count_probing(
     frac = counts - np.floor(counts)
     close = np.minimum(frac, 1.0 - frac)
     score = np.where((need > 0) & (close > 1e-6), close * top / np.maximum(need, 1e-300), 0.0)
-    threshold = value / (1.0 - rel_gap)
     sub, probed = program, -np.inf
     for j in np.argsort(-score, kind="stable"):
         if not score[j] > 0 or clock.expired():
@@ -886,12 +887,34 @@ def _count_probing(
                 break
     if sub is program:
         return None, probed
-    first_new = program.a.shape[0]  # the incumbent starts the MILP on the rest when it lies there
-    rows = sub.a[first_new:] @ start
-    inside = bool(np.all(rows >= sub.row_lower[first_new:] - 1e-9) and np.all(rows <= sub.row_upper[first_new:] + 1e-9))
-    res = solve_program(sub, time_limit_s=clock.left(), start=start if inside else None, **options)
+    return _rest_mip(sub, data, start, threshold, missing, clock, options), probed
+
+
+def _rest_mip(program: SparseProgram, data: SlotData, start: np.ndarray, threshold: float, missing: int, clock: Clock,
+              options: dict) -> tuple[HighsResult, float]:
+    """The MILP that decides whether ``program`` holds a schedule beating the incumbent ``start`` (minimum
+    ``threshold * (1 - rel_gap)``, scaled, ``missing`` missing looks) by the gap; (its result, the floor:
+    every schedule it leaves out has a smaller minimum, so with status "Infeasible" the floor bounds them all).
+
+    When the incumbent misses no look, the MILP is restricted to minimums of at least ``threshold`` and
+    no missing look, and ``threshold`` is the floor: proving that empty is what certifies the incumbent,
+    and HiGHS does it far faster than it raises the whole MILP's bound by branching (the floor on ``t``
+    propagates through the tree). The incumbent lies outside, so there is no start. Otherwise (with
+    missing looks, where the MILP itself found a slightly better schedule that its bound certifies, and
+    the restricted MILP could not prove itself empty) the MILP itself, started from ``start`` where it
+    lies inside, with no floor (-inf)."""
+    if missing == 0:
+        lower, upper = program.lower.copy(), program.upper.copy()
+        lower[-1] = threshold
+        upper[program.n_u : program.n_u + data.c.shape[1]] = 0.0
+        restricted, floor, begin = dataclasses.replace(program, lower=lower, upper=upper), threshold, None
+    else:
+        rows = program.a @ start
+        inside = bool(np.all(rows >= program.row_lower - 1e-9) and np.all(rows <= program.row_upper + 1e-9))
+        restricted, floor, begin = program, -np.inf, start if inside else None
+    res = solve_program(restricted, time_limit_s=clock.left(), start=begin, **options)
     clock.note(res.time_limit_hit)
-    return res, probed
+    return res, floor
 
 
 def _with_row(program: SparseProgram, row: np.ndarray, lo: float, hi: float) -> SparseProgram:

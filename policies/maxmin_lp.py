@@ -21,7 +21,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from policies.budget import Clock
-from policies.highs_direct import quiet_stdout
+from policies.highs_direct import quiet_stdout, run_highs
 from policies.objectives import MAX_MIN
 from policies.slots import SlotData
 
@@ -112,8 +112,7 @@ class RestrictedLP:
             h.setOptionValue("threads", 1)
             h.setOptionValue("time_limit", clock.left())
             h.passModel(lp)
-            h.resetGlobalScheduler(True)
-            h.run()
+        run_highs(h)
         clock.note(h.getModelStatus() == highspy.HighsModelStatus.kTimeLimit)
         if h.getInfo().primal_solution_status != 2 or h.getInfo().dual_solution_status != 2:
             return None

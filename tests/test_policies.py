@@ -580,15 +580,45 @@ def test_maxmin_slew_count_probing_bound_holds(seed: int) -> None:
     start = np.concatenate([np.zeros(program.n_u), np.full(ctx.shape[1], float(ctx.n_min)), [0.0]])
     options = {"mip_rel_gap": 0.0, "threads": 1, "node_limit": 50, "objective_target": None, "mip_abs_gap": 0.0}
     for value, gap in ((best / data.scale, 0.3), (best / data.scale, 0.01), (0.5 * best / data.scale, 0.5)):
-        found, probed = _count_probing(program, data, lp, start, value, miss, gap, Clock(None), options)
+        found, probed = _count_probing(program, data, lp, start, value / (1 - gap), miss, Clock(None), options)
         if found is None:
             continue
-        rest = -np.inf if found.status == "Infeasible" else -found.bound + program.penalty * miss
+        found, floor = found
+        rest = floor if found.status == "Infeasible" else -found.bound + program.penalty * miss
         assert max(probed, rest) * data.scale >= best * (1 - 1e-9)
         if found.x is not None:
             alloc = allocation_from(program, found.x, ctx.shape)
             assert slew_violations(alloc, ctx) == 0 and np.all(ctx.allowed[alloc]) and (alloc.sum(axis=1) <= 1).all()
             assert MAX_MIN.value(alloc, ctx) <= best * (1 + 1e-9)
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_maxmin_slew_rest_mip_decides_whether_a_schedule_reaches_the_threshold(seed: int) -> None:
+    """The rest MILP (slew conflicts), when no look need be missing: just above the exhaustive optimum it
+    proves that no schedule reaches the threshold (the floor then bounds them all); just below it
+    returns an admissible schedule at or above it. Otherwise it is the MILP itself (no floor)."""
+    from policies.budget import Clock
+    from policies.maxmin import _rest_mip
+
+    ctx, miss, best = _tiny_slew_maxmin(1300 + seed, masked=bool(seed % 2))
+    data = slot_data(ctx)
+    program = build_program(ctx, MAX_MIN.linear_form(data))
+    start = np.concatenate([np.zeros(program.n_u), np.full(ctx.shape[1], float(ctx.n_min)), [0.0]])
+    options = {"mip_rel_gap": 0.0, "threads": 1, "node_limit": 50, "objective_target": None, "mip_abs_gap": 0.0}
+    for factor in (1 + 1e-6, 1 - 1e-6):
+        threshold = factor * best / data.scale
+        res, floor = _rest_mip(program, data, start, threshold, miss, Clock(None), options)
+        if miss:
+            assert floor == -np.inf
+            continue
+        assert floor == threshold
+        if factor > 1:
+            assert res.status == "Infeasible" and res.x is None
+        else:
+            alloc = allocation_from(program, res.x, ctx.shape)
+            assert slew_violations(alloc, ctx) == 0 and np.all(ctx.allowed[alloc]) and (alloc.sum(axis=1) <= 1).all()
+            assert missing_looks(alloc, ctx) == miss
+            assert MAX_MIN.value(alloc, ctx) >= threshold * data.scale * (1 - 1e-9)
 
 
 @pytest.mark.parametrize("gap", [0.0, 0.05, 0.3])
