@@ -25,8 +25,10 @@ Same constraints as max-trace. HiGHS alone is slow on this MILP beyond small siz
    column-generation bound already certifies (:func:`_certifying_cost`). With slew conflicts the whole MILP first
    runs within ``_FIRST_NODES`` nodes; when that ends short of the gap, count probing
    (:func:`_count_probing`) sets aside the pieces ``looks of j <= q`` / ``>= q + 1`` whose LP cannot beat
-   the incumbent by the gap and solves the MILP on the rest within ``node_limit`` nodes (the whole MILP
-   again when no piece could be set aside). The Pyomo path builds and
+   the incumbent by the gap, and on the rest (the whole MILP when no piece could be set aside) a MILP
+   within ``node_limit`` nodes decides whether a schedule beats the incumbent by the gap
+   (:func:`_rest_mip`: with no missing look, the minimum's floor ``t >= value / (1 - gap)``, which HiGHS
+   proves empty far faster than it lowers the whole bound). The Pyomo path builds and
    solves the Pyomo model only then (backend "pyomo-skipped" when the heuristics certified the gap).
 
 Budgets are work (:mod:`policies.budget`): ``rounds`` column-generation rounds, local
