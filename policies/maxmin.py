@@ -469,15 +469,16 @@ def _heuristic_solve(
     if start is not None and warm_mu is not None and warm is not None:
         # the previous window's target and look prices together (unmixed: the look prices belong to
         # those target prices): in most windows they bound within the gap of the shifted schedule
-        # improved, and then nothing else runs
+        # improved, and then nothing else runs. Where they do not, the trial's bound and schedule are
+        # set aside, so such a window plans the same schedule as without the look prices
+        before = dataclasses.replace(search)
         warm_lam = ctx.warm_prices / ctx.warm_prices.sum()
-        assign, _ = search.price(warm_lam, warm_mu)
-        add(assign)
+        search.price(warm_lam, warm_mu)
         improve(warm, warm_lam)
-        add(search.incumbent)
         if search.gap() <= target_gap:
             return search
-        warm = None  # improved already
+        for field in dataclasses.fields(search):
+            setattr(search, field.name, getattr(before, field.name))
     lam = np.full(n, 1.0 / n)
     assign, _ = search.price(lam, zero)
     add(assign)
