@@ -469,16 +469,15 @@ def _heuristic_solve(
     if start is not None and warm_mu is not None and warm is not None:
         # the previous window's target and look prices together (unmixed: the look prices belong to
         # those target prices): in most windows they bound within the gap of the shifted schedule
-        # improved, and then nothing else runs. Where they do not, the trial's bound and schedule are
-        # set aside, so such a window plans the same schedule as without the look prices
-        before = dataclasses.replace(search)
+        # improved, and then nothing else runs
         warm_lam = ctx.warm_prices / ctx.warm_prices.sum()
-        search.price(warm_lam, warm_mu)
+        assign, _ = search.price(warm_lam, warm_mu)
+        add(assign)
         improve(warm, warm_lam)
+        add(search.incumbent)
         if search.gap() <= target_gap:
             return search
-        for field in dataclasses.fields(search):
-            setattr(search, field.name, getattr(before, field.name))
+        warm = None  # improved already
     lam = np.full(n, 1.0 / n)
     assign, _ = search.price(lam, zero)
     add(assign)
