@@ -473,7 +473,9 @@ def _heuristic_solve(
         warm_lam = ctx.warm_prices / ctx.warm_prices.sum()
         assign, _ = search.price(warm_lam, warm_mu)
         add(assign)
-        improve(warm, warm_lam)
+        # the schedule is rebuilt at the mixed prices: at the unmixed ones a target the bound does not
+        # price weighs nothing, and its looks were chosen blind (the loop then planned a little worse)
+        improve(warm, start)
         add(search.incumbent)
         if search.gap() <= target_gap:
             return search
