@@ -505,7 +505,7 @@ def test_maxmin_slew_priced_bound_is_certified_with_any_warm_prices(seed: int) -
         assert s.look_prices is not None and s.look_prices.shape == (3,)
 
 
-@pytest.mark.parametrize("seed", [0, 1, 4, 6])
+@pytest.mark.parametrize("seed", [1, 4, 5, 8])
 def test_maxmin_slew_warm_look_prices_certify_without_the_relaxation(seed: int) -> None:
     """A window planned again from its own schedule, target prices and minimum-look prices is certified
     by them at once: the MILP's LP relaxation (and every later step) is skipped, and the certified
@@ -516,8 +516,8 @@ def test_maxmin_slew_warm_look_prices_certify_without_the_relaxation(seed: int) 
     rng = np.random.default_rng(700 + seed)
     ctx = _ctx(rng, m=3, n=4, l_steps=8, slew_conflicts=rng.random((3, 4, 4)) < 0.3, n_min=2)
     first = make_policy("predictive-maxmin", backend="direct", mip_rel_gap=0.05).plan(ctx)
-    # windows the column-generation prices certified (those a MIP certified are not)
-    assert first.backend == "direct-cg" and first.status == "optimal" and first.look_prices is not None
+    # windows the column-generation prices certified with room (those a MIP certified are not)
+    assert first.backend == "direct-cg" and first.gap <= 0.025 and first.look_prices is not None
     cold = _heuristic_solve(ctx, slot_data(ctx), 0.05, 50, 0, Clock(None))
     warm = dataclasses.replace(ctx, warm_start=first.allocation, warm_prices=first.prices, warm_look_prices=first.look_prices)
     data = slot_data(warm)
