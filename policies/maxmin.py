@@ -700,20 +700,6 @@ class PredictiveMaxMinPolicy:
         # with slew conflicts a first MIP within a few nodes: beyond them count probing closes the gap faster
         first = min(self.node_limit, _FIRST_NODES) if relaxed is not None else self.node_limit
 
-        def run_mip(start_alloc: np.ndarray | None, **extra) -> HighsResult:
-            """The whole MIP from ``start_alloc``; ``alloc`` and ``bound`` take what it finds."""
-            nonlocal alloc, bound
-            start = None if start_alloc is None else start_vector(program, start_alloc, data)
-            res = solve_program(program, time_limit_s=clock.left(), start=start, **{**options, "node_limit": first, **extra})
-            clock.note(res.time_limit_hit)
-            if res.x is not None:
-                mip_alloc = allocation_from(program, res.x, ctx.shape)
-                if alloc is None or _better(ctx, mip_alloc, alloc):
-                    alloc = mip_alloc
-            if alloc is not None and np.isfinite(res.bound):
-                bound = min(bound, (-res.bound + program.penalty * missing_looks(alloc, ctx)) * data.scale)
-            return res
-
         def done(backend: str) -> Schedule:
             timings.update(build_s=t2 - t1, solve_s=time.perf_counter() - t2)
             return finish(
@@ -727,7 +713,15 @@ class PredictiveMaxMinPolicy:
                 alloc = found
             if alloc is not None and float(program.cost @ start_vector(program, alloc, data)) <= target:
                 return done("direct-cg+support")
-        res = run_mip(alloc)
+        start = None if alloc is None else start_vector(program, alloc, data)
+        res = solve_program(program, time_limit_s=clock.left(), start=start, **{**options, "node_limit": first})
+        clock.note(res.time_limit_hit)
+        if res.x is not None:
+            mip_alloc = allocation_from(program, res.x, ctx.shape)
+            if alloc is None or _better(ctx, mip_alloc, alloc):
+                alloc = mip_alloc
+        if alloc is not None and np.isfinite(res.bound):
+            bound = min(bound, (-res.bound + program.penalty * missing_looks(alloc, ctx)) * data.scale)
         if (relaxed is not None and alloc is not None and res.status == "Solution limit reached" and not clock.expired()
                 and bound > MAX_MIN.value(alloc, ctx) / (1.0 - self.mip_rel_gap)):
             # the first MIP ran out of nodes short of the gap: count probing on its incumbent, then the MIP on
