@@ -166,14 +166,11 @@ class PlanningContext:
             set_(self, "executed_steps", int(e))
         if self.warm_start is not None:
             set_(self, "warm_start", _frozen_array(self.warm_start, "warm_start", bool, c.shape))
-        if self.warm_prices is not None:
-            set_(self, "warm_prices", _frozen_array(self.warm_prices, "warm_prices", np.float64, (n,)))
-            if np.any(self.warm_prices < 0):
-                raise UserError("PlanningContext.warm_prices: prices must be >= 0")
-        if self.warm_look_prices is not None:
-            set_(self, "warm_look_prices", _frozen_array(self.warm_look_prices, "warm_look_prices", np.float64, (n,)))
-            if np.any(self.warm_look_prices < 0):
-                raise UserError("PlanningContext.warm_look_prices: prices must be >= 0")
+        for name in ("warm_prices", "warm_look_prices"):
+            if getattr(self, name) is not None:
+                set_(self, name, _frozen_array(getattr(self, name), name, np.float64, (n,)))
+                if np.any(getattr(self, name) < 0):
+                    raise UserError(f"PlanningContext.{name}: prices must be >= 0")
         if self.look_information is not None and self.look_information.factors.shape[:3] != c.shape:
             raise UserError(
                 f"PlanningContext.look_information: factors of shape {self.look_information.factors.shape[:3]} "

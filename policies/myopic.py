@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from policies.base import PlanningContext, Schedule, counted_looks, deficits
+from policies.slew_dp import transition_costs
 from policies.slots import assign_with_minimum_looks, slew_ok, slot_data, to_allocation, to_assignment
 
 _CHANGE_COST = 1e-12
@@ -34,15 +35,12 @@ def greedy_allocation(ctx: PlanningContext, scores: np.ndarray, admissible: np.n
     # masked[i, k, j]: the score of an admissible look, -inf otherwise; column n: idle
     masked = np.full((m, l_steps, n + 1), -np.inf)
     masked[:, :, :n] = np.where(ok, scores, -np.inf).transpose(0, 2, 1)
-    if conf is not None:
-        # after[i, k, a, j]: -inf where a in step k excludes j in step k + 1 (after idle, row n: nothing)
-        after = np.zeros((m, max(l_steps - 1, 0), n + 1, n + 1))
-        after[:, :, :n, :n][conf] = -np.inf
+    after = None if conf is None else transition_costs(conf, ctx.shape)
     obs = np.arange(m)
     choice = np.empty((m, l_steps), np.int64)
     prev = np.full(m, n)
     for k in range(l_steps):
-        row = masked[:, k] if conf is None or k == 0 else masked[:, k] + after[obs, k - 1, prev]
+        row = masked[:, k] if after is None or k == 0 else masked[:, k] + after[obs, k - 1, prev]
         best = row.argmax(axis=1)
         prev = np.where(row[obs, best] > -np.inf, best, n)
         choice[:, k] = prev

@@ -22,6 +22,16 @@ from dataclasses import dataclass
 import numpy as np
 
 
+def transition_costs(conflicts: np.ndarray | None, shape: tuple[int, int, int]) -> np.ndarray:
+    """``(M, L-1, N+1, N+1)``: 0 where a in step k may precede b in step k+1, -inf on a slew conflict
+    (``conflicts`` ``(M, L-1, N, N)`` bool or None); index N is idle, which never conflicts."""
+    m, n, l_steps = shape
+    step = np.zeros((m, max(l_steps - 1, 0), n + 1, n + 1))
+    if conflicts is not None:
+        step[:, :, :n, :n][conflicts] = -np.inf
+    return step
+
+
 def best_paths(weights: np.ndarray, allowed: np.ndarray, conflicts: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
     """Each observer's best slew-feasible schedule for look ``weights``.
 
@@ -39,10 +49,7 @@ def best_paths(weights: np.ndarray, allowed: np.ndarray, conflicts: np.ndarray |
     # w[i, k, j]: value of a look (-inf where it cannot be taken); column n: idle, worth 0
     w = np.zeros((m, l_steps, n + 1))
     w[:, :, :n] = np.where(allowed & (weights > 0), weights, -np.inf).transpose(0, 2, 1)
-    # step[i, k, a, b]: 0 where a in step k may precede b in step k+1, -inf on a slew conflict (idle never conflicts)
-    step = np.zeros((m, max(l_steps - 1, 0), n + 1, n + 1))
-    if conflicts is not None:
-        step[:, :, :n, :n][conflicts] = -np.inf
+    step = transition_costs(conflicts, (m, n, l_steps))
     # score[i, j]: best value of steps 0..k ending in j; back[i, k, j]: its predecessor in step k - 1
     score = w[:, 0].copy()
     back = np.empty((m, l_steps, n + 1), np.int64)
