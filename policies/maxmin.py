@@ -173,6 +173,7 @@ class _Search:
     priced_at: tuple[np.ndarray, np.ndarray] | None = None
     relaxation: tuple[SparseProgram, HighsResult] | None = None
     slot_prices: np.ndarray | None = None
+    _tiled: dict[int, tuple[np.ndarray, np.ndarray]] = dataclasses.field(default_factory=dict)
 
     def price(self, lam: np.ndarray, mu: np.ndarray | None = None) -> tuple[np.ndarray, float]:
         """Best schedule for target prices ``lam`` (and minimum-look prices ``mu``, slew conflicts
@@ -182,20 +183,10 @@ class _Search:
         if self.conf is not None:
             # slew conflicts: one longest path per observer, the minimum looks priced by mu (or
             # dropped: a relaxation either way, so the bound stays valid) and every column slew-feasible
-            m, n, l_steps = d.shape
             priced = weights if mu is None else weights + mu[None, :] * d.counted[:, None]
-            paths, _ = best_paths(
-                priced.reshape(m, l_steps, n).transpose(0, 2, 1), d.allowed.reshape(m, l_steps, n).transpose(0, 2, 1), self.conf
-            )
-            assign = paths.reshape(-1)
+            assign = self._paths([priced])[0]
             if mu is not None and self.need is not None:
-                h = float(lam @ d.prior + assignment_value(priced, assign).sum() - self.need @ mu
-                          + self.need @ np.maximum(mu - self.penalty, 0.0))
-                if h < self.priced_bound:
-                    self.priced_bound, self.priced_at = h, (lam, mu)
-                if not mu.any() and h < self.bound:  # without minimum-look prices: the plain bound
-                    self.bound, self.best_lam = h, lam
-                return assign, h
+                return assign, self._priced(lam, mu, priced, assign)
         else:
             # on large windows (where the exact inner assignment costs seconds) the inner problem
             # drops the minimum looks: still a relaxation, so the bound stays valid
@@ -205,6 +196,40 @@ class _Search:
         if value < self.bound:
             self.bound, self.best_lam = value, lam
         return assign, value
+
+    def price_pair(self, first: tuple[np.ndarray, np.ndarray], second: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`price` at two pairs of target and minimum-look prices (slew conflicts, looks
+        priced), both observers' paths in one longest-path run; the bounds are updated in order."""
+        d = self.data
+        priced = [d.c * lam[None, :] + mu[None, :] * d.counted[:, None] for lam, mu in (first, second)]
+        assigns = self._paths(priced)
+        for (lam, mu), p, assign in zip((first, second), priced, assigns):
+            self._priced(lam, mu, p, assign)
+        return assigns[0], assigns[1]
+
+    def _paths(self, priced: list[np.ndarray]) -> list[np.ndarray]:
+        """Each observer's longest path for each slot-weight table ``(S, N)`` of ``priced`` in one run
+        (the rows of :func:`policies.slew_dp.best_paths` are independent); slot assignments ``(S,)``."""
+        d = self.data
+        m, n, l_steps = d.shape
+        count = len(priced)
+        weights = np.stack(priced).reshape(count * m, l_steps, n).transpose(0, 2, 1)
+        if count not in self._tiled:  # allowed and conflicts once per batch size
+            allowed = d.allowed.reshape(m, l_steps, n).transpose(0, 2, 1)
+            self._tiled[count] = (np.concatenate([allowed] * count), np.concatenate([self.conf] * count))
+        paths, _ = best_paths(weights, *self._tiled[count])
+        return list(paths.reshape(count, m * l_steps))
+
+    def _priced(self, lam: np.ndarray, mu: np.ndarray, priced: np.ndarray, assign: np.ndarray) -> float:
+        """The priced bound of the column ``assign`` at ``(lam, mu)`` (weights ``priced``), kept if best."""
+        d = self.data
+        h = float(lam @ d.prior + assignment_value(priced, assign).sum() - self.need @ mu
+                  + self.need @ np.maximum(mu - self.penalty, 0.0))
+        if h < self.priced_bound:
+            self.priced_bound, self.priced_at = h, (lam, mu)
+        if not mu.any() and h < self.bound:  # without minimum-look prices: the plain bound
+            self.bound, self.best_lam = h, lam
+        return h
 
     def certified(self) -> float:
         """The certified bound of the schedules with the incumbent's missing looks (scaled)."""
@@ -523,9 +548,9 @@ def _heuristic_solve(
         if priced:
             # stabilised prices towards the best priced bound's, and the master's own: both columns
             best_lam, best_mu = search.priced_at
-            assign, _ = search.price(alpha * best_lam + (1 - alpha) * lam_m, alpha * best_mu + (1 - alpha) * mu_m)
-            add(assign)
-            assign, _ = search.price(lam_m, mu_m)
+            stabilised, assign = search.price_pair((alpha * best_lam + (1 - alpha) * lam_m, alpha * best_mu + (1 - alpha) * mu_m),
+                                                   (lam_m, mu_m))
+            add(stabilised)
             add(assign)
             improve_path(assign, lam_m)
             continue

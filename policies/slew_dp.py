@@ -112,40 +112,47 @@ def repair_with_idling(alloc: np.ndarray, c: np.ndarray, allowed: np.ndarray, co
     _, n, l_steps = c.shape
     path = np.where(alloc.any(axis=1), alloc.argmax(axis=1), -1)  # (M, L)
     looks = np.bincount(path[:, :counted_steps][path[:, :counted_steps] >= 0], minlength=n)
+    # every possible change (target, observer, counted step) in that order, with what does not change
+    j_all, i_all, k_all = np.nonzero(allowed[:, :, :counted_steps].transpose(1, 0, 2))
+    gain_all = c[i_all, j_all, k_all]
+    before_all = np.maximum(k_all - 1, 0)
+    after_all = np.minimum(k_all + 1, l_steps - 1)
+    pair_all = np.minimum(k_all, max(l_steps - 2, 0))  # the conflict table's step of (k, k + 1)
+    has_before_all, has_after_all = k_all > 0, k_all + 1 < l_steps
+    after_counted_all = k_all + 1 < counted_steps
     while True:
-        short = np.nonzero(looks < need)[0]
-        if short.size == 0:
+        sel = (looks < need)[j_all]
+        if not sel.any():
             break
-        jj, ii, kk = np.nonzero(allowed[:, short, :counted_steps].transpose(1, 0, 2))
-        if jj.size == 0:
-            break
-        jj = short[jj]
+        jj, ii, kk = j_all[sel], i_all[sel], k_all[sel]
         here = path[ii, kk]
         if l_steps > 1:
-            prev = np.where(kk > 0, path[ii, np.maximum(kk - 1, 0)], -1)
-            nxt = np.where(kk + 1 < l_steps, path[ii, np.minimum(kk + 1, l_steps - 1)], -1)
-            drop_prev = (prev >= 0) & conflicts[ii, np.maximum(kk - 1, 0), np.maximum(prev, 0), jj]
-            drop_next = (nxt >= 0) & conflicts[ii, np.minimum(kk, l_steps - 2), jj, np.maximum(nxt, 0)]
+            before, after = before_all[sel], after_all[sel]
+            prev = np.where(has_before_all[sel], path[ii, before], -1)
+            nxt = np.where(has_after_all[sel], path[ii, after], -1)
+            drop_prev = (prev >= 0) & conflicts[ii, before, np.maximum(prev, 0), jj]
+            drop_next = (nxt >= 0) & conflicts[ii, pair_all[sel], jj, np.maximum(nxt, 0)]
         else:
+            before = after = kk
             prev = nxt = np.full(kk.size, -1)
             drop_prev = drop_next = np.zeros(kk.size, bool)
-        # the counted looks given up: the slot's own, and the dropped neighbours' inside the counted steps
-        lost = np.stack([
-            here,
-            np.where(drop_prev, prev, -1),  # k - 1 < counted_steps always
-            np.where(drop_next & (kk + 1 < counted_steps), nxt, -1),
-        ])
+        # the counted looks given up: the slot's own, and the dropped neighbours' inside the counted
+        # steps (k - 1 always is); each target must have looks to spare for all it gives up
+        lost_prev = np.where(drop_prev, prev, -1)
+        lost_next = np.where(drop_next & after_counted_all[sel], nxt, -1)
         spare = looks - need
-        times_lost = (lost[:, None, :] == lost[None, :, :]).sum(axis=1)
-        over = (lost >= 0) & (times_lost > spare[np.maximum(lost, 0)])
-        ok = (here != jj) & ~over.any(axis=0)
+        over = np.zeros(kk.size, bool)
+        for lost, other_a, other_b in ((here, lost_prev, lost_next), (lost_prev, here, lost_next), (lost_next, here, lost_prev)):
+            times = 1 + (lost == other_a).astype(np.int64) + (lost == other_b)
+            over |= (lost >= 0) & (times > spare[np.maximum(lost, 0)])
+        ok = (here != jj) & ~over
         if not ok.any():
             break
         # the same sum, in the same order, as the slot's, then k - 1's, then k + 1's lost value
         loss = np.where(here >= 0, c[ii, np.maximum(here, 0), kk], 0.0)
-        loss = loss + np.where(drop_prev, c[ii, np.maximum(prev, 0), np.maximum(kk - 1, 0)], 0.0)
-        loss = loss + np.where(drop_next, c[ii, np.maximum(nxt, 0), np.minimum(kk + 1, l_steps - 1)], 0.0)
-        loss = np.where(ok, loss - c[ii, jj, kk], np.inf)
+        loss = loss + np.where(drop_prev, c[ii, np.maximum(prev, 0), before], 0.0)
+        loss = loss + np.where(drop_next, c[ii, np.maximum(nxt, 0), after], 0.0)
+        loss = np.where(ok, loss - gain_all[sel], np.inf)
         b = int(loss.argmin())
         i, k, j = int(ii[b]), int(kk[b]), int(jj[b])
         for q, dropped in ((k, True), (k - 1, bool(drop_prev[b])), (k + 1, bool(drop_next[b]))):
