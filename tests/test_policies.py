@@ -565,6 +565,36 @@ def test_maxmin_slew_relaxation_prices_bound_between_the_optimum_and_the_lp(seed
     assert search.certified() <= lp_value + 1e-9 * max(1.0, program.penalty * (miss + 1))
 
 
+@pytest.mark.parametrize("seed", range(6))
+def test_maxmin_price_pair_equals_two_prices_in_order(seed: int) -> None:
+    """Column generation's two prices of a round in one longest-path run give the columns, bounds and
+    bound prices of two :meth:`_Search.price` calls in the same order (ties included: integer weights)."""
+    from policies.budget import Clock
+    from policies.maxmin import _Search
+
+    rng = np.random.default_rng(1300 + seed)
+    ctx = _ctx(rng, 3, 4, 6, slew_conflicts=rng.random((3, 5, 4, 4)) < 0.4, n_min=1,
+               prior_trace=10.0 ** rng.uniform(11, 12.5, 4))
+    data = slot_data(ctx)
+    if seed % 2:  # ties between paths
+        data = dataclasses.replace(data, c=np.round(4 * data.c / data.c.max()))
+    searches = [_Search(data, ctx.conflicts(), Clock(None)) for _ in range(2)]
+    for search in searches:
+        search.need = np.minimum(data.n_min, (data.allowed & data.counted[:, None]).sum(axis=0))
+        search.penalty = MAX_MIN.linear_form(data).penalty(data.shape)
+    for _ in range(4):
+        pairs = [(rng.dirichlet(np.ones(4)), rng.random(4) * (rng.random(4) < 0.5)) for _ in range(2)]
+        if rng.random() < 0.3:
+            pairs[1] = (pairs[1][0], np.zeros(4))  # no look prices: the plain bound too
+        one = [searches[0].price(lam, mu)[0] for lam, mu in pairs]
+        two = searches[1].price_pair(*pairs)
+        assert all(np.array_equal(a, b) for a, b in zip(one, two))
+        a, b = searches
+        assert (a.bound, a.priced_bound) == (b.bound, b.priced_bound)
+        assert a.priced_at[0] is not None and np.array_equal(a.priced_at[0], b.priced_at[0])
+        assert np.array_equal(a.priced_at[1], b.priced_at[1])
+
+
 @pytest.mark.parametrize("seed", range(8))
 def test_maxmin_slew_count_probing_bound_holds(seed: int) -> None:
     """Count probing (slew conflicts): the pieces of schedules set aside by their LP and the MILP on the
