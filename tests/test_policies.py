@@ -566,9 +566,9 @@ def test_maxmin_slew_relaxation_prices_bound_between_the_optimum_and_the_lp(seed
 
 
 @pytest.mark.parametrize("seed", range(6))
-def test_maxmin_price_pair_equals_two_prices_in_order(seed: int) -> None:
+def test_maxmin_price_pair_equals_two_prices(seed: int) -> None:
     """Column generation's two prices of a round in one longest-path run give the columns, bounds and
-    bound prices of two :meth:`_Search.price` calls in the same order (ties included: integer weights)."""
+    bound prices of two :meth:`_Search.price` calls, first then second (ties included: integer weights)."""
     from policies.budget import Clock
     from policies.maxmin import _Search
 
