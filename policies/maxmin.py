@@ -55,7 +55,8 @@ the mu-free bound holds for all). When the warm start leaves the gap open, the M
 (:func:`_relaxation_step`): its row duals as ``(lam, mu)`` certify nearly the column-generation limit with one
 longest path per observer, its solution is rounded and improved, and a MIP that follows reuses it. Each priced column is repaired to the needed looks by idling
 conflicting neighbours (:func:`policies.slew_dp.repair_with_idling`) and improved; the local search
-keeps every move slew-feasible (swaps are then skipped). A MIP that follows stops on the absolute gap
+keeps every move slew-feasible: where no plain move is, a move may idle the neighbouring looks in conflict
+with it (:func:`_idling_move`; swaps are then skipped). A MIP that follows stops on the absolute gap
 of the minimum when missing looks make the penalised objective's relative gap meaningless.
 """
 
@@ -286,7 +287,9 @@ def local_search(
 ) -> np.ndarray:
     """Raise the poorest target by moves and swaps that keep the counted looks >= n_min where they are.
 
-    Every accepted move or swap strictly improves the sorted vector of target values
+    With slew conflicts (``conf``) every move keeps the schedule slew-feasible: when no plain move raises
+    the poorest target, a move that also idles the conflicting neighbours may (:func:`_idling_move`);
+    there are no swaps. Every accepted move or swap strictly improves the sorted vector of target values
     lexicographically, so the search terminates. Stops early after ``moves`` moves (None: no limit),
     once the poorest target reaches ``stop_value`` (scaled), or when the clock's safety net fires.
     """
@@ -324,7 +327,20 @@ def local_search(
             looks[j] += int(counted[s])
             continue
         if conf is not None:
-            break
+            # no plain move is slew-feasible and improving: a move that idles the neighbours in conflict
+            best = _idling_move(c, counted, n_min, assign, v, looks, j, cand, conf, l_steps)
+            if best is None:
+                break
+            for slot, target in best:
+                old = int(assign[slot])
+                if old >= 0:
+                    v[old] -= c[slot, old]
+                    looks[old] -= int(counted[slot])
+                assign[slot] = target
+                if target >= 0:
+                    v[target] += c[slot, target]
+                    looks[target] += int(counted[slot])
+            continue
         # swaps: a slot s of another target j2 goes to j, a slot s2 of j goes to j2
         mine = slots[assign == j]
         other = cand[~idle]
@@ -353,6 +369,53 @@ def local_search(
         looks[k2] += int(counted[s2]) - int(counted[s])
         assign[s], assign[s2] = j, k2
     return assign
+
+
+def _idling_move(
+    c: np.ndarray, counted: np.ndarray, n_min: int, assign: np.ndarray, v: np.ndarray, looks: np.ndarray, j: int,
+    cand: np.ndarray, conf: np.ndarray, l_steps: int,
+) -> list[tuple[int, int]] | None:
+    """The best move of a slot among ``cand (n,)`` to the poorest target ``j`` that idles the neighbouring
+    looks in slew conflict with it, as ``[(slot, new target or -1), ...]``, or None when none raises every
+    target it touches above ``v[j]`` while keeping their counted looks >= n_min.
+
+    A look of ``j`` at slot s loses the current look of s and each conflicting neighbour's look; the
+    move's score is the smallest new value of the targets it touches (``j`` included)."""
+    obs, step = cand // l_steps, cand % l_steps
+    grid = assign.reshape(-1, l_steps)
+    prev = np.where(step > 0, grid[obs, np.maximum(step - 1, 0)], -1)
+    nxt = np.where(step + 1 < l_steps, grid[obs, np.minimum(step + 1, l_steps - 1)], -1)
+    kp, kn = np.maximum(step - 1, 0), np.minimum(step, l_steps - 2)
+    hit_prev = (prev >= 0) & conf[obs, kp, np.maximum(prev, 0), j] if l_steps > 1 else np.zeros(cand.size, bool)
+    hit_next = (nxt >= 0) & conf[obs, kn, j, np.maximum(nxt, 0)] if l_steps > 1 else np.zeros(cand.size, bool)
+    keep = hit_prev | hit_next
+    if not keep.any():
+        return None
+    cand, prev, nxt, hit_prev, hit_next = cand[keep], prev[keep], nxt[keep], hit_prev[keep], hit_next[keep]
+    # the touched targets (-1: none) and their changes of value and counted looks, (n, 4)
+    cur = assign[cand]
+    s_prev, s_next = np.where(hit_prev, cand - 1, cand), np.where(hit_next, cand + 1, cand)
+    tgt = np.stack([np.full(cand.size, j), cur, np.where(hit_prev, prev, -1), np.where(hit_next, nxt, -1)], axis=1)
+    slots = np.stack([cand, cand, s_prev, s_next], axis=1)
+    sign = np.array([1.0, -1.0, -1.0, -1.0])
+    on = tgt >= 0
+    dval = np.where(on, sign * c[slots, np.maximum(tgt, 0)], 0.0)
+    dcnt = np.where(on, sign.astype(np.int64) * counted[slots], 0)
+    same = (tgt[:, :, None] == tgt[:, None, :]) & on[:, :, None]
+    new_v = v[np.maximum(tgt, 0)] + (same * dval[:, None, :]).sum(axis=2)
+    new_looks = looks[np.maximum(tgt, 0)] + (same * dcnt[:, None, :]).sum(axis=2)
+    ok = (~on | (dcnt >= 0) | (new_looks >= n_min)).all(axis=1)
+    score = np.where(on, new_v, np.inf).min(axis=1)
+    score = np.where(ok, score, -np.inf)
+    b = int(score.argmax())
+    if not score[b] > v[j] * (1 + 1e-12):
+        return None
+    out = [(int(cand[b]), j)]
+    if hit_prev[b]:
+        out.append((int(s_prev[b]), -1))
+    if hit_next[b]:
+        out.append((int(s_next[b]), -1))
+    return out
 
 
 def _mixture(columns: list[np.ndarray], weights: np.ndarray, data: SlotData) -> np.ndarray:

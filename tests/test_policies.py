@@ -595,6 +595,61 @@ def test_maxmin_price_pair_equals_two_prices(seed: int) -> None:
         assert np.array_equal(a.priced_at[1], b.priced_at[1])
 
 
+def _idling_case(n_min: int) -> PlanningContext:
+    """One observer, targets A and B, 3 steps: A looks at steps 0 and 2, B only may look at step 1, which
+    is in slew conflict with A on both sides; A's prior is far above B's."""
+    c = np.array([[[1.0, 0.0, 1.0], [0.0, 5.0, 0.0]]])
+    allowed = np.array([[[True, False, True], [False, True, False]]])
+    conf = np.array([[[False, True], [True, False]]])
+    return PlanningContext(times=np.arange(3.0), c_projected=c, allowed=allowed, slew_conflicts=conf,
+                           prior_trace=np.array([10.0, 1.0]), n_min=n_min)
+
+
+@pytest.mark.parametrize("n_min", [0, 2])
+def test_maxmin_slew_local_search_idles_the_neighbours_in_conflict(n_min: int) -> None:
+    """With slew conflicts, where no plain move is feasible the local search gives the poorest target
+    a slot by idling the neighbouring looks in conflict with it, unless that takes a target below n_min."""
+    from policies.budget import Clock
+    from policies.maxmin import local_search
+
+    ctx = _idling_case(n_min)
+    data = slot_data(ctx)
+    start = np.array([0, -1, 0])
+    out = local_search(data, start, ctx.conflicts(), Clock(None))
+    expected = start if n_min == 2 else np.array([-1, 1, -1])
+    assert np.array_equal(out, expected)
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_maxmin_slew_local_search_stays_slew_feasible_and_keeps_the_minimum_looks(seed: int) -> None:
+    """From a random slew-feasible schedule, the local search (moves, and moves idling conflicting
+    neighbours) ends slew-feasible, inside the allowed looks, with every target keeping min(n_min, its
+    looks) counted looks and a minimum no lower than the start's."""
+    from policies.budget import Clock
+    from policies.maxmin import _info, local_search
+
+    rng = np.random.default_rng(1400 + seed)
+    m, n, l_steps = 2, 4, 8
+    ctx = _ctx(rng, m, n, l_steps, slew_conflicts=rng.random((m, l_steps - 1, n, n)) < 0.6, n_min=2,
+               allowed=rng.random((m, n, l_steps)) < 0.8, prior_trace=10.0 ** rng.uniform(11, 12.5, n),
+               executed_steps=5)
+    data, conf = slot_data(ctx), ctx.conflicts()
+    grid = rng.integers(-1, n, (m, l_steps))
+    for i in range(m):
+        for k in range(l_steps):
+            j = grid[i, k]
+            if j >= 0 and (not ctx.allowed[i, j, k] or (k > 0 and grid[i, k - 1] >= 0 and conf[i, k - 1, grid[i, k - 1], j])):
+                grid[i, k] = -1
+    start = grid.ravel()
+    out = local_search(data, start, conf, Clock(None))
+    alloc = to_allocation(out, ctx.shape)
+    assert not slew_violations(alloc, ctx)
+    assert not (alloc & ~ctx.allowed).any()
+    kept = np.minimum(counted_looks(to_allocation(start, ctx.shape), ctx), ctx.n_min)
+    assert (counted_looks(alloc, ctx) >= kept).all()
+    assert _info(data, out).min() >= _info(data, start).min()
+
+
 @pytest.mark.parametrize("seed", range(8))
 def test_maxmin_slew_count_probing_bound_holds(seed: int) -> None:
     """Count probing (slew conflicts): the pieces of schedules set aside by their LP and the MILP on the
