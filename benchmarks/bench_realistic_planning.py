@@ -8,9 +8,9 @@ LP relaxation's support (max-min with slew conflicts) and their CPU, windows sho
 (planner.mip_rel_gap; no certified gap counts as short), the run's worst 1-sigma (time mean) and
 custody, the load before and after; then whether both codes planned the same schedules, and the
 CPU ratio. ``--repeat N`` runs the codes N times, interleaved in alternating order (baseline then this,
-this then baseline, ...), and prints each pair's ratio and their median: the planning CPU of the same
-schedules varies by 10-25% from run to run on a shared machine (HiGHS's work dominates), so one pair
-cannot show a gain of that size.
+this then baseline, ...), and prints each pair's ratio and their median, and per code the fastest and
+the median planning CPU: the planning CPU of the same schedules varies by 10-45% from run to run on a
+shared machine (HiGHS's work dominates), so one pair cannot show a gain of that size.
 
     nice -n 5 .venv/bin/python benchmarks/bench_realistic_planning.py --days 3 --baseline /work/main
     nice -n 5 .venv/bin/python benchmarks/bench_realistic_planning.py --days 28      # the 28-day realistic run
@@ -123,6 +123,12 @@ def main() -> None:
     for runs in rows:
         if len({r["schedules"] for r in runs}) > 1:
             print(f"warning: {runs[0]['code']} planned different schedules across repeats (it should not)")
+        if len(runs) > 1:
+            # the same schedules' CPU spans tens of percent on a shared machine; the fastest run is the
+            # one the machine disturbed least, the median the typical one
+            cpus = [r["cpu"] for r in runs]
+            print(f"{runs[0]['code']}: planning CPU fastest {min(cpus):.2f} s, median {statistics.median(cpus):.2f} s"
+                  f" of {len(cpus)} runs of the same schedules")
     if len(rows) == 2:
         same = rows[0][0]["schedules"] == rows[1][0]["schedules"]
         ratios = [b["cpu"] / a["cpu"] for a, b in zip(*rows)]
