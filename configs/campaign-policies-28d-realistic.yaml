@@ -1,6 +1,6 @@
 # The 28-day realistic part of configs/campaign-policies.yaml (configs/paper-realistic.yaml) at the seeds
-# a shared 2-core machine affords. predictive-max and predictive-maxmin are left out here: with slew
-# conflicts their mixed-integer programs take ~40 s a 1-day run under load (~20 min a 28-day run).
+# a shared 2-core machine affords. predictive-max is left out here: with slew conflicts its
+# mixed-integer programs took ~385 CPU-s of planning a 28-day run (predictive-maxmin plans in ~20-25 s).
 # Policies run in list order (each at every seed before the next), the cheapest-to-skip last.
 #   cislunar campaign configs/campaign-policies-28d-realistic.yaml
 #   cislunar compare runs/campaign-policies-28d-realistic --baseline greedy-covariance
@@ -12,5 +12,6 @@ overrides:
   run.figures: false
   run.duration_days: 28.0
 sweep:
-  policies: [predictive-position, greedy-covariance, round-robin, random, myopic, predictive-minmax-position]
+  policies: [predictive-position, greedy-covariance, round-robin, random, myopic, predictive-maxmin,
+             predictive-minmax-position]
   seeds: 7
