@@ -299,6 +299,18 @@ def local_search(
     v = _info(data, assign)
     looks = _counted_looks(data, assign)
     slots = np.arange(assign.size)
+
+    def reassign(slot: int, target: int) -> None:
+        """Slot ``slot`` to ``target`` (-1: idle), its old target's value and looks updated."""
+        old = int(assign[slot])
+        if old >= 0:
+            v[old] -= c[slot, old]
+            looks[old] -= int(counted[slot])
+        assign[slot] = target
+        if target >= 0:
+            v[target] += c[slot, target]
+            looks[target] += int(counted[slot])
+
     done = 0
     while (moves is None or done < moves) and not clock.expired():
         done += 1
@@ -317,14 +329,7 @@ def local_search(
         score = np.minimum(v[j] + c[cand, j], np.where(idle, np.inf, v[curc] - loss))
         score = np.where(keeps, score, -np.inf)
         if cand.size and score.max() > v[j] * (1 + 1e-12):
-            b = int(score.argmax())
-            s, old = int(cand[b]), int(cur[b])
-            if old >= 0:
-                v[old] -= c[s, old]
-                looks[old] -= int(counted[s])
-            assign[s] = j
-            v[j] += c[s, j]
-            looks[j] += int(counted[s])
+            reassign(int(cand[int(score.argmax())]), j)
             continue
         if conf is not None:
             # no plain move is slew-feasible and improving: a move that idles the neighbours in conflict
@@ -332,14 +337,7 @@ def local_search(
             if best is None:
                 break
             for slot, target in best:
-                old = int(assign[slot])
-                if old >= 0:
-                    v[old] -= c[slot, old]
-                    looks[old] -= int(counted[slot])
-                assign[slot] = target
-                if target >= 0:
-                    v[target] += c[slot, target]
-                    looks[target] += int(counted[slot])
+                reassign(slot, target)
             continue
         # swaps: a slot s of another target j2 goes to j, a slot s2 of j goes to j2
         mine = slots[assign == j]
