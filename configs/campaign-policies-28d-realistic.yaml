@@ -1,6 +1,6 @@
 # The 28-day realistic part of configs/campaign-policies.yaml (configs/paper-realistic.yaml) at the seeds
-# a shared 2-core machine affords. predictive-max is left out here: with slew conflicts its
-# mixed-integer programs took ~385 CPU-s of planning a 28-day run (predictive-maxmin plans in ~20-25 s).
+# a shared 2-core machine affords. With slew conflicts the paper's predictive-max plans for ~75-140 s
+# a run (its windows end in the MIP more often) and predictive-maxmin for ~20-25 s.
 # Policies run in list order (each at every seed before the next), the cheapest-to-skip last.
 #   cislunar campaign configs/campaign-policies-28d-realistic.yaml
 #   cislunar compare runs/campaign-policies-28d-realistic --baseline greedy-covariance
@@ -13,5 +13,5 @@ overrides:
   run.duration_days: 28.0
 sweep:
   policies: [predictive-position, greedy-covariance, round-robin, random, myopic, predictive-maxmin,
-             predictive-minmax-position]
+             predictive-max, predictive-minmax-position]
   seeds: 7
