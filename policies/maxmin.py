@@ -82,7 +82,8 @@ from policies.objectives import MAX_MIN, LinearObjective
 from policies.result import finish
 from policies.slew_dp import best_paths, repair_with_idling
 from policies.slots import (
-    SlotData, assign_with_minimum_looks, assignment_value, slew_ok, slot_data, to_allocation, to_assignment,
+    SlotData, assign_with_minimum_looks, assignment_value, neighbour_clashes, slew_ok, slot_data, to_allocation,
+    to_assignment,
 )
 from policies.solver_options import check_options, use_pyomo
 
@@ -379,13 +380,9 @@ def _idling_move(
 
     A look of ``j`` at slot s loses the current look of s and each conflicting neighbour's look; the
     move's score is the smallest new value of the targets it touches (``j`` included)."""
-    obs, step = cand // l_steps, cand % l_steps
-    grid = assign.reshape(-1, l_steps)
-    prev = np.where(step > 0, grid[obs, np.maximum(step - 1, 0)], -1)
-    nxt = np.where(step + 1 < l_steps, grid[obs, np.minimum(step + 1, l_steps - 1)], -1)
-    kp, kn = np.maximum(step - 1, 0), np.minimum(step, l_steps - 2)
-    hit_prev = (prev >= 0) & conf[obs, kp, np.maximum(prev, 0), j] if l_steps > 1 else np.zeros(cand.size, bool)
-    hit_next = (nxt >= 0) & conf[obs, kn, j, np.maximum(nxt, 0)] if l_steps > 1 else np.zeros(cand.size, bool)
+    prev, nxt, hit_prev, hit_next = neighbour_clashes(
+        assign.reshape(-1, l_steps), cand // l_steps, cand % l_steps, np.full(cand.size, j), conf
+    )
     keep = hit_prev | hit_next
     if not keep.any():
         return None

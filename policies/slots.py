@@ -185,18 +185,29 @@ def _min_looks_matching(value: np.ndarray, start: np.ndarray, n_min: int) -> np.
     return out
 
 
-def slew_ok(assign2d: np.ndarray, obs: np.ndarray, step: np.ndarray, target: np.ndarray, conf: np.ndarray) -> np.ndarray:
-    """Whether putting ``target`` in slots (obs, step) conflicts with neither neighbour, ``(n,)`` bool."""
+def neighbour_clashes(
+    assign2d: np.ndarray, obs: np.ndarray, step: np.ndarray, target: np.ndarray, conf: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The neighbours of slots (obs, step) in ``assign2d (M, L)`` and whether ``target`` there would be in
+    slew conflict with each: (previous target, next target, clash with the previous, clash with the next),
+    each ``(n,)``; a neighbour's target is only meaningful where it clashes."""
     l_steps = assign2d.shape[1]
     if l_steps < 2:
-        return np.ones(obs.shape, bool)
+        none = np.full(obs.shape, -1)
+        return none, none, np.zeros(obs.shape, bool), np.zeros(obs.shape, bool)
     before = np.maximum(step - 1, 0)
     prev = assign2d[obs, before]
     nxt = assign2d[obs, np.minimum(step + 1, l_steps - 1)]
     # a neighbour's index -1 (idle) reads some entry of conf; the masks drop it
-    clash = (step > 0) & (prev >= 0) & conf[obs, before, prev, target]
-    clash |= (step + 1 < l_steps) & (nxt >= 0) & conf[obs, np.minimum(step, l_steps - 2), target, nxt]
-    return ~clash
+    clash_prev = (step > 0) & (prev >= 0) & conf[obs, before, prev, target]
+    clash_next = (step + 1 < l_steps) & (nxt >= 0) & conf[obs, np.minimum(step, l_steps - 2), target, nxt]
+    return prev, nxt, clash_prev, clash_next
+
+
+def slew_ok(assign2d: np.ndarray, obs: np.ndarray, step: np.ndarray, target: np.ndarray, conf: np.ndarray) -> np.ndarray:
+    """Whether putting ``target`` in slots (obs, step) conflicts with neither neighbour, ``(n,)`` bool."""
+    _, _, clash_prev, clash_next = neighbour_clashes(assign2d, obs, step, target, conf)
+    return ~(clash_prev | clash_next)
 
 
 def open_targets(ctx: PlanningContext, conf: np.ndarray | None, previous: int, i: int, k: int) -> np.ndarray:
