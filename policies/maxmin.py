@@ -76,22 +76,17 @@ from policies.budget import DEFAULT_NODE_LIMIT, DEFAULT_ROUNDS, Clock
 from policies.highs_direct import (
     HighsResult, SparseProgram, allocation_from, build_program, quiet_stdout, run_highs, solve_program, start_vector,
 )
+from policies.maxmin_lns import neighbourhood_search
 from policies.maxmin_lp import RestrictedLP, knapsack_bound, lagrangian_bound, lp_duals_bound, round_fractions
 from policies.myopic import greedy_allocation, repair_min_looks
 from policies.objectives import MAX_MIN, LinearObjective
 from policies.result import finish
 from policies.slew_dp import best_paths, repair_with_idling
 from policies.slots import (
-    SlotData, assign_with_minimum_looks, assignment_value, neighbour_clashes, slew_ok, slot_data, to_allocation,
-    to_assignment,
+    SlotData, assign_with_minimum_looks, assignment_value, neighbour_clashes, slew_ok, slot_data, target_values,
+    to_allocation, to_assignment,
 )
 from policies.solver_options import check_options, use_pyomo
-
-
-def _info(data: SlotData, assign: np.ndarray) -> np.ndarray:
-    """Scaled per-target information, prior included, ``(N,)``."""
-    busy = assign >= 0
-    return data.prior + np.bincount(assign[busy], weights=assignment_value(data.c, assign)[busy], minlength=data.c.shape[1])
 
 
 def _counted_looks(data: SlotData, assign: np.ndarray) -> np.ndarray:
@@ -252,7 +247,7 @@ class _Search:
     def offer(self, assign: np.ndarray) -> None:
         """Keep ``assign`` if it has the fewest missing looks and a larger minimum."""
         miss = int(np.maximum(self.data.n_min - _counted_looks(self.data, assign), 0).sum())
-        value = float(_info(self.data, assign).min())
+        value = float(target_values(self.data, assign).min())
         if self.missing is None or miss < self.missing or (miss == self.missing and value > self.value):
             self.incumbent, self.value, self.missing = assign.copy(), value, miss
 
@@ -297,7 +292,7 @@ def local_search(
     c, allowed, counted, n_min = data.c, data.allowed, data.counted, data.n_min
     m, n, l_steps = data.shape
     assign = assign.copy()
-    v = _info(data, assign)
+    v = target_values(data, assign)
     looks = _counted_looks(data, assign)
     slots = np.arange(assign.size)
 
@@ -505,7 +500,7 @@ def _heuristic_solve(
         key = assign.tobytes()
         if key not in seen:
             seen.add(key)
-            master.add(_info(data, assign), assign, _counted_looks(data, assign))
+            master.add(target_values(data, assign), assign, _counted_looks(data, assign))
 
     def improve(start: np.ndarray, lam: np.ndarray, final: bool = False) -> None:
         if conf is None:
@@ -614,7 +609,7 @@ def _heuristic_solve(
             continue
         lam = alpha * search.best_lam + (1 - alpha) * lam_m
         assign, _ = search.price(lam)
-        if float(lam_m @ _info(data, assign)) <= z * (1 + 1e-12):
+        if float(lam_m @ target_values(data, assign)) <= z * (1 + 1e-12):
             assign, _ = search.price(lam_m)
         add(assign)
     if not converged and search.gap() > target_gap and w.size:
@@ -720,6 +715,10 @@ class PredictiveMaxMinPolicy:
             run for minutes.
         rounds: rounds of column generation per window.
         node_limit: branch-and-bound nodes of each HiGHS MIP solve.
+        lns_rounds: rounds of the large-neighbourhood search (:mod:`policies.maxmin_lns`) on a window
+            left short of ``mip_rel_gap`` with every minimum look (without slew conflicts), after the
+            heuristics or the MIP; 0 (default) skips it. Each round is a MILP over a dozen targets, about
+            2-5 CPU-s at 10 x 100 x 60.
     """
 
     backend: str = "auto"
@@ -730,6 +729,7 @@ class PredictiveMaxMinPolicy:
     mip_max_vars: int = 20_000
     rounds: int = DEFAULT_ROUNDS
     node_limit: int = DEFAULT_NODE_LIMIT
+    lns_rounds: int = 0
     objective: ClassVar[LinearObjective] = MAX_MIN
 
     def __post_init__(self) -> None:
@@ -738,6 +738,8 @@ class PredictiveMaxMinPolicy:
         )
         if int(self.mip_max_vars) < 0:
             raise ValueError(f"mip_max_vars: must be >= 0, got {self.mip_max_vars!r}")
+        if isinstance(self.lns_rounds, bool) or not isinstance(self.lns_rounds, (int, np.integer)) or self.lns_rounds < 0:
+            raise ValueError(f"lns_rounds: must be an integer >= 0 (0: no neighbourhood search), got {self.lns_rounds!r}")
 
     def plan(self, ctx: PlanningContext) -> Schedule:
         """Solve the max-min program of ``ctx``."""
@@ -764,6 +766,7 @@ class PredictiveMaxMinPolicy:
                 backend="pyomo-skipped", t_start=t0, timings=timings, prices=search.prices(), look_prices=search.look_prices(),
             )
         if not (need_mip and run_mip_at_all):
+            alloc = self._neighbourhood_search(ctx, data, alloc, bound, clock, timings)
             return finish(
                 ctx, alloc, objective=self.objective, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=clock.fired,
                 backend="direct-cg", t_start=t0, timings=timings, prices=search.prices(), look_prices=search.look_prices(),
@@ -828,7 +831,27 @@ class PredictiveMaxMinPolicy:
                 if np.isfinite(max(probed, rest)):  # the pieces set aside and the rest hold every schedule
                     bound = min(bound, max(probed, rest) * data.scale)
         bound = _whole_look_bound(search, ctx, alloc, bound, self.mip_rel_gap)
+        alloc = self._neighbourhood_search(ctx, data, alloc, bound, clock, timings)
         return done("direct-cg+highs")
+
+    def _neighbourhood_search(
+        self, ctx: PlanningContext, data: SlotData, alloc: np.ndarray | None, bound: float, clock: Clock, timings: dict[str, float]
+    ) -> np.ndarray | None:
+        """``alloc (M, N, L)`` after ``lns_rounds`` rounds of :func:`policies.maxmin_lns.neighbourhood_search`
+        when it is short of the gap to ``bound`` (original units) with every minimum look and no slew
+        conflicts; else ``alloc``. Records ``lns_s`` and ``lns_kept`` (rounds kept) in ``timings``."""
+        if (self.lns_rounds == 0 or alloc is None or ctx.conflicts() is not None or missing_looks(alloc, ctx)
+                or not np.isfinite(bound) or clock.expired()):
+            return alloc
+        stop = bound / data.scale * (1.0 - self.mip_rel_gap)
+        if MAX_MIN.value(alloc, ctx) / data.scale >= stop:
+            return alloc
+        tic = time.perf_counter()
+        assign, kept = neighbourhood_search(
+            data, to_assignment(alloc), self.lns_rounds, clock, stop, lambda a: local_search(data, a, None, clock), threads=self.threads
+        )
+        timings.update(lns_s=time.perf_counter() - tic, lns_kept=float(kept))
+        return to_allocation(assign, ctx.shape)
 
     def _plan_pyomo(self, ctx, data, start, bound, t0, clock: Clock, timings, search: _Search) -> Schedule:
         from policies.pyomo_model import build_model, solve
@@ -848,6 +871,7 @@ class PredictiveMaxMinPolicy:
         if alloc is not None and np.isfinite(res.bound):
             bound = min(bound, (res.bound + float(model.penalty.value) * missing_looks(alloc, ctx)) * data.scale)
         bound = _whole_look_bound(search, ctx, alloc, bound, self.mip_rel_gap)
+        alloc = self._neighbourhood_search(ctx, data, alloc, bound, clock, timings)
         return finish(
             ctx, alloc, objective=self.objective, bound=bound, mip_rel_gap=self.mip_rel_gap,
             timed_out=clock.fired, backend="pyomo", t_start=t0, timings=timings, prices=search.best_lam,

@@ -74,6 +74,12 @@ def to_assignment(allocation: np.ndarray) -> np.ndarray:
     return np.where(flat.any(axis=1), flat.argmax(axis=1), -1)
 
 
+def target_values(data: SlotData, assign: np.ndarray) -> np.ndarray:
+    """Scaled per-target information of the slot assignment ``assign (S,)``, prior included, ``(N,)``."""
+    busy = assign >= 0
+    return data.prior + np.bincount(assign[busy], weights=assignment_value(data.c, assign)[busy], minlength=data.c.shape[1])
+
+
 def best_targets(weights: np.ndarray, allowed: np.ndarray) -> np.ndarray:
     """Each slot's best allowed target ``(S,)`` (-1 when none is allowed)."""
     masked = np.where(allowed, weights, -np.inf)

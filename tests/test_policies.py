@@ -626,7 +626,8 @@ def test_maxmin_slew_local_search_stays_slew_feasible_and_keeps_the_minimum_look
     neighbours) ends slew-feasible, inside the allowed looks, with every target keeping min(n_min, its
     looks) counted looks and a minimum no lower than the start's."""
     from policies.budget import Clock
-    from policies.maxmin import _info, local_search
+    from policies.maxmin import local_search
+    from policies.slots import target_values
 
     rng = np.random.default_rng(1400 + seed)
     m, n, l_steps = 2, 4, 8
@@ -647,7 +648,7 @@ def test_maxmin_slew_local_search_stays_slew_feasible_and_keeps_the_minimum_look
     assert not (alloc & ~ctx.allowed).any()
     kept = np.minimum(counted_looks(to_allocation(start, ctx.shape), ctx), ctx.n_min)
     assert (counted_looks(alloc, ctx) >= kept).all()
-    assert _info(data, out).min() >= _info(data, start).min()
+    assert target_values(data, out).min() >= target_values(data, start).min()
 
 
 @pytest.mark.parametrize("seed", range(8))
