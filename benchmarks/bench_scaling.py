@@ -15,6 +15,8 @@ look on single vectors) timed in the same process on the run's own number of upd
 
     .venv/bin/python benchmarks/bench_scaling.py                      # everything (minutes)
     .venv/bin/python benchmarks/bench_scaling.py --sizes 3x7,6x30 --days 1 --no-paper
+    .venv/bin/python benchmarks/bench_scaling.py --sizes 10x100 --policies predictive-maxmin --lns-rounds 0,40 \
+        --no-realistic --no-paper                                     # max-min with and without the LNS
     .venv/bin/python benchmarks/bench_scaling.py --only-paper --paper-days 28
     nice -n 5 .venv/bin/python benchmarks/bench_scaling.py --sizes 20x200 --days 28 --policies predictive-max \
         --no-realistic --no-paper                                     # the 28-day scale aim (< 10 min, < 1 GB)
@@ -56,12 +58,14 @@ def sized_scenario(m: int, n: int) -> dict[str, Any]:
     return scenario_section(load_catalog(), m, n, PHASE_SEED)
 
 
-def config_for(size: str, policy: str, days: float, realistic: bool) -> Any:
+def config_for(size: str, policy: str, days: float, realistic: bool, lns_rounds: int = 0) -> Any:
     from sim.api import load_config
 
     path = ROOT / "configs" / ("paper-realistic.yaml" if realistic else "paper.yaml")
     overrides: dict[str, Any] = {"run.duration_days": days, "planner.policy": policy,
                                  "run.recording": False, "run.figures": False}
+    if lns_rounds and policy == "predictive-maxmin":
+        overrides["planner.options"] = {"lns_rounds": lns_rounds}
     if size != "3x7":
         m, n = (int(v) for v in size.split("x"))
         overrides["scenario"] = sized_scenario(m, n)
@@ -78,17 +82,17 @@ def short_windows(planner: tuple, requested_gap: float) -> tuple[int, float | No
     return len(short), (float(np.median(finite)) if finite else None), (max(known) if known else None)
 
 
-def run_case(size: str, policy: str, days: float, realistic: bool) -> dict[str, Any]:
+def run_case(size: str, policy: str, days: float, realistic: bool, lns_rounds: int = 0) -> dict[str, Any]:
     """One closed-loop run in this process; the numbers of one table row."""
     from sim.api import build_scenario, run
 
-    config = config_for(size, policy, days, realistic)
+    config = config_for(size, policy, days, realistic, lns_rounds)
     tic = time.perf_counter()
     result = run(build_scenario(config))
     wall = time.perf_counter() - tic
     short, median_gap, max_gap = short_windows(result.loop.planner, config.planner.mip_rel_gap)
     return {
-        "case": f"{size}{' realistic' if realistic else ''}", "policy": policy, "days": days,
+        "case": f"{size}{' realistic' if realistic else ''}{f' lns {lns_rounds}' if lns_rounds else ''}", "policy": policy, "days": days,
         "wall_s": wall, "timings": result.timings, "windows": len(result.loop.planner),
         "short": short, "median_short_gap": median_gap, "max_gap": max_gap, "requested_gap": config.planner.mip_rel_gap,
         "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
@@ -194,12 +198,14 @@ def main() -> None:
     parser.add_argument("--paper-days", type=float, default=28.0)
     parser.add_argument("--paper-kinds", default="ekf,ekf-filterpy",
                         help="estimator kinds of the paper run (the batched default and its filterpy reference)")
-    parser.add_argument("--case", help=argparse.SUPPRESS)  # internal: size:policy:days:realistic
+    parser.add_argument("--lns-rounds", default="0",
+                        help="comma-separated lns_rounds of predictive-maxmin, each a case (0: none, the default)")
+    parser.add_argument("--case", help=argparse.SUPPRESS)  # internal: size:policy:days:realistic:lns_rounds
     parser.add_argument("--paper", help=argparse.SUPPRESS)  # internal: DAYS:KIND
     args = parser.parse_args()
     if args.case:
-        size, policy, days, realistic = args.case.split(":")
-        print(json.dumps(run_case(size, policy, float(days), realistic == "1")))
+        size, policy, days, realistic, lns = args.case.split(":")
+        print(json.dumps(run_case(size, policy, float(days), realistic == "1", int(lns))))
         return
     if args.paper is not None:
         days, kind = args.paper.split(":")
@@ -209,11 +215,13 @@ def main() -> None:
         print(f"closed loop, {args.days:g} day(s), configs/paper.yaml settings; seconds (wall) unless noted")
         print(f"{'case':<14} {'policy':<18} {'wall s':>7} | breakdown, s | peak | windows short of the gap | "
               "worst 1-sigma | load")
-        cases = [(size, policy, "0") for size in args.sizes.split(",") for policy in args.policies.split(",")]
+        lns_options = args.lns_rounds.split(",")
+        cases = [(size, policy, "0", lns) for size in args.sizes.split(",") for policy in args.policies.split(",")
+                 for lns in (lns_options if policy == "predictive-maxmin" else ["0"])]
         if not args.no_realistic:
-            cases += [("3x7", policy, "1") for policy in args.policies.split(",")]
-        for size, policy, realistic in cases:
-            print_row(in_child(["--case", f"{size}:{policy}:{args.days}:{realistic}"]))
+            cases += [("3x7", policy, "1", "0") for policy in args.policies.split(",")]
+        for size, policy, realistic, lns in cases:
+            print_row(in_child(["--case", f"{size}:{policy}:{args.days}:{realistic}:{lns}"]))
     if not args.no_paper:
         for kind in args.paper_kinds.split(","):
             print_paper(in_child(["--paper", f"{args.paper_days}:{kind}"]))

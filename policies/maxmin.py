@@ -31,9 +31,15 @@ Same constraints as max-trace. HiGHS alone is slow on this MILP beyond small siz
    proves empty far faster than it lowers the whole bound). The Pyomo path builds and
    solves the Pyomo model only then (backend "pyomo-skipped" when the heuristics certified the gap).
 
+With ``lns_rounds`` > 0, a window still short of ``mip_rel_gap`` with every minimum look and no slew
+conflicts then gets that many rounds of large-neighbourhood search (:mod:`policies.maxmin_lns`: MILPs
+over the poorest targets and a few others, each kept only when it raises their minimum); the bound is
+not changed.
+
 Budgets are work (:mod:`policies.budget`): ``rounds`` column-generation rounds, local
 searches until no move improves (intermediate ones at most ``_POLISH_MOVES_PER_SLOT`` moves per
-slot), ``node_limit`` nodes per MIP; ``time_limit_s`` is only a safety net.
+slot), ``node_limit`` nodes per MIP, ``lns_rounds`` neighbourhood MILPs of ``policies.maxmin_lns.NODES`` nodes;
+``time_limit_s`` is only a safety net.
 
 Windows without slew conflicts replace steps 1-2 by one solve of the compact LP over every look
 (:mod:`policies.maxmin_lp`; dual simplex, ~5 ms at 3 x 7 x 60; interior point from S * N >=
