@@ -58,14 +58,19 @@ def sized_scenario(m: int, n: int) -> dict[str, Any]:
     return scenario_section(load_catalog(), m, n, PHASE_SEED)
 
 
-def config_for(size: str, policy: str, days: float, realistic: bool, lns_rounds: int = 0) -> Any:
+def config_for(size: str, policy: str, days: float, realistic: bool, lns_rounds: int = 0, backend: str = "") -> Any:
+    """The run config of one case: the shipped config with its planner options kept (its HiGHS backend
+    among them) unless ``backend`` names another; ``lns_rounds`` is added to them for predictive-maxmin."""
     from sim.api import load_config
 
     path = ROOT / "configs" / ("paper-realistic.yaml" if realistic else "paper.yaml")
     overrides: dict[str, Any] = {"run.duration_days": days, "planner.policy": policy,
                                  "run.recording": False, "run.figures": False}
+    # set inside planner.options: setting the mapping itself would drop the config's other options
     if lns_rounds and policy == "predictive-maxmin":
-        overrides["planner.options"] = {"lns_rounds": lns_rounds}
+        overrides["planner.options.lns_rounds"] = lns_rounds
+    if backend:
+        overrides["planner.options.backend"] = backend
     if size != "3x7":
         m, n = (int(v) for v in size.split("x"))
         overrides["scenario"] = sized_scenario(m, n)
@@ -82,21 +87,23 @@ def short_windows(planner: tuple, requested_gap: float) -> tuple[int, float | No
     return len(short), (float(np.median(finite)) if finite else None), (max(known) if known else None)
 
 
-def run_case(size: str, policy: str, days: float, realistic: bool, lns_rounds: int = 0) -> dict[str, Any]:
+def run_case(size: str, policy: str, days: float, realistic: bool, lns_rounds: int = 0, backend: str = "") -> dict[str, Any]:
     """One closed-loop run in this process; the numbers of one table row."""
     from sim.api import build_scenario, run
 
-    config = config_for(size, policy, days, realistic, lns_rounds)
+    config = config_for(size, policy, days, realistic, lns_rounds, backend)
     tic = time.perf_counter()
     result = run(build_scenario(config))
     wall = time.perf_counter() - tic
     short, median_gap, max_gap = short_windows(result.loop.planner, config.planner.mip_rel_gap)
     return {
-        "case": f"{size}{' realistic' if realistic else ''}{f' lns {lns_rounds}' if lns_rounds else ''}", "policy": policy, "days": days,
+        "case": f"{size}{' realistic' if realistic else ''}{f' lns {lns_rounds}' if lns_rounds else ''}{f' {backend}' if backend else ''}",
+        "policy": policy, "days": days,
         "wall_s": wall, "timings": result.timings, "windows": len(result.loop.planner),
         "short": short, "median_short_gap": median_gap, "max_gap": max_gap, "requested_gap": config.planner.mip_rel_gap,
         "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
         "worst_km": result.summary["overall"]["worst_pos_sigma_km"], "load": load_average(),
+        "backends": sorted({rec.backend for rec in result.loop.planner}),
     }
 
 
@@ -169,7 +176,8 @@ def print_row(row: dict[str, Any]) -> None:
     print(f"{row['case']:<14} {row['policy']:<18} {row['wall_s']:>7.1f} | world {t.get('world_s', 0):5.1f} "
           f"integr {t['integration_s'] - t.get('world_s', 0):5.1f} coeff {t['coefficients_s']:5.1f} "
           f"plan {t['planning_s']:6.1f} filter {t['filtering_s']:5.1f}{vis} | {row['peak_mb']:6.0f} MB | "
-          f"short {row['short']}/{row['windows']}{gap} | worst {row['worst_km']:.3g} km | load {row['load']}",
+          f"short {row['short']}/{row['windows']}{gap} | worst {row['worst_km']:.3g} km | load {row['load']} | "
+          f"backends {','.join(row['backends'])}",
           flush=True)
 
 
@@ -200,12 +208,14 @@ def main() -> None:
                         help="estimator kinds of the paper run (the batched default and its filterpy reference)")
     parser.add_argument("--lns-rounds", default="0",
                         help="comma-separated lns_rounds of predictive-maxmin, each a case (0: none, the default)")
-    parser.add_argument("--case", help=argparse.SUPPRESS)  # internal: size:policy:days:realistic:lns_rounds
+    parser.add_argument("--backend", default="", choices=("", "auto", "pyomo", "direct"),
+                        help="HiGHS backend of the predictive policies (default: the config's, direct)")
+    parser.add_argument("--case", help=argparse.SUPPRESS)  # internal: size:policy:days:realistic:lns_rounds:backend
     parser.add_argument("--paper", help=argparse.SUPPRESS)  # internal: DAYS:KIND
     args = parser.parse_args()
     if args.case:
-        size, policy, days, realistic, lns = args.case.split(":")
-        print(json.dumps(run_case(size, policy, float(days), realistic == "1", int(lns))))
+        size, policy, days, realistic, lns, backend = args.case.split(":")
+        print(json.dumps(run_case(size, policy, float(days), realistic == "1", int(lns), backend)))
         return
     if args.paper is not None:
         days, kind = args.paper.split(":")
@@ -221,7 +231,7 @@ def main() -> None:
         if not args.no_realistic:
             cases += [("3x7", policy, "1", "0") for policy in args.policies.split(",")]
         for size, policy, realistic, lns in cases:
-            print_row(in_child(["--case", f"{size}:{policy}:{args.days}:{realistic}:{lns}"]))
+            print_row(in_child(["--case", f"{size}:{policy}:{args.days}:{realistic}:{lns}:{args.backend}"]))
     if not args.no_paper:
         for kind in args.paper_kinds.split(","):
             print_paper(in_child(["--paper", f"{args.paper_days}:{kind}"]))
