@@ -125,3 +125,17 @@ def test_options_of_other_policies_are_dropped_but_typos_are_not(tmp_path):
     data["planner"].update(policy="myopic", options={"backend": "direct", "bakend": "x"})
     with pytest.raises(UserError, match="planner.options: .*unknown option"):
         load_config(_write(tmp_path, data))
+
+
+def test_benchmark_cases_keep_the_configs_planner_options():
+    """The scaling benchmark adds its options inside the config's (setting ``planner.options`` whole
+    would drop ``backend: direct`` and time another HiGHS path than the one it names)."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_scaling.py"
+    spec = importlib.util.spec_from_file_location("bench_scaling", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    assert bench.config_for("3x7", "predictive-maxmin", 1.0, False, 40).planner.options == {"backend": "direct", "lns_rounds": 40}
+    assert bench.config_for("3x7", "predictive-max", 1.0, False, 40).planner.options == {"backend": "direct"}
+    assert bench.config_for("3x7", "predictive-maxmin", 1.0, False, 0, "pyomo").planner.options == {"backend": "pyomo"}
