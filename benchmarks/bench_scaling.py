@@ -58,16 +58,17 @@ def sized_scenario(m: int, n: int) -> dict[str, Any]:
     return scenario_section(load_catalog(), m, n, PHASE_SEED)
 
 
-def config_for(size: str, policy: str, days: float, realistic: bool, lns_rounds: int = 0, backend: str = "") -> Any:
+def config_for(size: str, policy: str, days: float, realistic: bool, lns_rounds: int | None = None, backend: str = "") -> Any:
     """The run config of one case: the shipped config with its planner options kept (its HiGHS backend
-    among them) unless ``backend`` names another; ``lns_rounds`` is added to them for predictive-maxmin."""
+    among them) unless ``backend`` names another; ``lns_rounds`` (None: the policy's default) is added to
+    them for predictive-maxmin."""
     from sim.api import load_config
 
     path = ROOT / "configs" / ("paper-realistic.yaml" if realistic else "paper.yaml")
     overrides: dict[str, Any] = {"run.duration_days": days, "planner.policy": policy,
                                  "run.recording": False, "run.figures": False}
     # set inside planner.options: setting the mapping itself would drop the config's other options
-    if lns_rounds and policy == "predictive-maxmin":
+    if lns_rounds is not None and policy == "predictive-maxmin":
         overrides["planner.options.lns_rounds"] = lns_rounds
     if backend:
         overrides["planner.options.backend"] = backend
@@ -87,7 +88,7 @@ def short_windows(planner: tuple, requested_gap: float) -> tuple[int, float | No
     return len(short), (float(np.median(finite)) if finite else None), (max(known) if known else None)
 
 
-def run_case(size: str, policy: str, days: float, realistic: bool, lns_rounds: int = 0, backend: str = "") -> dict[str, Any]:
+def run_case(size: str, policy: str, days: float, realistic: bool, lns_rounds: int | None = None, backend: str = "") -> dict[str, Any]:
     """One closed-loop run in this process; the numbers of one table row."""
     from sim.api import build_scenario, run
 
@@ -97,7 +98,7 @@ def run_case(size: str, policy: str, days: float, realistic: bool, lns_rounds: i
     wall = time.perf_counter() - tic
     short, median_gap, max_gap = short_windows(result.loop.planner, config.planner.mip_rel_gap)
     return {
-        "case": f"{size}{' realistic' if realistic else ''}{f' lns {lns_rounds}' if lns_rounds else ''}{f' {backend}' if backend else ''}",
+        "case": f"{size}{' realistic' if realistic else ''}{f' lns {lns_rounds}' if lns_rounds is not None else ''}{f' {backend}' if backend else ''}",
         "policy": policy, "days": days,
         "wall_s": wall, "timings": result.timings, "windows": len(result.loop.planner),
         "short": short, "median_short_gap": median_gap, "max_gap": max_gap, "requested_gap": config.planner.mip_rel_gap,
@@ -206,8 +207,9 @@ def main() -> None:
     parser.add_argument("--paper-days", type=float, default=28.0)
     parser.add_argument("--paper-kinds", default="ekf,ekf-filterpy",
                         help="estimator kinds of the paper run (the batched default and its filterpy reference)")
-    parser.add_argument("--lns-rounds", default="0",
-                        help="comma-separated lns_rounds of predictive-maxmin, each a case (0: none, the default)")
+    parser.add_argument("--lns-rounds", default="auto",
+                        help="comma-separated lns_rounds of predictive-maxmin, each a case (auto: the policy's default, "
+                             "40 rounds where the MIP runs; 0: none)")
     parser.add_argument("--backend", default="", choices=("", "auto", "pyomo", "direct"),
                         help="HiGHS backend of the predictive policies (default: the config's, direct)")
     parser.add_argument("--case", help=argparse.SUPPRESS)  # internal: size:policy:days:realistic:lns_rounds:backend
@@ -215,7 +217,7 @@ def main() -> None:
     args = parser.parse_args()
     if args.case:
         size, policy, days, realistic, lns, backend = args.case.split(":")
-        print(json.dumps(run_case(size, policy, float(days), realistic == "1", int(lns), backend)))
+        print(json.dumps(run_case(size, policy, float(days), realistic == "1", None if lns == "auto" else int(lns), backend)))
         return
     if args.paper is not None:
         days, kind = args.paper.split(":")
@@ -227,9 +229,9 @@ def main() -> None:
               "worst 1-sigma | load")
         lns_options = args.lns_rounds.split(",")
         cases = [(size, policy, "0", lns) for size in args.sizes.split(",") for policy in args.policies.split(",")
-                 for lns in (lns_options if policy == "predictive-maxmin" else ["0"])]
+                 for lns in (lns_options if policy == "predictive-maxmin" else ["auto"])]
         if not args.no_realistic:
-            cases += [("3x7", policy, "1", "0") for policy in args.policies.split(",")]
+            cases += [("3x7", policy, "1", "auto") for policy in args.policies.split(",")]
         for size, policy, realistic, lns in cases:
             print_row(in_child(["--case", f"{size}:{policy}:{args.days}:{realistic}:{lns}:{args.backend}"]))
     if not args.no_paper:

@@ -31,10 +31,10 @@ Same constraints as max-trace. HiGHS alone is slow on this MILP beyond small siz
    proves empty far faster than it lowers the whole bound). The Pyomo path builds and
    solves the Pyomo model only then (backend "pyomo-skipped" when the heuristics certified the gap).
 
-With ``lns_rounds`` > 0, a window still short of ``mip_rel_gap`` with every minimum look and no slew
-conflicts then gets that many rounds of large-neighbourhood search (:mod:`policies.maxmin_lns`: MILPs
-over the poorest targets and a few others, each kept only when it raises their minimum); the bound is
-not changed.
+A window still short of ``mip_rel_gap`` with every minimum look and no slew conflicts then gets
+``lns_rounds`` rounds of large-neighbourhood search (:mod:`policies.maxmin_lns`: MILPs over the poorest
+targets and a few others, each kept only when it raises their minimum; by default ``AUTO_LNS_ROUNDS``
+where the MIP runs, none on larger windows); the bound is not changed.
 
 Budgets are work (:mod:`policies.budget`): ``rounds`` column-generation rounds, local
 searches until no move improves (intermediate ones at most ``_POLISH_MOVES_PER_SLOT`` moves per
@@ -723,8 +723,10 @@ class PredictiveMaxMinPolicy:
         node_limit: branch-and-bound nodes of each HiGHS MIP solve.
         lns_rounds: rounds of the large-neighbourhood search (:mod:`policies.maxmin_lns`) on a window
             left short of ``mip_rel_gap`` with every minimum look (without slew conflicts), after the
-            heuristics or the MIP; 0 (default) skips it. Each round is a MILP over a dozen targets, about
-            2-5 CPU-s at 10 x 100 x 60.
+            heuristics or the MIP; 0 skips it. None (default): ``AUTO_LNS_ROUNDS`` on windows where the MIP
+            runs (the Pyomo path, or at most ``mip_max_vars`` look variables, ``node_limit`` > 0), none on
+            larger ones. Each round is a MILP over a dozen targets: ~1-3 CPU-s at 6 x 30 x 60, next to
+            minutes of MIP; 2-5 CPU-s at 10 x 100 x 60, where the whole plan takes seconds.
     """
 
     backend: str = "auto"
@@ -735,7 +737,7 @@ class PredictiveMaxMinPolicy:
     mip_max_vars: int = 20_000
     rounds: int = DEFAULT_ROUNDS
     node_limit: int = DEFAULT_NODE_LIMIT
-    lns_rounds: int = 0
+    lns_rounds: int | None = None
     objective: ClassVar[LinearObjective] = MAX_MIN
 
     def __post_init__(self) -> None:
@@ -744,8 +746,12 @@ class PredictiveMaxMinPolicy:
         )
         if int(self.mip_max_vars) < 0:
             raise ValueError(f"mip_max_vars: must be >= 0, got {self.mip_max_vars!r}")
-        if isinstance(self.lns_rounds, bool) or not isinstance(self.lns_rounds, (int, np.integer)) or self.lns_rounds < 0:
-            raise ValueError(f"lns_rounds: must be an integer >= 0 (0: no neighbourhood search), got {self.lns_rounds!r}")
+        lns = self.lns_rounds
+        if lns is not None and (isinstance(lns, bool) or not isinstance(lns, (int, np.integer)) or lns < 0):
+            raise ValueError(
+                f"lns_rounds: must be an integer >= 0 (0: no neighbourhood search) or null (the default: "
+                f"{AUTO_LNS_ROUNDS} where the MIP runs), got {lns!r}"
+            )
 
     def plan(self, ctx: PlanningContext) -> Schedule:
         """Solve the max-min program of ``ctx``."""
@@ -754,6 +760,7 @@ class PredictiveMaxMinPolicy:
         data = slot_data(ctx)
         pyomo = use_pyomo(self.backend, ctx, self.pyomo_max_vars)
         run_mip_at_all = (pyomo or int(ctx.allowed.sum()) <= self.mip_max_vars) and self.node_limit > 0
+        lns_rounds = self.lns_rounds if self.lns_rounds is not None else (AUTO_LNS_ROUNDS if run_mip_at_all else 0)
         # the support schedule and the knapsack bound only where no MIP follows: where one does, it
         # decides (and certifies) as before
         search = _heuristic_solve(
@@ -765,14 +772,14 @@ class PredictiveMaxMinPolicy:
         bound = search.certified() * data.scale
         need_mip = search.gap() > self.mip_rel_gap and not clock.expired()
         if pyomo and need_mip and run_mip_at_all:
-            return self._plan_pyomo(ctx, data, alloc, bound, t0, clock, timings, search)
+            return self._plan_pyomo(ctx, data, alloc, bound, t0, clock, timings, search, lns_rounds)
         if pyomo and not need_mip:  # the heuristics certified the gap: the Pyomo model would only confirm it
             return finish(
                 ctx, alloc, objective=self.objective, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=clock.fired,
                 backend="pyomo-skipped", t_start=t0, timings=timings, prices=search.prices(), look_prices=search.look_prices(),
             )
         if not (need_mip and run_mip_at_all):
-            alloc = self._neighbourhood_search(ctx, data, alloc, bound, clock, timings)
+            alloc = self._neighbourhood_search(ctx, data, alloc, bound, lns_rounds, clock, timings)
             return finish(
                 ctx, alloc, objective=self.objective, bound=bound, mip_rel_gap=self.mip_rel_gap, timed_out=clock.fired,
                 backend="direct-cg", t_start=t0, timings=timings, prices=search.prices(), look_prices=search.look_prices(),
@@ -837,16 +844,17 @@ class PredictiveMaxMinPolicy:
                 if np.isfinite(max(probed, rest)):  # the pieces set aside and the rest hold every schedule
                     bound = min(bound, max(probed, rest) * data.scale)
         bound = _whole_look_bound(search, ctx, alloc, bound, self.mip_rel_gap)
-        alloc = self._neighbourhood_search(ctx, data, alloc, bound, clock, timings)
+        alloc = self._neighbourhood_search(ctx, data, alloc, bound, lns_rounds, clock, timings)
         return done("direct-cg+highs")
 
     def _neighbourhood_search(
-        self, ctx: PlanningContext, data: SlotData, alloc: np.ndarray | None, bound: float, clock: Clock, timings: dict[str, float]
+        self, ctx: PlanningContext, data: SlotData, alloc: np.ndarray | None, bound: float, rounds: int, clock: Clock,
+        timings: dict[str, float],
     ) -> np.ndarray | None:
-        """``alloc (M, N, L)`` after ``lns_rounds`` rounds of :func:`policies.maxmin_lns.neighbourhood_search`
+        """``alloc (M, N, L)`` after ``rounds`` rounds of :func:`policies.maxmin_lns.neighbourhood_search`
         when it is short of the gap to ``bound`` (original units) with every minimum look and no slew
         conflicts; else ``alloc``. Records ``lns_s`` and ``lns_kept`` (rounds kept) in ``timings``."""
-        if (self.lns_rounds == 0 or alloc is None or ctx.conflicts() is not None or missing_looks(alloc, ctx)
+        if (rounds == 0 or alloc is None or ctx.conflicts() is not None or missing_looks(alloc, ctx)
                 or not np.isfinite(bound) or clock.expired()):
             return alloc
         stop = bound / data.scale * (1.0 - self.mip_rel_gap)
@@ -854,12 +862,12 @@ class PredictiveMaxMinPolicy:
             return alloc
         tic = time.perf_counter()
         assign, kept = neighbourhood_search(
-            data, to_assignment(alloc), self.lns_rounds, clock, stop, lambda a: local_search(data, a, None, clock), threads=self.threads
+            data, to_assignment(alloc), rounds, clock, stop, lambda a: local_search(data, a, None, clock), threads=self.threads
         )
         timings.update(lns_s=time.perf_counter() - tic, lns_kept=float(kept))
         return to_allocation(assign, ctx.shape)
 
-    def _plan_pyomo(self, ctx, data, start, bound, t0, clock: Clock, timings, search: _Search) -> Schedule:
+    def _plan_pyomo(self, ctx, data, start, bound, t0, clock: Clock, timings, search: _Search, lns_rounds: int) -> Schedule:
         from policies.pyomo_model import build_model, solve
 
         t1 = time.perf_counter()
@@ -877,12 +885,18 @@ class PredictiveMaxMinPolicy:
         if alloc is not None and np.isfinite(res.bound):
             bound = min(bound, (res.bound + float(model.penalty.value) * missing_looks(alloc, ctx)) * data.scale)
         bound = _whole_look_bound(search, ctx, alloc, bound, self.mip_rel_gap)
-        alloc = self._neighbourhood_search(ctx, data, alloc, bound, clock, timings)
+        alloc = self._neighbourhood_search(ctx, data, alloc, bound, lns_rounds, clock, timings)
         return finish(
             ctx, alloc, objective=self.objective, bound=bound, mip_rel_gap=self.mip_rel_gap,
             timed_out=clock.fired, backend="pyomo", t_start=t0, timings=timings, prices=search.best_lam,
         )
 
+
+AUTO_LNS_ROUNDS = 40
+"""Neighbourhood-search rounds of the default (``lns_rounds`` None) on windows where the MIP runs. There
+a round costs little next to the MIP, and 40 left no window of 6 x 30 closed loops short of 1%; on larger
+windows (no MIP, a plan of seconds) they would multiply the planning ~14x (10 x 100), so they run only
+when asked."""
 
 _SUPPORT_NODES = 20
 """Branch-and-bound nodes of the MIP restricted to the LP relaxation's support."""

@@ -138,4 +138,5 @@ def test_benchmark_cases_keep_the_configs_planner_options():
     spec.loader.exec_module(bench)
     assert bench.config_for("3x7", "predictive-maxmin", 1.0, False, 40).planner.options == {"backend": "direct", "lns_rounds": 40}
     assert bench.config_for("3x7", "predictive-max", 1.0, False, 40).planner.options == {"backend": "direct"}
-    assert bench.config_for("3x7", "predictive-maxmin", 1.0, False, 0, "pyomo").planner.options == {"backend": "pyomo"}
+    assert bench.config_for("3x7", "predictive-maxmin", 1.0, False, None, "pyomo").planner.options == {"backend": "pyomo"}
+    assert bench.config_for("3x7", "predictive-maxmin", 1.0, False, 0).planner.options == {"backend": "direct", "lns_rounds": 0}

@@ -3,7 +3,8 @@ the local pool and on Dask while CPU hogs load the machine beside the Dask run (
 
 The scenario is 6 x 30 (catalog orbits at seeded random phases) for one 20-step window with a small
 MIP node budget: predictive-maxmin's window stops on that budget short of its gap (~2% here), the
-case where a limit measured in seconds would stop it at a load-dependent incumbent. Planning budgets
+case where a limit measured in seconds would stop it at a load-dependent incumbent; 3 rounds of its
+neighbourhood search follow (not the default 40, for time), seeded as every plan is. Planning budgets
 count solver work (rounds, nodes, moves), and the shipped configs set no wall-clock cap, so every
 case must hold.
 """
@@ -36,7 +37,8 @@ def _campaign(tmp: Path) -> Path:
     (tmp / "base.yaml").write_text(yaml.safe_dump(base))
     doc = {"name": "determinism", "base": "base.yaml", "seed": 5,
            "overrides": {"run.duration_days": 0.0834, "planner.window_steps": 20, "planner.execute_steps": 20,
-                         "planner.node_limit": 50, "run.recording": False, "run.figures": False},
+                         "planner.node_limit": 50, "planner.options.lns_rounds": 3,
+                         "run.recording": False, "run.figures": False},
            "sweep": {"policies": list(POLICIES), "seeds": 1}}
     path = tmp / "campaign.yaml"
     path.write_text(yaml.safe_dump(doc, sort_keys=False))

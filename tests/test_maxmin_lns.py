@@ -9,6 +9,7 @@ import pytest
 
 from policies.base import PlanningContext, counted_looks
 from policies.budget import Clock
+from policies import maxmin
 from policies.maxmin import PredictiveMaxMinPolicy, local_search
 from policies.maxmin_lns import neighbourhood_search, subset_mip
 from policies.objectives import MAX_MIN
@@ -112,6 +113,22 @@ def test_policy_option_improves_a_window_short_of_the_gap_deterministically() ->
     assert MAX_MIN.value(runs[0].allocation, ctx) > MAX_MIN.value(plain.allocation, ctx) * (1 + 1e-9)
     assert runs[0].timings["lns_kept"] >= 1
     assert (counted_looks(runs[0].allocation, ctx) >= ctx.n_min).all()
+
+
+def test_default_searches_where_the_mip_runs_and_not_above(monkeypatch: pytest.MonkeyPatch) -> None:
+    """``lns_rounds`` None: AUTO_LNS_ROUNDS rounds (3 here, for time) after a MIP that ends short of the
+    gap; none on a window above ``mip_max_vars`` (no MIP there)."""
+    monkeypatch.setattr(maxmin, "AUTO_LNS_ROUNDS", 3)
+    ctx = _ctx(21, 4, 16, 12, n_min=2, executed=4)
+    opts = {"mip_rel_gap": 1e-6, "node_limit": 1, "backend": "direct"}
+    auto, three, none = (PredictiveMaxMinPolicy(**opts, lns_rounds=k).plan(ctx) for k in (None, 3, 0))
+    assert none.gap > 1e-3 and "lns_s" not in none.timings
+    assert np.array_equal(auto.allocation, three.allocation) and auto.timings["lns_kept"] == three.timings["lns_kept"] >= 1
+    assert MAX_MIN.value(auto.allocation, ctx) > MAX_MIN.value(none.allocation, ctx) * (1 + 1e-9)
+    large = {**opts, "mip_max_vars": 0}
+    auto, none = (PredictiveMaxMinPolicy(**large, lns_rounds=k).plan(ctx) for k in (None, 0))
+    assert auto.gap > 1e-3 and "lns_s" not in auto.timings
+    assert np.array_equal(auto.allocation, none.allocation)
 
 
 @pytest.mark.parametrize("bad", [-1, True, 1.5])
