@@ -264,6 +264,27 @@ def _interrupt_lost_in_an_extension_import(*args, **kwargs):
     raise AssertionError("SIGTERM did not interrupt")
 
 
+def test_an_interrupt_a_library_swallowed_still_stops_the_run(tmp_path, capsys, monkeypatch) -> None:
+    import sim.api
+
+    real = sim.api.build_scenario
+
+    def build_swallowing_an_interrupt(*args, **kwargs):
+        # what an optional import does with the ImportError an interrupt left: takes it for a missing package
+        try:
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(5)
+        except KeyboardInterrupt:
+            pass
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(sim.api, "build_scenario", build_swallowing_an_interrupt)
+    out = tmp_path / "out"
+    assert cli.main(["run", str(_config(tmp_path)), "--out", str(out)]) == 130
+    assert "interrupted" in capsys.readouterr().err.strip().splitlines()[-1]
+    assert json.loads((out / "manifest.json").read_text())["status"] == "interrupted"
+
+
 def test_an_error_left_by_an_interrupt_is_read_as_the_interrupt(tmp_path, capsys, monkeypatch) -> None:
     import sim.api
 

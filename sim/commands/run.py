@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 from typing import Any, TextIO
 
+from sim.commands.interrupts import received as interrupt_received
 from sim.commands.options import add_set_option, find_config, parse_sets
 
 
@@ -35,6 +36,19 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--check", action="store_true",
                         help="only validate the config and the scenario's sanity (no integration, nothing written)")
     parser.set_defaults(handler=handle)
+
+
+class _LostInterruptStop:
+    """Stops the run at the next window when SIGINT or SIGTERM arrived but its KeyboardInterrupt was swallowed
+    on the way: raised inside an extension module's initialisation it becomes an ImportError, which a
+    library's optional import reads as a missing package and goes on."""
+
+    def start(self, world: Any, settings: Any) -> None:
+        self.window(None, world)
+
+    def window(self, record: Any, world: Any) -> None:
+        if interrupt_received():
+            raise KeyboardInterrupt("an interrupt arrived earlier")
 
 
 class _Progress:
@@ -115,7 +129,6 @@ def _finish_quietly(heartbeat: Any, status: str, error: str) -> None:
 def handle(args: argparse.Namespace) -> int:
     """Load, run, write; Ctrl-C writes what was completed and says where."""
     from sim.api import build_scenario, check_config, load_config, run
-    from sim.commands.interrupts import received as interrupt_received
     from sim.errors import UserError
     from sim.kernels.constants import TU_S
     from sim.loop.closed_loop import window_count
@@ -154,7 +167,7 @@ def handle(args: argparse.Namespace) -> int:
             scenario = build_scenario(config)
             for note in scenario.warnings:
                 print(f"cislunar: warning: {note}", file=sys.stderr)
-            recorders = []
+            recorders: list[Any] = [_LostInterruptStop()]
             if sys.stderr.isatty():
                 progress = _Progress(sys.stderr, window_count(scenario.world.grid.steps, scenario.settings.execute_steps))
                 recorders.append(progress)
