@@ -18,10 +18,12 @@ Same constraints as max-trace. HiGHS alone is slow on this MILP beyond small siz
    improved in most windows of a closed loop, and then the window is done (no LP, no more rounds).
 3. When the certified gap is still above ``mip_rel_gap``: the MILP by HiGHS (direct sparse path, or
    the Pyomo model) with the incumbent handed over by ``setSolution``, within ``node_limit`` nodes; the
-   final bound is the smaller of the column-generation and MIP bounds. With slew conflicts (direct
-   path), first the MILP restricted to the looks its LP relaxation uses (``_SUPPORT_NODES`` nodes,
-   ``_SUPPORT_CHECKS`` of HiGHS's limit checks): there the bound is mostly tight and only a schedule is
-   missing. The whole MILP then runs without RINS/RENS and symmetry detection (work that did not pay there). Both MILPs stop at the cost the
+   direct path runs it without RINS/RENS (from a good start their sub-MIPs can take minutes, and the
+   neighbourhood search below finds such schedules for less). The final bound is the smaller of the
+   column-generation and MIP bounds. With slew conflicts (direct path), first the MILP restricted to the looks its LP relaxation
+   uses (``_SUPPORT_NODES`` nodes, ``_SUPPORT_CHECKS`` of HiGHS's limit checks): there the bound is mostly
+   tight and only a schedule is missing. The whole MILP then also runs without symmetry detection
+   (nothing to use there). Both MILPs stop at the cost the
    column-generation bound already certifies (:func:`_certifying_cost`). With slew conflicts the whole MILP first
    runs within ``_FIRST_NODES`` nodes; when that ends short of the gap, count probing
    (:func:`_count_probing`) sets aside the pieces ``looks of j <= q`` / ``>= q + 1`` whose LP cannot beat
@@ -790,11 +792,12 @@ class PredictiveMaxMinPolicy:
         # the gap asked for is of the minimum, not of the penalised objective: with missing looks the
         # penalty dominates it, so HiGHS stops on the absolute gap the incumbent's minimum allows
         abs_gap = self.mip_rel_gap * search.value if search.missing and search.value > 0 else 0.0
-        # with slew conflicts the MIP starts from the support MIP's or the heuristics' schedule: there RINS and
-        # RENS took most of HiGHS's work (nested sub-MIPs) and seldom improved on it, while its cuts close the
-        # gap; and its symmetry detection found nothing to use
+        # the MIP starts from the heuristics' schedule (or the support MIP's): RINS and RENS, started from it,
+        # take most of HiGHS's work in nested sub-MIPs (minutes on some windows), while its cuts close the gap
+        # and, without slew conflicts, the neighbourhood search after it finds the schedules they would. With
+        # slew conflicts its symmetry detection finds nothing to use either
         options = {"mip_rel_gap": 0.0 if abs_gap else self.mip_rel_gap, "threads": self.threads, "node_limit": self.node_limit,
-                   "objective_target": target, "mip_abs_gap": abs_gap, "sub_mip_heuristics": relaxed is None,
+                   "objective_target": target, "mip_abs_gap": abs_gap, "sub_mip_heuristics": False,
                    "detect_symmetry": relaxed is None}
         # with slew conflicts a first MIP within a few nodes: beyond them count probing closes the gap faster
         first = min(self.node_limit, _FIRST_NODES) if relaxed is not None else self.node_limit

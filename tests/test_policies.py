@@ -89,7 +89,12 @@ def test_predictive_equals_exhaustive(policy_id: str, backend: str, case: str) -
         s = make_policy(policy_id, backend=backend, mip_rel_gap=0.0).plan(ctx)
         assert sum(s.relaxed.values()) == miss
         assert s.objective == pytest.approx(best, rel=1e-9, abs=1e-9 * max(abs(best), 1.0))
-        assert s.status == "optimal"
+        if maxmin and miss:
+            # the MIP's bound is on the penalised objective (penalty * missing looks - t), certified to HiGHS's
+            # precision on that sum, ~1e-8 of it: on t alone, up to ~1e-5 here
+            assert s.gap <= 1e-5
+        else:
+            assert s.status == "optimal"
         assert slew_violations(s.allocation, ctx) == 0
         assert np.all(ctx.allowed[s.allocation])
 
